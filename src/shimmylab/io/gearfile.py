@@ -1,0 +1,226 @@
+"""Gear files: a preset plus overrides, in TOML.
+
+A gear file looks like::
+
+    preset = "thota2009"      # optional, default "thota2009"
+    name = "my gear"          # optional
+    [gear]                    # any subset of the gear parameters
+    c_psi = "350 N m s/rad"   # strings with units ...
+    phi = "9 deg"
+    e = 0.12                  # ... or numbers in SI
+
+The loader reads top-level entries through a table of handlers (:data:`_SECTIONS`), so a new
+section is one more entry there.  Every problem raises :class:`shimmylab.errors.InputError`
+naming the file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+from shimmylab.errors import InputError
+from shimmylab.model.params import PARAM_SPECS, Gear, preset
+from shimmylab.units import pretty_unit
+
+__all__ = ["DEFAULT_PRESET", "dump_gear", "load_gear"]
+
+DEFAULT_PRESET = "thota2009"
+
+
+@dataclass
+class _Draft:
+    """What a gear file says, collected section by section before the gear is built."""
+
+    source: str
+    preset: str = DEFAULT_PRESET
+    name: str | None = None
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+    def error(self, key: str, value: object, allowed: str) -> InputError:
+        return InputError(f"{self.source}: {key}", value, allowed)
+
+
+def _read_preset(draft: _Draft, value: Any) -> None:
+    try:
+        preset(value)
+    except InputError as err:
+        raise draft.error("preset", value, err.allowed) from None
+    draft.preset = value
+
+
+def _read_name(draft: _Draft, value: Any) -> None:
+    if not isinstance(value, str):
+        raise draft.error("name", value, "must be a string")
+    draft.name = value
+
+
+def _read_gear(draft: _Draft, value: Any) -> None:
+    if not isinstance(value, dict):
+        raise draft.error("gear", value, "must be a table [gear] of gear parameters")
+    for key, item in value.items():
+        if key not in PARAM_SPECS:
+            allowed = ", ".join(PARAM_SPECS)
+            raise draft.error(f"[gear] {key}", item, f"unknown gear parameter; allowed: {allowed}")
+        try:
+            PARAM_SPECS[key].check(item)
+        except InputError as err:
+            raise draft.error(f"[gear] {key}", err.value, err.allowed) from None
+    draft.overrides.update(value)
+
+
+# Top-level key -> handler.  A new section (e.g. strut sections, materials) is one entry here.
+_SECTIONS: dict[str, Callable[[_Draft, Any], None]] = {
+    "preset": _read_preset,
+    "name": _read_name,
+    "gear": _read_gear,
+}
+
+
+def _allowed_keys() -> str:
+    return ", ".join(f"[{k}]" if k == "gear" else k for k in _SECTIONS)
+
+
+def load_gear(path: str | PathLike[str]) -> Gear:
+    """Read a gear file.
+
+    Parameters
+    ----------
+    path
+        TOML file: optional ``preset`` (default ``"thota2009"``), optional ``name`` and an
+        optional ``[gear]`` table overriding any gear parameters (numbers in SI or strings with
+        units).
+
+    Returns
+    -------
+    Gear
+        The preset with the overrides applied.  Its name is ``name`` if given, else the
+        preset's name when nothing is overridden, else the file's stem.
+
+    Raises
+    ------
+    InputError
+        For a missing or unreadable file, invalid TOML (message with line and column), unknown
+        keys (message lists the allowed ones) or bad values.
+    """
+    source = os.fspath(path)
+    try:
+        with open(source, "rb") as handle:
+            content = tomllib.load(handle)
+    except FileNotFoundError:
+        raise InputError("gear file", source, "no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError("gear file", source, f"invalid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise InputError("gear file", source, "not UTF-8 text") from None
+    except OSError as exc:
+        raise InputError("gear file", source, f"cannot read: {exc.strerror or exc}") from None
+
+    draft = _Draft(source=source)
+    for key, value in content.items():
+        handler = _SECTIONS.get(key)
+        if handler is None:
+            raise draft.error(key, value, f"unknown top-level key; allowed: {_allowed_keys()}")
+        handler(draft, value)
+
+    base = preset(draft.preset)
+    if draft.name is not None:
+        name = draft.name
+    elif draft.overrides:
+        name = Path(source).stem
+    else:
+        name = base.name
+    try:
+        return base.replace(name=name, **draft.overrides)
+    except InputError as err:
+        raise draft.error(f"[gear] {err.parameter}", err.value, err.allowed) from None
+
+
+def _toml_string(text: str) -> str:
+    out = []
+    for ch in text:
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif (ord(ch) < 0x20 and ch != "\t") or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
+def _toml_float(value: float) -> str:
+    if not math.isfinite(value):  # a Gear never holds these; guard the file format anyway
+        raise InputError("gear", value, "must be finite to be written")
+    return repr(float(value))
+
+
+def _new_file_mode(target: str) -> int:
+    """Permissions for the written file: those of the file replaced, else 0o666 minus umask."""
+    try:
+        return os.stat(target).st_mode & 0o777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
+def dump_gear(gear: Gear, path: str | PathLike[str]) -> None:
+    """Write a gear file that :func:`load_gear` reads back to an equal gear.
+
+    All parameters are written as numbers in SI, each with a comment giving its unit.  The
+    file is written to a temporary file in the same directory and then moved into place, so
+    readers never see a partial file.
+
+    Parameters
+    ----------
+    gear
+        The gear to write.
+    path
+        Destination file (replaced if it exists).
+
+    Raises
+    ------
+    InputError
+        If the file cannot be written.
+    """
+    width = max(len(k) for k in PARAM_SPECS)
+    lines = ["# shimmylab gear file; numbers are in SI units", f"name = {_toml_string(gear.name)}",
+             "", "[gear]"]
+    for key, spec in PARAM_SPECS.items():
+        number = _toml_float(getattr(gear, key))
+        lines.append(f"{key:<{width}} = {number:<12}  # {pretty_unit(spec.unit)}, "
+                     f"{spec.description}")
+    text = "\n".join(lines) + "\n"
+
+    target = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(target))
+    tmp_name = None
+    try:
+        with tempfile.NamedTemporaryFile(
+            "w", encoding="utf-8", dir=directory, prefix=".gear-", suffix=".toml.tmp",
+            delete=False,
+        ) as tmp:
+            tmp_name = tmp.name
+            tmp.write(text)
+            tmp.flush()
+            os.fsync(tmp.fileno())
+        os.chmod(tmp_name, _new_file_mode(target))
+        os.replace(tmp_name, target)
+        tmp_name = None
+    except OSError as exc:
+        raise InputError("gear file", target, f"cannot write: {exc.strerror or exc}") from None
+    except UnicodeEncodeError:
+        raise InputError("name", gear.name, "cannot be written as UTF-8") from None
+    finally:
+        if tmp_name is not None:
+            try:
+                os.unlink(tmp_name)
+            except OSError:
+                pass

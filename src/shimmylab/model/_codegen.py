@@ -1,0 +1,219 @@
+"""Generate numerical code from a model's symbolic equations.
+
+From the expressions of :meth:`Model.equations` sympy derives
+
+=========  ===============================  =========================
+function   meaning                          shape (after batch dims)
+=========  ===============================  =========================
+``rhs``    f(x, p)                          (n,)
+``jac``    ∂f_i/∂x_j                        (n, n)
+``jac_p``  ∂f_i/∂p_k                        (n, m)
+``d2``     ∂²f_i/∂x_j∂x_k                   (n, n, n)
+``d3``     ∂³f_i/∂x_j∂x_k∂x_l               (n, n, n, n)
+``jac_xp`` ∂²f_i/∂x_j∂p_k                   (n, n, m)
+=========  ===============================  =========================
+
+and prints each twice: as numpy code that broadcasts over leading dimensions of ``x`` (…, n)
+and ``p`` (…, m), and as scalar numba kernels ``<name>_k(t, x, p, out)`` writing into ``out``
+(for the integrator and for Newton solves).  Common subexpressions are shared within each
+function.  The module is written to the cache folder once per version of the model's source.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from functools import cache
+from types import ModuleType
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from shimmylab._cache import load_keyed
+
+if TYPE_CHECKING:
+    import sympy as sp
+
+    from shimmylab.model.base import Model
+
+FUNCTIONS = ("rhs", "jac", "jac_p", "d2", "d3", "jac_xp")
+_GENERATOR_VERSION = "1"
+
+
+@dataclass(frozen=True)
+class CompiledModel:
+    """Numerical functions generated for a model.
+
+    The numpy functions broadcast: ``x`` has shape ``(..., n)`` and ``p`` shape ``(..., m)``;
+    the result has the broadcast batch shape followed by the shapes in the module docstring.
+    ``kernels`` holds the scalar numba kernels (``rhs_k``, ``jac_k``, ...) and
+    ``kernel_module`` the name of the generated module, for compiled integrators.
+    """
+
+    model: Model
+    module: ModuleType
+
+    @property
+    def kernel_module(self) -> str:
+        return self.module.__name__
+
+    def rhs(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """f(x, p), shape (..., n)."""
+        return self.module.rhs(x, p)
+
+    def jac(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """∂f/∂x, shape (..., n, n)."""
+        return self.module.jac(x, p)
+
+    def jac_p(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """∂f/∂p, shape (..., n, m), columns in the order of ``model.parameters``."""
+        return self.module.jac_p(x, p)
+
+    def d2(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """∂²f/∂x², shape (..., n, n, n), symmetric in the last two axes."""
+        return self.module.d2(x, p)
+
+    def d3(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """∂³f/∂x³, shape (..., n, n, n, n), symmetric in the last three axes."""
+        return self.module.d3(x, p)
+
+    def jac_xp(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """∂²f/∂x∂p, shape (..., n, n, m)."""
+        return self.module.jac_xp(x, p)
+
+    def outputs(self, x: np.ndarray, p: np.ndarray) -> dict[str, np.ndarray]:
+        """Derived outputs by name, each of the broadcast batch shape."""
+        values = self.module.outputs(x, p)
+        return {q.name: values[..., i] for i, q in enumerate(self.model.outputs)}
+
+
+def model_key(model: Model) -> str:
+    """Hash of everything the generated code depends on (sources, versions)."""
+    from importlib.metadata import version
+
+    h = hashlib.sha256()
+    h.update(f"{_GENERATOR_VERSION}|{type(model).__qualname__}|{version('sympy')}".encode())
+    for path in model.source_files():
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+@cache
+def _compile_cached(cls: type) -> CompiledModel:
+    model = cls()
+    module = load_keyed(f"model_{model.name}", model_key(model), lambda: generate_source(model))
+    return CompiledModel(model, module)
+
+
+def compile_model(model: Model) -> CompiledModel:
+    """Generated functions of ``model`` (memoised per model class)."""
+    return _compile_cached(type(model))
+
+
+# --------------------------------------------------------------------------- generation
+def _symbols(model: Model) -> tuple[list[sp.Symbol], dict[str, sp.Symbol]]:
+    import sympy as sp
+
+    x = [sp.Symbol(f"x_{s.name}", real=True) for s in model.states]
+    p = {name: sp.Symbol(f"p_{name}", real=True) for name in model.parameters}
+    return x, p
+
+
+def derivatives(model: Model) -> dict[str, sp.Array]:
+    """The symbolic arrays of every generated function, plus ``outputs``."""
+    import sympy as sp
+
+    x, p = _symbols(model)
+    pv = [p[k] for k in model.parameters]
+    f = sp.Array(model.equations(x, p))
+    fx = sp.derive_by_array(f, x).transpose()  # (n, n): [i, j] = ∂f_i/∂x_j
+    fp = sp.derive_by_array(f, pv).transpose()
+    n = len(x)
+    d2 = sp.Array([[[sp.diff(f[i], x[j], x[k]) for k in range(n)] for j in range(n)]
+                   for i in range(n)])
+    d3 = sp.Array([[[[sp.diff(d2[i, j, k], x[m]) for m in range(n)] for k in range(n)]
+                    for j in range(n)] for i in range(n)])
+    fxp = sp.Array([[[sp.diff(fx[i, j], q) for q in pv] for j in range(n)] for i in range(n)])
+    out_exprs = model.output_expressions(x, p)
+    outputs = sp.Array([out_exprs[q.name] for q in model.outputs])
+    return {"rhs": f, "jac": fx, "jac_p": fp, "d2": d2, "d3": d3, "jac_xp": fxp,
+            "outputs": outputs}
+
+
+def _printers() -> tuple[object, object]:
+    from sympy.printing.numpy import NumPyPrinter
+    from sympy.printing.pycode import PythonCodePrinter
+
+    class _Numpy(NumPyPrinter):
+        def _print_Piecewise(self, expr: sp.Piecewise) -> str:
+            *pieces, (last, _) = expr.args
+            text = self._print(last)
+            for value, cond in reversed(pieces):
+                text = (f"numpy.where({self._print(cond)}, {self._print(value)}, {text})")
+            return text
+
+    return _Numpy(), PythonCodePrinter()
+
+
+def _body(model: Model, exprs: sp.Array, printer: object, batch: bool) -> tuple[list[str], list]:
+    import sympy as sp
+
+    x, p = _symbols(model)
+    flat = list(exprs.reshape(len(exprs)) if exprs.rank() > 1 else exprs)
+    nonzero = [(i, e) for i, e in enumerate(flat) if e != 0]
+    repl, reduced = sp.cse([e for _, e in nonzero], symbols=sp.numbered_symbols("c"),
+                           optimizations="basic")
+    used = set().union(*(e.free_symbols for e in flat)) if flat else set()
+    for _, r in repl:
+        used |= r.free_symbols
+    lines = []
+    ix = "..., " if batch else ""
+    for i, s in enumerate(x):
+        if s in used:
+            lines.append(f"{s} = x[{ix}{i}]")
+    for k, name in enumerate(model.parameters):
+        if p[name] in used:
+            lines.append(f"{p[name]} = p[{ix}{k}]")
+    for sym, r in repl:
+        lines.append(f"{sym} = {printer.doprint(r)}")  # type: ignore[attr-defined]
+    entries = [(idx, printer.doprint(r)) for (idx, _), r in zip(nonzero, reduced, strict=True)]  # type: ignore[attr-defined]
+    return lines, entries
+
+
+def _unravel(i: int, shape: tuple[int, ...]) -> str:
+    return ", ".join(str(k) for k in np.unravel_index(i, shape))
+
+
+def generate_source(model: Model) -> str:
+    """Python source of the generated module for ``model``."""
+    arrays = derivatives(model)
+    np_printer, py_printer = _printers()
+    out = [
+        f'"""Generated by shimmylab from model {model.name!r}; do not edit."""',
+        "import math",
+        "import numpy",
+        "from numba import njit",
+        "",
+    ]
+    for name, arr in arrays.items():
+        shape = tuple(arr.shape)
+        # numpy, broadcasting
+        lines, entries = _body(model, arr, np_printer, batch=True)
+        out.append(f"def {name}(x, p):")
+        out.append("    x = numpy.asarray(x, dtype=float)")
+        out.append("    p = numpy.asarray(p, dtype=float)")
+        out.append("    batch = numpy.broadcast_shapes(x.shape[:-1], p.shape[:-1])")
+        out += [f"    {line}" for line in lines]
+        out.append(f"    out = numpy.zeros(batch + {shape!r})")
+        out += [f"    out[..., {_unravel(i, shape)}] = {e}" for i, e in entries]
+        out += ["    return out", ""]
+        # scalar numba kernel
+        lines, entries = _body(model, arr, py_printer, batch=False)
+        out.append("@njit(cache=True)")
+        out.append(f"def {name}_k(t, x, p, out):")
+        if len(entries) < int(np.prod(shape)):
+            out.append("    out[...] = 0.0")
+        out += [f"    {line}" for line in lines]
+        out += [f"    out[{_unravel(i, shape)}] = {e}" for i, e in entries]
+        out += ["", ""]
+    return "\n".join(out) + "\n"

@@ -1,0 +1,206 @@
+"""The model interface.
+
+A model is a first-order vector field ``dx/dt = f(x, p)`` written once in symbolic form
+(sympy); everything numerical — the vectorised right-hand side, its exact Jacobians with
+respect to the state and the parameters, the second and third state derivatives for normal
+forms, and compiled scalar kernels for the integrator — is generated from it by
+:mod:`shimmylab.model._codegen`.  A new model is therefore one new file: a subclass of
+:class:`Model` that declares its states, parameters and outputs and writes its equations.
+No numerical code has to change.
+
+Why symbolic generation rather than automatic differentiation: the models are small (a few
+states) and fixed, so a computer-algebra system gives closed-form derivatives of any order,
+simplified and with common subexpressions shared, that compile to straight-line code with no
+run-time overhead; the same expressions print as broadcasting numpy code (for grids of
+parameter points) and as scalar numba code (for the integrator and Newton solves).  The
+generated source is cached on disk, keyed by a hash of the model's source files, so sympy only
+runs when a model changes.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import sympy as sp
+
+    from shimmylab.model._codegen import CompiledModel
+    from shimmylab.model.params import Gear
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A named state or output of a model.
+
+    Attributes
+    ----------
+    name
+        Identifier (ASCII), e.g. ``"psi_dot"``.
+    symbol
+        Symbol for plots and tables, e.g. ``"ψ̇"``.
+    unit
+        SI unit, e.g. ``"rad/s"``.
+    description
+        One line.
+    group
+        For states: the mode the coordinate belongs to (``"torsional"``, ``"lateral"``,
+        ``"tyre"``); used to name eigenmodes and classify motion.
+    """
+
+    name: str
+    symbol: str
+    unit: str
+    description: str
+    group: str = ""
+
+
+class Model(ABC):
+    """Base class of all models: declare states, parameters, outputs; write the equations.
+
+    Subclasses set the class attributes and implement :meth:`equations` and
+    :meth:`output_expressions` in sympy.  Parameters are identified by name; the parameter
+    vector ``p`` holds them in the order of :attr:`parameters`, which must contain the
+    operating parameters ``"V"`` (m/s) and ``"Fz"`` (N) and gear fields of
+    :class:`shimmylab.model.params.Gear`.
+    """
+
+    name: ClassVar[str]
+    description: ClassVar[str]
+    states: ClassVar[tuple[Quantity, ...]]
+    parameters: ClassVar[tuple[str, ...]]
+    outputs: ClassVar[tuple[Quantity, ...]]
+
+    @abstractmethod
+    def equations(self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]) -> list[sp.Expr]:
+        """The vector field f(x, p) in sympy, one expression per state."""
+
+    @abstractmethod
+    def output_expressions(
+        self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]
+    ) -> dict[str, sp.Expr]:
+        """Derived outputs (keys as in :attr:`outputs`) as sympy expressions of x and p."""
+
+    @abstractmethod
+    def energy_weights(self, p: np.ndarray) -> np.ndarray:
+        """Per-state weights w (shape ``p.shape[:-1] + (n,)``) such that ``sum w |v|^2`` over
+        a group's states measures how much of an eigenvector ``v`` lives in that group."""
+
+    # ----------------------------------------------------------------- derived facts
+    @property
+    def n_states(self) -> int:
+        return len(self.states)
+
+    @property
+    def n_params(self) -> int:
+        return len(self.parameters)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.states)
+
+    @property
+    def groups(self) -> dict[str, tuple[int, ...]]:
+        """Mode group → indices of its states, in state order."""
+        out: dict[str, list[int]] = {}
+        for i, s in enumerate(self.states):
+            out.setdefault(s.group, []).append(i)
+        return {k: tuple(v) for k, v in out.items()}
+
+    @property
+    def oscillatory_groups(self) -> tuple[str, ...]:
+        """Groups with a position and a velocity (second-order coordinates)."""
+        return tuple(g for g, idx in self.groups.items() if len(idx) >= 2)
+
+    def index(self, name: str) -> int:
+        """Index of a state by name."""
+        return self.state_names.index(name)
+
+    def param_index(self, name: str) -> int:
+        """Index of a parameter in the parameter vector."""
+        return self.parameters.index(name)
+
+    def source_files(self) -> list[Path]:
+        """Files whose content determines the generated code (hashed for the cache key)."""
+        import sys
+
+        here = Path(__file__).parent
+        files = sorted(here.glob("*.py"))
+        own = Path(sys.modules[type(self).__module__].__file__ or "")
+        if own not in files:
+            files.append(own)
+        return files
+
+    # ----------------------------------------------------------------- numerics
+    def compiled(self) -> CompiledModel:
+        """The generated numerical functions of this model (built once, cached on disk)."""
+        from shimmylab.model._codegen import compile_model
+
+        return compile_model(self)
+
+    def param_vector(
+        self,
+        gear: Gear,
+        V: float | np.ndarray,
+        Fz: float | np.ndarray,
+        **overrides: float | np.ndarray,
+    ) -> np.ndarray:
+        """The parameter vector(s) for a gear at operating point(s).
+
+        Parameters
+        ----------
+        gear
+            Gear parameters (SI).
+        V
+            Forward velocity, m/s; scalar or array.
+        Fz
+            Vertical force, N; scalar or array (broadcast against ``V``).
+        overrides
+            Any other parameter by name (SI), scalar or array, e.g. ``phi=np.linspace(...)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``broadcast(V, Fz, *overrides).shape + (n_params,)``.
+        """
+        values: dict[str, float | np.ndarray] = dict(gear.as_dict())
+        values.update(V=V, Fz=Fz)
+        unknown = set(overrides) - set(self.parameters)
+        if unknown:
+            from shimmylab.errors import InputError
+
+            name = sorted(unknown)[0]
+            raise InputError(name, overrides[name], f"not a parameter of model {self.name!r}; "
+                             f"allowed: {', '.join(self.parameters)}")
+        values.update(overrides)
+        columns = [np.asarray(values[n], dtype=float) for n in self.parameters]
+        shape = np.broadcast_shapes(*(c.shape for c in columns))
+        return np.stack([np.broadcast_to(c, shape) for c in columns], axis=-1)
+
+    def participation(self, vectors: np.ndarray, p: np.ndarray) -> dict[str, np.ndarray]:
+        """Share of each oscillatory group in eigenvectors.
+
+        Parameters
+        ----------
+        vectors
+            Eigenvectors as columns, shape ``(..., n, k)`` (complex).
+        p
+            Parameter vectors, shape ``(..., n_params)``.
+
+        Returns
+        -------
+        dict
+            Group → fractions of shape ``(..., k)`` summing to one over the groups.
+        """
+        w = self.energy_weights(p)[..., :, None]
+        e = w * np.abs(vectors) ** 2
+        shares = {g: e[..., list(idx), :].sum(axis=-2) for g, idx in self.groups.items()
+                  if g in self.oscillatory_groups}
+        total = sum(shares.values())
+        total = np.where(total > 0, total, 1.0)
+        return {g: s / total for g, s in shares.items()}

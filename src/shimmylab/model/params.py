@@ -1,0 +1,464 @@
+"""Validated gear parameters, operating points and presets.
+
+A :class:`Gear` holds the 16 parameters of the nose landing gear of Thota, Krauskopf &
+Lowenberg (2009), all in SI units.  Every value may be given as a number (SI) or as a string
+with a unit (``"9 deg"``, ``"3.8e5 N m/rad"``); it is checked for finiteness and for its
+bounds, listed in :data:`PARAM_SPECS`.  The operating point — forward velocity V and vertical
+force Fz — is not part of the gear; its rules are in :data:`OPERATING_SPECS`.  Every rejection
+raises :class:`shimmylab.errors.InputError` with a one-line message.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from shimmylab.errors import InputError
+from shimmylab.units import (
+    DisplayValue,
+    format_number,
+    format_quantity,
+    parse_quantity,
+    pretty_unit,
+)
+
+__all__ = [
+    "OPERATING_SPECS",
+    "PARAM_SPECS",
+    "PRESETS",
+    "Gear",
+    "ParamSpec",
+    "check_forces",
+    "check_operating_point",
+    "check_speeds",
+    "preset",
+]
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """Specification of one scalar parameter: meaning, SI unit and allowed range.
+
+    Attributes
+    ----------
+    name
+        Identifier, e.g. ``"k_psi"``.
+    symbol
+        Symbol as printed in the paper, e.g. ``"kψ"``.
+    description
+        One line, e.g. ``"torsional stiffness of strut"``.
+    unit
+        SI unit in pint syntax, e.g. ``"N*m/rad"``; values are stored in it.
+    display_unit
+        Unit shown to humans (e.g. ``"kN"``, ``"deg"``); ``None`` shows ``unit``.
+    lower, upper
+        Bounds in ``unit``; ``-inf``/``inf`` for none.
+    lower_inclusive, upper_inclusive
+        Whether the bound itself is allowed.
+    reason
+        Physical reason for the bounds, appended to rejection messages; empty if none.
+    """
+
+    name: str
+    symbol: str
+    description: str
+    unit: str
+    display_unit: str | None = None
+    lower: float = -math.inf
+    lower_inclusive: bool = True
+    upper: float = math.inf
+    upper_inclusive: bool = True
+    reason: str = ""
+
+    @property
+    def shown_unit(self) -> str:
+        """The unit values are shown in (``display_unit`` or else ``unit``)."""
+        return self.display_unit or self.unit
+
+    def format(self, value_si: float, digits: int = 4) -> str:
+        """A value (in ``unit``) in the display unit, e.g. ``"150 kN"``."""
+        return format_quantity(value_si, self.unit, display_unit=self.shown_unit, digits=digits)
+
+    def describe(self, value_si: float) -> str:
+        """A value in SI and, if different, in the display unit: ``"0.9 rad (51.57 deg)"``."""
+        label = pretty_unit(self.unit)
+        text = format_number(value_si, 6) + (f" {label}" if label else "")
+        if self.shown_unit != self.unit:
+            text += f" ({self.format(value_si)})"
+        return text
+
+    def allowed(self) -> str:
+        """The allowed range as text, e.g. ``"must be in [0 deg, 45 deg)"``."""
+        has_lower, has_upper = math.isfinite(self.lower), math.isfinite(self.upper)
+        if has_lower and has_upper:
+            left = "[" if self.lower_inclusive else "("
+            right = "]" if self.upper_inclusive else ")"
+            text = f"must be in {left}{self.format(self.lower)}, {self.format(self.upper)}{right}"
+        elif has_lower:
+            text = f"must be {'>=' if self.lower_inclusive else '>'} {self.format(self.lower)}"
+        elif has_upper:
+            text = f"must be {'<=' if self.upper_inclusive else '<'} {self.format(self.upper)}"
+        else:
+            text = "must be finite"
+        return f"{text} ({self.reason})" if self.reason else text
+
+    def _in_bounds(self, values: Any) -> Any:
+        ok = np.isfinite(values)
+        if math.isfinite(self.lower):
+            ok &= (values >= self.lower) if self.lower_inclusive else (values > self.lower)
+        if math.isfinite(self.upper):
+            ok &= (values <= self.upper) if self.upper_inclusive else (values < self.upper)
+        return ok
+
+    def check(self, value: Any) -> float:
+        """Parse and validate one value.
+
+        Parameters
+        ----------
+        value
+            Number in ``unit`` or string with a unit.
+
+        Returns
+        -------
+        float
+            The value in ``unit``.
+
+        Raises
+        ------
+        InputError
+            If the value cannot be read, is not finite, or is out of bounds.
+        """
+        number = parse_quantity(value, self.unit, self.name)
+        if not self._in_bounds(number):
+            raise InputError(self.name, DisplayValue(self.describe(number)), self.allowed())
+        return number + 0.0  # turns -0.0 into 0.0
+
+    def check_array(self, values: Any) -> np.ndarray:
+        """Parse and validate an array of values (numbers in ``unit`` or strings with units).
+
+        Parameters
+        ----------
+        values
+            Array-like of any shape.
+
+        Returns
+        -------
+        numpy.ndarray
+            New float array in ``unit``, same shape.
+
+        Raises
+        ------
+        InputError
+            Naming the first bad element, e.g. ``V[3] = 0 m/s: must be > 0 m/s (...)``.
+        """
+        try:
+            raw = np.asarray(values)
+        except (TypeError, ValueError):
+            shown = DisplayValue(f"<{type(values).__name__}>")
+            raise InputError(self.name, shown, "expected an array of numbers") from None
+        if raw.dtype.kind in "iuf":
+            out = raw.astype(float)
+        elif raw.dtype.kind in "USO":
+            out = np.empty(raw.shape)
+            for index in np.ndindex(raw.shape):
+                item = raw[index]
+                item = str(item) if isinstance(item, np.str_) else item
+                try:
+                    out[index] = parse_quantity(item, self.unit, self.name)
+                except InputError as err:
+                    raise InputError(_label(self.name, index), err.value, err.allowed) from None
+        else:
+            shown = DisplayValue(f"<array of {raw.dtype}>")
+            raise InputError(self.name, shown, f"expected numbers in {pretty_unit(self.unit)}")
+        ok = self._in_bounds(out)
+        if not ok.all():
+            index = tuple(int(i) for i in np.argwhere(~ok)[0])
+            bad = float(out[index])
+            allowed = self.allowed() if math.isfinite(bad) else "must be finite"
+            raise InputError(_label(self.name, index), DisplayValue(self.describe(bad)), allowed)
+        return out + 0.0
+
+
+def _label(name: str, index: tuple[int, ...]) -> str:
+    return f"{name}[{', '.join(str(i) for i in index)}]"
+
+
+_DEG = math.pi / 180.0
+_DAMPING = "negative damping would feed energy into the motion"
+_INERTIA = "the equation of motion is divided by the moment of inertia"
+
+PARAM_SPECS: Mapping[str, ParamSpec] = MappingProxyType({
+    s.name: s
+    for s in (
+        ParamSpec("e", "e", "caster length", "m", lower=0.0),
+        ParamSpec("lg", "lg", "gear height", "m", lower=0.0, lower_inclusive=False),
+        ParamSpec("k_psi", "kψ", "torsional stiffness of strut", "N*m/rad",
+                  lower=0.0, lower_inclusive=False),
+        ParamSpec("c_psi", "cψ", "torsional damping of strut", "N*m*s/rad",
+                  lower=0.0, reason=_DAMPING),
+        ParamSpec("Iz", "Iz", "moment of inertia of strut about Z", "kg*m**2",
+                  lower=0.0, lower_inclusive=False, reason=_INERTIA),
+        ParamSpec("k_delta", "kδ", "lateral bending stiffness of strut", "N*m/rad",
+                  lower=0.0, lower_inclusive=False),
+        ParamSpec("c_delta", "cδ", "lateral bending damping of strut", "N*m*s/rad",
+                  lower=0.0, reason=_DAMPING),
+        ParamSpec("Ix", "Ix", "moment of inertia of strut about X", "kg*m**2",
+                  lower=0.0, lower_inclusive=False, reason=_INERTIA),
+        ParamSpec("phi", "φ", "rake angle", "rad", display_unit="deg",
+                  lower=0.0, upper=45.0 * _DEG, upper_inclusive=False),
+        ParamSpec("R", "R", "radius of nose wheel", "m", lower=0.0, lower_inclusive=False),
+        ParamSpec("h", "h", "contact patch length", "m", lower=0.0),
+        ParamSpec("c_lambda", "cλ", "damping coefficient of elastic tyre", "N*m**2/rad",
+                  lower=0.0, reason=_DAMPING),
+        ParamSpec("k_alpha", "kα", "self-aligning coefficient of tyre", "m/rad", lower=0.0),
+        ParamSpec("k_lambda", "kλ", "restoring coefficient of tyre", "1/rad", lower=0.0),
+        ParamSpec("L", "L", "relaxation length", "m", lower=0.0, lower_inclusive=False,
+                  reason="the slip angle α = atan(λ/L) and the tyre lag V/L divide by L"),
+        ParamSpec("alpha_m", "αm", "self-aligning moment limit", "rad", display_unit="deg",
+                  lower=0.0, lower_inclusive=False, upper=90.0 * _DEG, upper_inclusive=False,
+                  reason="M_Kα contains sin(α π/αm), and the slip angle α = atan(λ/L) "
+                         "never reaches 90 deg"),
+    )
+})
+"""Gear parameters in field order: name -> :class:`ParamSpec`."""
+
+OPERATING_SPECS: Mapping[str, ParamSpec] = MappingProxyType({
+    "V": ParamSpec("V", "V", "forward velocity", "m/s", lower=0.0, lower_inclusive=False,
+                   reason="the tyre damping moment M_Dλ = cλ ψ̇ cos φ / V is proportional "
+                          "to 1/V"),
+    "Fz": ParamSpec("Fz", "Fz", "vertical force on the gear", "N", display_unit="kN",
+                    lower=0.0, reason="the ground can only push on the tyre"),
+})
+"""Operating parameters: name -> :class:`ParamSpec`."""
+
+_GEAR_KEYS = ("name", *PARAM_SPECS)
+
+
+def _checked_gear_data(data: Any) -> dict[str, Any]:
+    """Validate constructor input of :class:`Gear`; returns name and SI floats."""
+    if isinstance(data, Gear):
+        return {"name": data.name, **data.as_dict()}
+    if not isinstance(data, Mapping):
+        shown = DisplayValue(f"<{type(data).__name__}>")
+        raise InputError("gear", shown, "expected a mapping of gear parameters")
+    for key in data:
+        if key not in _GEAR_KEYS:
+            allowed = ", ".join(_GEAR_KEYS)
+            raise InputError(str(key), data[key], f"unknown gear parameter; allowed: {allowed}")
+    missing = [n for n in PARAM_SPECS if n not in data]
+    if missing:
+        spec = PARAM_SPECS[missing[0]]
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise InputError(
+            spec.name, DisplayValue("(missing)"),
+            f"required: {spec.description} in {pretty_unit(spec.unit)}{more}; "
+            "or start from a preset, e.g. preset('thota2009').replace(...)",
+        )
+    name = data.get("name", "custom")
+    if not isinstance(name, str):
+        raise InputError("name", name, "must be a string")
+    out: dict[str, Any] = {"name": str(name)}
+    for key, spec in PARAM_SPECS.items():
+        out[key] = spec.check(data[key])
+    return out
+
+
+def _unwrapped(exc: ValidationError) -> InputError:
+    for error in exc.errors():
+        inner = (error.get("ctx") or {}).get("error")
+        if isinstance(inner, InputError):
+            return inner
+    first = exc.errors()[0] if exc.errors() else {}
+    where = ".".join(str(p) for p in first.get("loc", ())) or "gear"
+    return InputError(where, first.get("input"), str(first.get("msg", "invalid value")))
+
+
+class Gear(BaseModel):
+    """Parameters of one nose landing gear, all SI; immutable and always valid.
+
+    Construct with keyword arguments, each a number in SI or a string with a unit, e.g.
+    ``Gear(e="12 cm", phi="9 deg", ...)`` or ``Gear.from_values(...)``; all 16 parameters are
+    required (start from a preset with :func:`preset` and :meth:`replace` to change a few).
+    Bad values raise :class:`~shimmylab.errors.InputError`.  The fields are listed in
+    :data:`PARAM_SPECS`, together with their units and bounds.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+
+    name: str = Field("custom", description="label of the gear (not a parameter)")
+    e: float = Field(description="caster length, m")
+    lg: float = Field(description="gear height, m")
+    k_psi: float = Field(description="torsional stiffness of strut, N m/rad")
+    c_psi: float = Field(description="torsional damping of strut, N m s/rad")
+    Iz: float = Field(description="moment of inertia of strut about Z, kg m²")
+    k_delta: float = Field(description="lateral bending stiffness of strut, N m/rad")
+    c_delta: float = Field(description="lateral bending damping of strut, N m s/rad")
+    Ix: float = Field(description="moment of inertia of strut about X, kg m²")
+    phi: float = Field(description="rake angle, rad")
+    R: float = Field(description="radius of nose wheel, m")
+    h: float = Field(description="contact patch length, m")
+    c_lambda: float = Field(description="damping coefficient of elastic tyre, N m²/rad")
+    k_alpha: float = Field(description="self-aligning coefficient of tyre, m/rad")
+    k_lambda: float = Field(description="restoring coefficient of tyre, 1/rad")
+    L: float = Field(description="relaxation length, m")
+    alpha_m: float = Field(description="self-aligning moment limit, rad")
+
+    def __init__(self, /, **data: Any) -> None:
+        # Validate before pydantic sees the data, so that InputError reaches the caller as is.
+        super().__init__(**_checked_gear_data(data))
+
+    @model_validator(mode="before")
+    @classmethod
+    def _validate_input(cls, data: Any) -> Any:
+        # Covers model_validate() and friends, which bypass __init__.
+        return _checked_gear_data(data)
+
+    @classmethod
+    def model_validate(cls, obj: Any, **kwargs: Any) -> Gear:  # type: ignore[override]
+        """As pydantic's, but bad input raises InputError instead of ValidationError."""
+        try:
+            return super().model_validate(obj, **kwargs)
+        except ValidationError as exc:
+            raise _unwrapped(exc) from None
+
+    @classmethod
+    def model_validate_json(cls, json_data: Any, **kwargs: Any) -> Gear:  # type: ignore[override]
+        """As pydantic's, but bad input raises InputError instead of ValidationError."""
+        try:
+            return super().model_validate_json(json_data, **kwargs)
+        except ValidationError as exc:
+            raise _unwrapped(exc) from None
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any] | None = None, /, **kw: Any) -> Gear:
+        """Build a gear from a mapping and/or keywords (keywords win).
+
+        Parameters
+        ----------
+        values
+            Parameter name -> number (SI) or string with a unit; may include ``name``.
+        **kw
+            More parameters, same form.
+
+        Returns
+        -------
+        Gear
+
+        Raises
+        ------
+        InputError
+            For unknown names, missing parameters or bad values.
+        """
+        return cls(**{**(values or {}), **kw})
+
+    def replace(self, **changes: Any) -> Gear:
+        """A copy with some parameters changed (numbers in SI or strings with units).
+
+        The name is kept unless ``name`` is among the changes.
+
+        Raises
+        ------
+        InputError
+            For unknown names or bad values.
+        """
+        return type(self)(**{"name": self.name, **self.as_dict(), **changes})
+
+    def model_copy(self, *, update: Mapping[str, Any] | None = None, deep: bool = False) -> Gear:
+        """A copy; changes in ``update`` are validated as in :meth:`replace`."""
+        if update:
+            return self.replace(**update)
+        return super().model_copy(deep=deep)
+
+    def as_dict(self) -> dict[str, float]:
+        """The 16 parameters (SI) in field order, without the name."""
+        return {key: getattr(self, key) for key in PARAM_SPECS}
+
+    def __setattr__(self, key: str, value: Any) -> None:
+        raise AttributeError(f"Gear is immutable; use gear.replace({key}=...) for a changed copy")
+
+    def __delattr__(self, key: str) -> None:
+        raise AttributeError("Gear is immutable")
+
+
+PRESETS: dict[str, Gear] = {
+    # Table 1 of Thota, Krauskopf & Lowenberg (2009), exactly as printed.  The angles are the
+    # printed roundings 0.1571 rad and 0.1745 rad, not exactly 9 deg and 10 deg.
+    "thota2009": Gear(
+        name="thota2009",
+        e=0.12,
+        lg=2.5,
+        k_psi=3.8e5,
+        c_psi=300.0,
+        Iz=100.0,
+        k_delta=6.1e6,
+        c_delta=300.0,
+        Ix=600.0,
+        phi=0.1571,
+        R=0.362,
+        h=0.1,
+        c_lambda=570.0,
+        k_alpha=1.0,
+        k_lambda=0.002,
+        L=0.3,
+        alpha_m=0.1745,
+    ),
+}
+"""Named gears: name -> :class:`Gear`."""
+
+
+def preset(name: str) -> Gear:
+    """The preset gear of that name (see :data:`PRESETS`).
+
+    Raises
+    ------
+    InputError
+        If there is no such preset; the message lists the available ones.
+    """
+    if not isinstance(name, str) or name not in PRESETS:
+        raise InputError("preset", name, f"unknown preset; available: {', '.join(PRESETS)}")
+    return PRESETS[name]
+
+
+def check_operating_point(V: Any, Fz: Any) -> tuple[float, float]:
+    """Validate one operating point.
+
+    Parameters
+    ----------
+    V
+        Forward velocity, m/s (number) or string with a unit, e.g. ``"90 m/s"``; > 0.
+    Fz
+        Vertical force, N (number) or string with a unit, e.g. ``"150 kN"``; >= 0.
+
+    Returns
+    -------
+    tuple of float
+        ``(V, Fz)`` in m/s and N.
+
+    Raises
+    ------
+    InputError
+        For bad values; V = 0 is refused because the tyre damping moment scales with 1/V.
+    """
+    return OPERATING_SPECS["V"].check(V), OPERATING_SPECS["Fz"].check(Fz)
+
+
+def check_speeds(values: Any) -> np.ndarray:
+    """Validate an array of forward velocities (m/s, or strings with units); all > 0.
+
+    Returns a new float array in m/s; raises InputError naming the first bad element.
+    """
+    return OPERATING_SPECS["V"].check_array(values)
+
+
+def check_forces(values: Any) -> np.ndarray:
+    """Validate an array of vertical forces (N, or strings with units); all >= 0.
+
+    Returns a new float array in N; raises InputError naming the first bad element.
+    """
+    return OPERATING_SPECS["Fz"].check_array(values)

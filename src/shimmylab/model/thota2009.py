@@ -1,0 +1,109 @@
+"""Nose landing gear with torsion and lateral bending coupled through the tyre.
+
+Thota, Krauskopf & Lowenberg, "Interaction of torsion and lateral bending in aircraft nose
+landing gear shimmy", Nonlinear Dynamics 57 (2009) 455-467, eqs. (1)-(15).  State
+x = (ψ, ψ̇, δ, δ̇, λ).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from shimmylab.model.base import Model, Quantity
+
+if TYPE_CHECKING:
+    import sympy as sp
+
+# sympy and the symbolic tyre terms are imported inside the methods: they are needed only
+# when the generated code is (re)built, not when it is loaded from the cache.
+
+
+class Thota2009(Model):
+    """The 5-state torsion + lateral-bending nose-gear model (eqs. 2-4)."""
+
+    name = "thota2009"
+    description = "torsion and lateral bending coupled through a stretched-string tyre"
+    states = (
+        Quantity("psi", "ψ", "rad", "steering (torsion) angle of the strut", "torsional"),
+        Quantity("psi_dot", "ψ̇", "rad/s", "torsional angular velocity", "torsional"),
+        Quantity("delta", "δ", "rad", "lateral bending angle about the X axis", "lateral"),
+        Quantity("delta_dot", "δ̇", "rad/s", "lateral bending angular velocity", "lateral"),
+        Quantity("lam", "λ", "m", "lateral deformation of the tyre at the contact patch", "tyre"),
+    )
+    parameters = ("V", "Fz", "e", "lg", "k_psi", "c_psi", "Iz", "k_delta", "c_delta", "Ix",
+                  "phi", "R", "h", "c_lambda", "k_alpha", "k_lambda", "L", "alpha_m")
+    outputs = (
+        Quantity("delta_star", "δ*", "m", "lateral bending stroke at ground level, lg sin δ"),
+        Quantity("alpha", "α", "rad", "tyre slip angle, atan(λ/L)"),
+        Quantity("theta", "θ", "rad", "swivel angle of the wheel, ψ cos φ"),
+        Quantity("gamma", "γ", "rad", "tilt of the wheel, ψ sin φ (its force is neglected)"),
+        Quantity("F_K_lambda", "F_Kλ", "N", "tyre lateral restoring force (eq. 9)"),
+        Quantity("M_K_alpha", "M_Kα", "N*m", "tyre self-aligning moment (eq. 8)"),
+        Quantity("M_torsion", "M_t", "N*m", "strut torsional moment kψ ψ + cψ ψ̇"),
+        Quantity("M_bending", "M_x", "N*m", "strut lateral bending moment kδ δ + cδ δ̇"),
+    )
+
+    def _terms(self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]) -> dict[str, sp.Expr]:
+        import sympy as sp
+
+        from shimmylab.model import tyre
+
+        psi, psi_dot, delta, delta_dot, lam = x
+        e_eff = tyre.effective_caster(p["e"], p["R"], p["phi"])
+        theta = psi * sp.cos(p["phi"])
+        alpha = tyre.slip_angle(lam, p["L"])
+        return {
+            "e_eff": e_eff,
+            "theta": theta,
+            "alpha": alpha,
+            "M_K_alpha": tyre.aligning_moment(alpha, p["Fz"], p["k_alpha"], p["alpha_m"]),
+            "F_K_lambda": tyre.lateral_force(alpha, p["Fz"], p["k_lambda"]),
+            "M_D_lambda": tyre.damping_moment(psi_dot, p["phi"], p["c_lambda"], p["V"]),
+        }
+
+    def equations(self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]) -> list[sp.Expr]:
+        import sympy as sp
+
+        psi, psi_dot, delta, delta_dot, lam = x
+        t = self._terms(x, p)
+        e_eff, theta, phi, Fz = t["e_eff"], t["theta"], p["phi"], p["Fz"]
+        m_f1 = t["M_K_alpha"] + e_eff * t["F_K_lambda"]  # eq. (7)
+        m_lambda_delta = p["lg"] * t["F_K_lambda"] * sp.cos(theta) * sp.cos(phi)  # eq. (13)
+        psi_ddot = -(p["k_psi"] * psi + p["c_psi"] * psi_dot + m_f1 + t["M_D_lambda"]
+                     - Fz * sp.sin(phi) * e_eff * sp.sin(theta)) / p["Iz"]  # eq. (2)
+        delta_ddot = -(p["k_delta"] * delta + p["c_delta"] * delta_dot + m_lambda_delta
+                       - Fz * e_eff * sp.sin(theta)) / p["Ix"]  # eq. (3)
+        lam_dot = (-p["V"] / p["L"] * lam + p["V"] * sp.sin(theta)
+                   + p["lg"] * delta_dot * sp.cos(delta)
+                   + (e_eff - p["h"]) * sp.cos(theta) * psi_dot * sp.cos(phi))  # eq. (4)
+        return [psi_dot, psi_ddot, delta_dot, delta_ddot, lam_dot]
+
+    def output_expressions(
+        self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]
+    ) -> dict[str, sp.Expr]:
+        import sympy as sp
+
+        psi, psi_dot, delta, delta_dot, lam = x
+        t = self._terms(x, p)
+        return {
+            "delta_star": p["lg"] * sp.sin(delta),
+            "alpha": t["alpha"],
+            "theta": t["theta"],
+            "gamma": psi * sp.sin(p["phi"]),
+            "F_K_lambda": t["F_K_lambda"],
+            "M_K_alpha": t["M_K_alpha"],
+            "M_torsion": p["k_psi"] * psi + p["c_psi"] * psi_dot,
+            "M_bending": p["k_delta"] * delta + p["c_delta"] * delta_dot,
+        }
+
+    def energy_weights(self, p: np.ndarray) -> np.ndarray:
+        """Strain and kinetic energy weights: (kψ, Iz, kδ, Ix, 0) — the tyre state carries
+        no energy of its own, so eigenmodes are named by the strut coordinates only."""
+        p = np.asarray(p, dtype=float)
+        col = self.param_index
+        zero = np.zeros(p.shape[:-1])
+        return np.stack([p[..., col("k_psi")], p[..., col("Iz")], p[..., col("k_delta")],
+                         p[..., col("Ix")], zero], axis=-1)

@@ -1,0 +1,85 @@
+"""Torsion-only nose-gear model: the 3-state model of the paper's ref. [19].
+
+Thota, Krauskopf & Lowenberg, "Shimmy in a nonlinear model of an aircraft nose landing gear
+with non-zero rake angle", Proc. ENOC 2008.  Equations (2) and (14) of Thota et al. (2009)
+with the lateral bending terms removed and the same tyre: state x = (ψ, ψ̇, λ).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from shimmylab.model.base import Model, Quantity
+
+if TYPE_CHECKING:
+    import sympy as sp
+
+# sympy and the symbolic tyre terms are imported inside the methods: they are needed only
+# when the generated code is (re)built, not when it is loaded from the cache.
+
+
+class TorsionOnly(Model):
+    """3-state torsional model (no lateral bending)."""
+
+    name = "torsion_only"
+    description = "torsional mode and stretched-string tyre, no lateral bending"
+    states = (
+        Quantity("psi", "ψ", "rad", "steering (torsion) angle of the strut", "torsional"),
+        Quantity("psi_dot", "ψ̇", "rad/s", "torsional angular velocity", "torsional"),
+        Quantity("lam", "λ", "m", "lateral deformation of the tyre at the contact patch", "tyre"),
+    )
+    parameters = ("V", "Fz", "e", "k_psi", "c_psi", "Iz", "phi", "R", "h", "c_lambda",
+                  "k_alpha", "k_lambda", "L", "alpha_m")
+    outputs = (
+        Quantity("alpha", "α", "rad", "tyre slip angle, atan(λ/L)"),
+        Quantity("theta", "θ", "rad", "swivel angle of the wheel, ψ cos φ"),
+        Quantity("F_K_lambda", "F_Kλ", "N", "tyre lateral restoring force (eq. 9)"),
+        Quantity("M_K_alpha", "M_Kα", "N*m", "tyre self-aligning moment (eq. 8)"),
+        Quantity("M_torsion", "M_t", "N*m", "strut torsional moment kψ ψ + cψ ψ̇"),
+    )
+
+    def equations(self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]) -> list[sp.Expr]:
+        import sympy as sp
+
+        from shimmylab.model import tyre
+
+        psi, psi_dot, lam = x
+        phi, Fz = p["phi"], p["Fz"]
+        e_eff = tyre.effective_caster(p["e"], p["R"], phi)
+        theta = psi * sp.cos(phi)
+        alpha = tyre.slip_angle(lam, p["L"])
+        m_f1 = (tyre.aligning_moment(alpha, Fz, p["k_alpha"], p["alpha_m"])
+                + e_eff * tyre.lateral_force(alpha, Fz, p["k_lambda"]))
+        psi_ddot = -(p["k_psi"] * psi + p["c_psi"] * psi_dot + m_f1
+                     + tyre.damping_moment(psi_dot, phi, p["c_lambda"], p["V"])
+                     - Fz * sp.sin(phi) * e_eff * sp.sin(theta)) / p["Iz"]
+        lam_dot = (-p["V"] / p["L"] * lam + p["V"] * sp.sin(theta)
+                   + (e_eff - p["h"]) * sp.cos(theta) * psi_dot * sp.cos(phi))  # eq. (14)
+        return [psi_dot, psi_ddot, lam_dot]
+
+    def output_expressions(
+        self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]
+    ) -> dict[str, sp.Expr]:
+        import sympy as sp
+
+        from shimmylab.model import tyre
+
+        psi, psi_dot, lam = x
+        alpha = tyre.slip_angle(lam, p["L"])
+        return {
+            "alpha": alpha,
+            "theta": psi * sp.cos(p["phi"]),
+            "F_K_lambda": tyre.lateral_force(alpha, p["Fz"], p["k_lambda"]),
+            "M_K_alpha": tyre.aligning_moment(alpha, p["Fz"], p["k_alpha"], p["alpha_m"]),
+            "M_torsion": p["k_psi"] * psi + p["c_psi"] * psi_dot,
+        }
+
+    def energy_weights(self, p: np.ndarray) -> np.ndarray:
+        """(kψ, Iz, 0): one oscillatory group."""
+        p = np.asarray(p, dtype=float)
+        zero = np.zeros(p.shape[:-1])
+        return np.stack([p[..., self.param_index("k_psi")], p[..., self.param_index("Iz")],
+                         zero], axis=-1)
