@@ -29,6 +29,7 @@ __all__ = [
     "InputError",
     "__version__",
     "get_model",
+    "double_hopf_points",
     "linear_hopf_points",
     "modes",
     "preset",

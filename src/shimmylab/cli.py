@@ -1,0 +1,310 @@
+"""The ``shimmylab`` command line: parse, call the analyses, write results.  No numerics here.
+
+Every command accepts quantities with units ("150 kN", "9 deg"); plain numbers are SI.  Bad
+input is reported in one line naming the parameter, the value and what is allowed, with exit
+code 2.  ``--json`` prints machine-readable results in SI units with unit-suffixed keys.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from shimmylab.errors import InputError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="Aircraft nose-landing-gear shimmy: simulation and linear stability "
+         "(Thota, Krauskopf & Lowenberg 2009 model).",
+)
+
+GearOpt = Annotated[Path | None, typer.Option("--gear", help="Gear TOML file (overrides a "
+                                              "preset); default: Table 1 (thota2009).")]
+ModelOpt = Annotated[str, typer.Option("--model", help="Model: thota2009 (5 states) or "
+                                       "torsion_only (3 states).")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print results as JSON (SI units).")]
+
+
+# --------------------------------------------------------------------------- helpers
+def _gear(path: Path | None) -> Any:
+    from shimmylab.model.params import preset
+
+    if path is None:
+        return preset("thota2009")
+    from shimmylab.io.gearfile import load_gear
+
+    return load_gear(path)
+
+
+def _model(name: str) -> Any:
+    from shimmylab.model import get_model
+
+    return get_model(name)
+
+
+def _quantity(value: str, unit: str, name: str) -> float:
+    from shimmylab.model.params import OPERATING_SPECS
+    from shimmylab.units import parse_quantity
+
+    number = parse_quantity(value, unit, name)
+    spec = OPERATING_SPECS.get(name)
+    return spec.check(number) if spec is not None else number
+
+
+def _grid(text: str, unit: str, name: str, default_num: int) -> Any:
+    import numpy as np
+
+    from shimmylab.model.params import OPERATING_SPECS
+    from shimmylab.units import parse_range
+
+    start, stop, num = parse_range(text, unit, name, default_num=default_num)
+    values = np.linspace(start, stop, num or default_num)
+    spec = OPERATING_SPECS.get(name)
+    if spec is not None:
+        spec.check(start)
+        spec.check(stop)
+    return values
+
+
+def _print_json(data: object) -> None:
+    typer.echo(json.dumps(data, indent=2, default=_json_default))
+
+
+def _json_default(obj: object) -> object:
+    import numpy as np
+
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def _console() -> Any:
+    from rich.console import Console
+
+    return Console()
+
+
+# --------------------------------------------------------------------------- commands
+@app.command()
+def simulate(
+    V: Annotated[str, typer.Option("--V", help="Forward velocity, e.g. 40 or '144 km/h'.")],
+    Fz: Annotated[str, typer.Option("--Fz", help="Vertical force, e.g. 150kN.")],
+    t_end: Annotated[str, typer.Option("--t-end", help="Simulated time (s).")] = "20",
+    x0: Annotated[str, typer.Option("--x0", help="Initial state, e.g. psi=0.01,delta=1e-4 "
+                                    "or psi=0.5deg (others zero).")] = "psi=0.01",
+    rtol: Annotated[float, typer.Option("--rtol", help="Relative tolerance.")] = 1e-8,
+    dt_out: Annotated[str, typer.Option("--dt-out", help="Output interval (s).")] = "1e-3",
+    gear: GearOpt = None,
+    model: ModelOpt = "thota2009",
+    out: Annotated[Path | None, typer.Option("--out", help="Write the time series: .nc "
+                                             "(netCDF) or .csv.")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Write a Fig. 5-style plot "
+                                              "(.png, .svg, .pdf).")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Simulate at fixed V and Fz; print the settled motion (frequency, amplitudes, type)."""
+    from shimmylab.analyses.simulation import simulate as run
+    from shimmylab.units import parse_assignments, parse_quantity
+
+    m = _model(model)
+    values = parse_assignments(x0, "x0")
+    units = {s.name: s.unit for s in m.states}
+    init = {}
+    for name, text in values.items():
+        if name not in units:
+            raise InputError("x0", name, f"a state of {m.name}: {', '.join(units)}")
+        init[name] = parse_quantity(text, units[name], f"x0.{name}")
+    if out is not None and out.suffix.lower() not in (".nc", ".csv"):
+        raise InputError("--out", str(out), "a file name ending in .nc or .csv")
+    traj = run(_quantity(V, "m/s", "V"), _quantity(Fz, "N", "Fz"), gear=_gear(gear), model=m,
+               x0=init, t_end=parse_quantity(t_end, "s", "t_end"), rtol=rtol,
+               dt_out=parse_quantity(dt_out, "s", "dt_out"))
+    summary = traj.summary()
+    if out is not None:
+        traj.save(out)
+    if plot is not None:
+        from shimmylab import plot as plots
+
+        plots.save(plots.time_series(traj), plot)
+    if as_json:
+        _print_json({"V_m_s": traj.V, "Fz_N": traj.Fz, "t_end_s": float(traj.t[-1]),
+                     "model": m.name, "gear": traj.gear.name, "status": traj.status,
+                     "nfev": traj.nfev, **summary.as_dict()})
+        return
+    con = _console()
+    con.print(f"[bold]{m.name}[/] at V = {traj.V:g} m/s, Fz = {traj.Fz / 1e3:g} kN, "
+              f"t = 0…{traj.t[-1]:g} s ({traj.nfev} evaluations): [bold]{summary.motion}[/]")
+    from rich.table import Table
+
+    table = Table("coordinate", "frequency (Hz)", "amplitude")
+    for s in m.states:
+        table.add_row(s.symbol, f"{summary.frequency_Hz[s.name]:.3f}",
+                      f"{summary.amplitude[s.name]:.4g} {s.unit}")
+    if "delta_star" in summary.amplitude:
+        table.add_row("δ*", "", f"{1e3 * summary.amplitude['delta_star']:.3f} mm")
+    con.print(table)
+    for note in summary.notes:
+        con.print(f"note: {note}")
+
+
+def _mode_rows(m: Any, modes: Any) -> list[dict[str, Any]]:
+    rows = []
+    for k, name in enumerate(modes.names):
+        if str(name).endswith("*"):
+            continue
+        lam = complex(modes.eigenvalues[k])
+        rows.append({"mode": str(name), "eigenvalue_real_1_s": lam.real,
+                     "eigenvalue_imag_rad_s": lam.imag,
+                     "frequency_Hz": float(modes.frequency_Hz[k]),
+                     "damping_ratio": float(modes.damping_ratio[k]),
+                     "stable": lam.real < 0,
+                     "participation": {g: float(s[k]) for g, s in
+                                       modes.participation.items()}})
+    return rows
+
+
+@app.command()
+def stability(
+    V: Annotated[str, typer.Option("--V", help="Forward velocity, e.g. 40.")],
+    Fz: Annotated[str, typer.Option("--Fz", help="Vertical force, e.g. 150kN.")],
+    gear: GearOpt = None,
+    model: ModelOpt = "thota2009",
+    as_json: JsonOpt = False,
+) -> None:
+    """Eigenmodes of straight rolling at one operating point (frequency, damping, mode)."""
+    from shimmylab.analyses.stability import modes
+
+    m = _model(model)
+    v, fz = _quantity(V, "m/s", "V"), _quantity(Fz, "N", "Fz")
+    result = modes(m, m.param_vector(_gear(gear), v, fz))
+    rows = _mode_rows(m, result)
+    if as_json:
+        _print_json({"V_m_s": v, "Fz_N": fz, "model": m.name,
+                     "straight_rolling_stable": bool(result.stable), "modes": rows})
+        return
+    from rich.table import Table
+
+    table = Table("mode", "Re λ (1/s)", "Im λ (rad/s)", "frequency (Hz)", "damping ratio",
+                  "share (torsional/lateral)", title=f"straight rolling at V = {v:g} m/s, "
+                  f"Fz = {fz / 1e3:g} kN: {'stable' if result.stable else 'UNSTABLE'}")
+    for r in rows:
+        share = "/".join(f"{s:.2f}" for s in r["participation"].values())
+        table.add_row(r["mode"], f"{r['eigenvalue_real_1_s']:.4f}",
+                      f"{r['eigenvalue_imag_rad_s']:.3f}", f"{r['frequency_Hz']:.3f}",
+                      f"{r['damping_ratio']:.4f}", share)
+    _console().print(table)
+
+
+@app.command("stability-map")
+def stability_map(
+    V: Annotated[str, typer.Option("--V", help="start:stop[:num] in m/s.")] = "1:250:400",
+    Fz: Annotated[str, typer.Option("--Fz", help="start:stop[:num], e.g. 10kN:700kN:400."
+                                    )] = "10kN:700kN:400",
+    gear: GearOpt = None,
+    model: ModelOpt = "thota2009",
+    out: Annotated[Path | None, typer.Option("--out", help="Write the map as netCDF.")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Write a plot.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Linear stability of straight rolling over a (V, Fz) grid."""
+    from shimmylab.analyses.stability import stability_map as run
+
+    m = _model(model)
+    g = _gear(gear)
+    if out is not None and out.suffix.lower() != ".nc":
+        raise InputError("--out", str(out), "a file name ending in .nc")
+    ds = run(m, g, _grid(V, "m/s", "V", 400), _grid(Fz, "N", "Fz", 400))
+    if out is not None:
+        from shimmylab.results import atomic_write
+
+        atomic_write(out, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+    if plot is not None:
+        from shimmylab import plot as plots
+
+        plots.save(plots.stability_map(ds), plot)
+    stable = ds["stable"].values
+    info = {"model": m.name, "n_V": ds.sizes["V"], "n_Fz": ds.sizes["Fz"],
+            "stable_fraction": float(stable.mean()),
+            "max_real_1_s": float(ds["max_real"].max())}
+    if as_json:
+        _print_json(info)
+    else:
+        _console().print(f"{info['n_Fz']} × {info['n_V']} points: straight rolling stable on "
+                         f"{100 * info['stable_fraction']:.1f} % of the grid"
+                         + (f"; written to {out}" if out else ""))
+
+
+@app.command()
+def hopf(
+    Fz: Annotated[str, typer.Option("--Fz", help="Vertical force, e.g. 150kN.")],
+    V: Annotated[str, typer.Option("--V", help="Velocity window start:stop in m/s.")]
+    = "0.5:300",
+    gear: GearOpt = None,
+    model: ModelOpt = "thota2009",
+    as_json: JsonOpt = False,
+) -> None:
+    """Linear Hopf points of straight rolling in V at fixed Fz (V, frequency, mode)."""
+    from shimmylab.analyses.stability import linear_hopf_points
+    from shimmylab.units import parse_range
+
+    m = _model(model)
+    fz = _quantity(Fz, "N", "Fz")
+    lo, hi, _ = parse_range(V, "m/s", "V")
+    _quantity(str(lo), "m/s", "V")
+    points = linear_hopf_points(m, _gear(gear), fz, lo, hi)
+    if as_json:
+        _print_json({"Fz_N": fz, "model": m.name, "V_window_m_s": [lo, hi],
+                     "hopf_points": [h.as_dict() for h in points]})
+        return
+    from rich.table import Table
+
+    table = Table("V (m/s)", "frequency (Hz)", "mode", "crossing",
+                  title=f"linear Hopf points at Fz = {fz / 1e3:g} kN")
+    for h in points:
+        table.add_row(f"{h.V:.6f}", f"{h.frequency_Hz:.4f}", h.mode,
+                      "destabilising" if h.crossing > 0 else "stabilising")
+    _console().print(table)
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("shimmylab-demo"),
+    gear: GearOpt = None,
+) -> None:
+    """Main job on a gear (default Table 1): time series, stability map, Hopf points."""
+    from shimmylab.demo import run_demo
+
+    run_demo(_gear(gear), out, _console())
+
+
+# --------------------------------------------------------------------------- entry point
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; bad input → one line on stderr and exit code 2."""
+    try:
+        result = app(args=argv, standalone_mode=False)
+    except InputError as err:
+        typer.echo(f"error: {err}", err=True)
+        return 2
+    except typer.TyperException as err:  # usage errors of the command-line parser
+        message = err.format_message()  # type: ignore[attr-defined]
+        if type(err).__name__ == "NoArgsIsHelpError":
+            typer.echo(message)
+            return 0
+        typer.echo("error: " + " ".join(message.split()), err=True)
+        return 2
+    except typer.Abort:
+        typer.echo("aborted", err=True)
+        return 130
+    return result if isinstance(result, int) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

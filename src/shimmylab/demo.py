@@ -1,0 +1,87 @@
+"""The main job: simulate, map the linear stability and locate the Hopf points of a gear.
+
+Writes into one folder: the time series of the paper's Fig. 5(a) and 5(b) operating points
+(netCDF + plot), the (V, Fz) stability map (netCDF + plot), and ``summary.json`` with the
+settled motions, the linear Hopf points at several vertical forces and the double-Hopf
+points.  Every file is written atomically, so an interrupted run leaves no partial file.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shimmylab.model.params import Gear
+from shimmylab.results import atomic_write
+
+# (name, V m/s, Fz N, t_end s, x0): Fig. 5(a) torsional and Fig. 5(b) lateral shimmy
+CASES = (
+    ("fig5a", 40.0, 150e3, 20.0, {"psi": 0.01}),
+    ("fig5b", 175.0, 350e3, 60.0, {"delta": 1e-3}),
+)
+HOPF_FORCES_N = (150e3, 300e3, 500e3, 650e3)
+
+
+def run_demo(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
+    """Run the demo for ``gear`` into folder ``out``; returns the summary written."""
+    from rich.progress import Progress
+
+    from shimmylab import plot
+    from shimmylab.analyses import stability
+    from shimmylab.analyses.simulation import simulate
+    from shimmylab.model.thota2009 import Thota2009
+
+    model = Thota2009()
+    out.mkdir(parents=True, exist_ok=True)
+    summary: dict[str, Any] = {"gear": gear.name, "model": model.name,
+                               "parameters_SI": gear.as_dict(), "time_series": {}}
+    with Progress(console=console, transient=False) as progress:
+        task = progress.add_task("compiling / simulating", total=len(CASES))
+        for name, V, Fz, t_end, x0 in CASES:
+            traj = simulate(V, Fz, gear=gear, model=model, x0=x0, t_end=t_end)
+            traj.to_netcdf(out / f"{name}.nc")
+            plot.save(plot.time_series(traj), out / f"{name}.png")
+            summary["time_series"][name] = {"V_m_s": V, "Fz_N": Fz, "t_end_s": t_end,
+                                            "x0": x0, **traj.summary().as_dict()}
+            progress.advance(task)
+
+        task = progress.add_task("stability map 400 × 400", total=1)
+        V = np.linspace(1.0, 250.0, 400)
+        Fz = np.linspace(10e3, 700e3, 400)
+        ds = stability.stability_map(model, gear, V, Fz)
+        atomic_write(out / "stability_map.nc", lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+        progress.advance(task)
+
+        task = progress.add_task("Hopf and double-Hopf points", total=len(HOPF_FORCES_N) + 1)
+        hopf = []
+        for f in HOPF_FORCES_N:
+            hopf += stability.linear_hopf_points(model, gear, f, 0.5, 300.0)
+            progress.advance(task)
+        hh = stability.double_hopf_points(model, gear, np.linspace(0.5, 250.0, 250),
+                                          np.linspace(10e3, 700e3, 140))
+        progress.advance(task)
+        plot.save(plot.stability_map(ds, hopf, hh), out / "stability_map.png")
+
+    summary["hopf_points"] = [h.as_dict() for h in hopf]
+    summary["double_hopf_points"] = [d.as_dict() for d in hh]
+    text = json.dumps(summary, indent=2)
+    atomic_write(out / "summary.json", lambda tmp: tmp.write_text(text))
+
+    from rich.table import Table
+
+    table = Table("result", "value", title=f"shimmylab demo: gear {gear.name!r}")
+    for name, s in summary["time_series"].items():
+        f = max(s["frequency_Hz"].values())
+        table.add_row(f"{name}: V={s['V_m_s']:g} m/s, Fz={s['Fz_N'] / 1e3:g} kN",
+                      f"{s['motion']} at {f:.2f} Hz")
+    for h in hopf:
+        table.add_row(f"Hopf ({h.mode}) at Fz={h.Fz / 1e3:g} kN",
+                      f"V = {h.V:.3f} m/s, {h.frequency_Hz:.2f} Hz")
+    for d in hh:
+        table.add_row("double Hopf", f"V = {d.V:.2f} m/s, Fz = {d.Fz / 1e3:.1f} kN")
+    console.print(table)
+    console.print(f"written to {out}/")
+    return summary

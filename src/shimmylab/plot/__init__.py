@@ -1,0 +1,93 @@
+"""Matplotlib figures in the paper's style (axes in m/s, kN, degrees, millimetres).
+
+Imported lazily: nothing in the numerics imports matplotlib.  Every function returns the
+figure; :func:`save` writes it atomically.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import xarray as xr
+    from matplotlib.figure import Figure
+
+    from shimmylab.analyses.stability import DoubleHopf, LinearHopf
+    from shimmylab.results import Trajectory
+
+MODE_COLOURS = {"torsional": "tab:red", "lateral": "tab:blue"}
+
+
+def _figure(*args: object, **kw: object) -> tuple[Figure, object]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(*args, **kw)  # type: ignore[arg-type]
+    return fig, ax
+
+
+def save(fig: Figure, path: str | os.PathLike[str], dpi: int = 130) -> Path:
+    """Write a figure (format from the extension) atomically and close it."""
+    import matplotlib.pyplot as plt
+
+    from shimmylab.results import atomic_write
+
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    out = atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt,
+                                                     bbox_inches="tight"))
+    plt.close(fig)
+    return out
+
+
+def time_series(traj: Trajectory, title: str | None = None) -> Figure:
+    """Fig. 5 style: ψ (deg) on top; δ* (mm, black) and λ (mm, blue) below."""
+    fig, axes = _figure(2, 1, figsize=(7.5, 5.0), sharex=True)
+    top, bottom = axes  # type: ignore[misc]
+    top.plot(traj.t, np.degrees(traj["psi"]), color="k", lw=0.8)
+    top.set_ylabel("ψ (deg)")
+    if "delta_star" in traj.outputs:
+        bottom.plot(traj.t, 1e3 * traj["delta_star"], color="k", lw=0.8, label="δ*")
+    bottom.plot(traj.t, 1e3 * traj["lam"], color="tab:blue", lw=0.8, label="λ")
+    bottom.set_ylabel("δ*, λ (mm)")
+    bottom.set_xlabel("t (s)")
+    bottom.legend(loc="upper right", fontsize=8)
+    s = traj.summary()
+    top.set_title(title or f"V = {traj.V:g} m/s, Fz = {traj.Fz / 1e3:g} kN: {s.motion}",
+                  fontsize=10)
+    for ax in axes:  # type: ignore[attr-defined]
+        ax.grid(alpha=0.3)
+    return fig
+
+
+def stability_map(ds: xr.Dataset, hopf: list[LinearHopf] | None = None,
+                  double_hopf: list[DoubleHopf] | None = None) -> Figure:
+    """Growth rate of straight rolling over (V, Fz), with each mode's Hopf curve Re λ = 0."""
+    fig, ax = _figure(figsize=(7.5, 5.5))
+    V, Fz = ds["V"].values, ds["Fz"].values / 1e3
+    lim = float(np.nanmax(np.abs(ds["max_real"].values))) or 1.0
+    mesh = ax.pcolormesh(V, Fz, ds["max_real"].values, cmap="RdBu_r", vmin=-lim, vmax=lim,
+                         shading="auto", rasterized=True)
+    fig.colorbar(mesh, ax=ax, label="largest Re λ (1/s)")
+    for name in [v[:-5] for v in ds.data_vars if str(v).endswith("_real") and v != "max_real"]:
+        colour = MODE_COLOURS.get(name, "k")
+        ax.contour(V, Fz, ds[f"{name}_real"].values, levels=[0.0], colors=colour,
+                   linewidths=1.6)
+        ax.plot([], [], color=colour, label=f"H ({name}): Re λ = 0")
+    for d in double_hopf or []:
+        ax.plot(d.V, d.Fz / 1e3, "ko", ms=6)
+        ax.annotate("HH", (d.V, d.Fz / 1e3), textcoords="offset points", xytext=(5, 5))
+    for h in hopf or []:
+        ax.plot(h.V, h.Fz / 1e3, "s", color=MODE_COLOURS.get(h.mode, "k"), ms=5)
+    ax.contourf(V, Fz, ds["stable"].values.astype(float), levels=[0.5, 1.5], colors="none",
+                hatches=[".."])
+    ax.set_xlabel("V (m/s)")
+    ax.set_ylabel("Fz (kN)")
+    ax.set_title("straight rolling: stable where dotted", fontsize=10)
+    ax.legend(loc="upper right", fontsize=8)
+    return fig
