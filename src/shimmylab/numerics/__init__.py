@@ -1,0 +1,1 @@
+"""Numerical building blocks: compiled ODE integration and related tools."""
