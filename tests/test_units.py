@@ -103,7 +103,9 @@ def test_import_does_not_load_pint() -> None:
         "u.parse_range('1:250:400', 'm/s', 'V')\n"
         "u.format_quantity(150e3, 'N', display_unit='kN')\n"
         "assert 'pint' not in sys.modules\n"
-        "u.parse_quantity('150 kN', 'N', 'x')\n"
+        "u.parse_quantity('150 kN', 'N', 'x'); u.parse_quantity('9 deg', 'rad', 'x')\n"
+        "assert 'pint' not in sys.modules\n"
+        "u.parse_quantity('30 lbf', 'N', 'x')\n"
         "assert 'pint' in sys.modules\n"
     )
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}

@@ -143,7 +143,7 @@ def _expected(unit: str) -> str:
 def _registry() -> pint.UnitRegistry:
     import pint
 
-    return pint.UnitRegistry()
+    return pint.UnitRegistry(cache_folder=":auto:")
 
 
 def _finite(number: float, name: str, value: object, unit: str) -> float:
@@ -201,7 +201,21 @@ def parse_quantity(value: Any, unit: str, name: str) -> float:
     return _finite(_convert(number, unit_text, unit, name, value), name, value, unit)
 
 
+def _fast_factor(unit_text: str, unit: str) -> float | None:
+    """Conversion factor for the common cases (the SI unit itself, or a display unit of the
+    table) without loading pint, whose registry takes most of a second to build."""
+    text = re.sub(r"\s*([*/·])\s*", r"\1", unit_text.strip())
+    text = re.sub(r"\s+", "*", text).replace("·", "*").replace("^", "**")
+    if text == unit:
+        return 1.0
+    target, factor = _DISPLAY_FACTORS.get(text, (None, 0.0))
+    return factor if target == unit else None
+
+
 def _convert(number: float, unit_text: str, unit: str, name: str, value: str) -> float:
+    fast = _fast_factor(unit_text, unit)
+    if fast is not None:
+        return number * fast
     import pint
 
     text = unit_text.replace("·", "*")

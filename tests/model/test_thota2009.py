@@ -161,3 +161,15 @@ def test_param_vector_rejects_unknown_override(thota, gear):
     p = thota.param_vector(gear, 40.0, 150e3, phi=np.array([0.0, 0.1]))
     assert p.shape == (2, thota.n_params)
     assert p[1, thota.param_index("phi")] == 0.1
+
+
+def test_integrator_kernel_with_hoisted_parameters(thota, gear):
+    """rhs_fast_k reads parameter-only sub-expressions precomputed by rhs_extend."""
+    c = thota.compiled()
+    p = thota.param_vector(gear, 40.0, 150e3)
+    q = c.module.rhs_extend(p)
+    np.testing.assert_array_equal(q[: p.size], p)
+    for x in (STATE_IN, STATE_OUT):
+        out = np.empty(5)
+        c.module.rhs_fast_k(0.0, x, q, out)
+        np.testing.assert_allclose(out, c.rhs(x, p), rtol=1e-12, atol=1e-12)

@@ -110,11 +110,12 @@ def simulate(
     x_init = initial_state(model, x0)
     p = model.param_vector(gear, V, Fz)
     compiled = model.compiled()
-    solver = build_solver(compiled.kernel_module, "rhs_k")
+    # the kernel reads the parameters and their hoisted combinations from one vector
+    solver = build_solver(compiled.kernel_module, "rhs_fast_k")
     n_out = int(round(t_end / dt_out)) + 1
     t_eval = np.linspace(0.0, t_end, n_out)
-    res = integrate(solver, x_init, p, (0.0, t_end), t_eval=t_eval, rtol=rtol, atol=atol,
-                    max_steps=max_steps)
+    res = integrate(solver, x_init, compiled.module.rhs_extend(p), (0.0, t_end),
+                    t_eval=t_eval, rtol=rtol, atol=atol, max_steps=max_steps)
     n_ok = int(np.searchsorted(t_eval, res.t_reached, side="right")) if not res.success \
         else n_out
     return Trajectory(model=model, gear=gear, V=V, Fz=Fz, p=p, t=res.t[:n_ok], x=res.y[:n_ok],

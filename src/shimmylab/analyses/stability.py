@@ -33,19 +33,33 @@ class Modes:
     ----------
     eigenvalues
         Complex eigenvalues, 1/s, shape ``(..., n)``, sorted so that named oscillatory modes
-        come first (in the model's group order) followed by the remaining eigenvalues by
-        decreasing real part.
-    names
-        Mode name of each eigenvalue column: a group name for an oscillatory mode (the
-        member of the conjugate pair with positive imaginary part), ``"<group>*"`` for its
-        conjugate, ``"aperiodic"`` for real eigenvalues.  Shape ``(..., n)``, dtype object.
+        come first (in the model's group order, each followed by its conjugate), then the
+        remaining eigenvalues by decreasing real part.
+    codes
+        Integer label of each eigenvalue, an index into ``labels``; shape ``(..., n)``.
+    labels
+        Mode names: a group name for an oscillatory mode (the member of the conjugate pair
+        with positive imaginary part), ``"<group>*"`` for its conjugate, ``"aperiodic"`` for
+        real eigenvalues, ``"unnamed"`` for complex ones no group claimed.
     participation
         Group → share of that group in each eigenvector, shape ``(..., n)``.
     """
 
     eigenvalues: np.ndarray
-    names: np.ndarray
+    codes: np.ndarray
+    labels: tuple[str, ...]
     participation: dict[str, np.ndarray]
+
+    @property
+    def names(self) -> np.ndarray:
+        """Mode name of each eigenvalue (object array of the shape of ``eigenvalues``)."""
+        return np.array(self.labels, dtype=object)[self.codes]
+
+    def of(self, mode: str) -> np.ndarray:
+        """The eigenvalue of the named mode at each point, NaN where there is none."""
+        hit = self.codes == self.labels.index(mode)
+        return np.where(hit.any(-1), np.sum(np.where(hit, self.eigenvalues, 0), -1),
+                        np.nan + 0j)
 
     @property
     def frequency_Hz(self) -> np.ndarray:
@@ -88,32 +102,28 @@ def _order_modes(model: Model, w: np.ndarray, v: np.ndarray, p: np.ndarray) -> M
     remaining eigenvalues follow by decreasing real part.
     """
     share = model.participation(v, p)
-    n = w.shape[-1]
-    upper = w.imag > 0
-    key = np.full(w.shape, np.inf)
-    names = np.where(w.imag == 0, APERIODIC, "unnamed").astype(object)
-    taken = np.zeros(w.shape, dtype=bool)
     groups = model.oscillatory_groups
+    labels = tuple(x for g in groups for x in (g, g + "*")) + (APERIODIC, "unnamed")
+    upper = w.imag > 0
+    codes = np.where(w.imag == 0, 2 * len(groups), 2 * len(groups) + 1)
+    taken = np.zeros(w.shape, dtype=bool)
     for slot, g in enumerate(groups):
         score = np.where(upper & ~taken, share[g], -1.0)
         k = np.argmax(score, axis=-1)
         has = np.take_along_axis(score, k[..., None], -1)[..., 0] >= 0
-        _put(key, k, 2.0 * slot, has)
-        _put(names, k, g, has)
+        _put(codes, k, 2 * slot, has)
         _put(taken, k, True, has)
         target = np.conj(np.take_along_axis(w, k[..., None], -1))
         dist = np.where(taken | upper, np.inf, np.abs(w - target))
         c = np.argmin(dist, axis=-1)
         has_c = has & np.isfinite(np.take_along_axis(dist, c[..., None], -1)[..., 0])
-        _put(key, c, 2.0 * slot + 1, has_c)
-        _put(names, c, g + "*", has_c)
+        _put(codes, c, 2 * slot + 1, has_c)
         _put(taken, c, True, has_c)
-    rank = np.argsort(np.argsort(-w.real, axis=-1, kind="stable"), axis=-1)
-    key = np.where(taken, key, 2 * len(groups) + rank)
+    # named modes by code, the rest by decreasing real part
+    key = np.where(taken, codes, len(labels)) + 0.5 - np.arctan(w.real) / np.pi
     order = np.argsort(key, axis=-1, kind="stable")
-    assert order.shape[-1] == n
-    return Modes(np.take_along_axis(w, order, -1), np.take_along_axis(names, order, -1),
-                 {g: np.take_along_axis(s, order, -1) for g, s in share.items()})
+    return Modes(np.take_along_axis(w, order, -1), np.take_along_axis(codes, order, -1),
+                 labels, {g: np.take_along_axis(s, order, -1) for g, s in share.items()})
 
 
 def modes(model: Model, p: np.ndarray, x: np.ndarray | None = None) -> Modes:
@@ -138,9 +148,7 @@ def modes(model: Model, p: np.ndarray, x: np.ndarray | None = None) -> Modes:
 
 def mode_eigenvalue(model: Model, p: np.ndarray, mode: str) -> np.ndarray:
     """The eigenvalue (Im > 0) of the named oscillatory mode, NaN where it has none."""
-    m = modes(model, p)
-    hit = m.names == mode
-    return np.where(hit.any(-1), np.sum(np.where(hit, m.eigenvalues, 0), -1), np.nan + 0j)
+    return modes(model, p).of(mode)
 
 
 # --------------------------------------------------------------------------- maps
@@ -177,8 +185,7 @@ def stability_map(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray) -> xr
                        {"long_name": "eigenvalues with positive real part"}),
     }
     for g in model.oscillatory_groups:
-        hit = m.names == g
-        lam = np.where(hit.any(-1), np.sum(np.where(hit, m.eigenvalues, 0), -1), np.nan)
+        lam = m.of(g)
         data[f"{g}_real"] = (("Fz", "V"), lam.real, {"units": "1/s",
                                                     "long_name": f"{g} mode growth rate"})
         data[f"{g}_frequency"] = (("Fz", "V"), np.abs(lam.imag) / (2 * np.pi),
@@ -226,9 +233,7 @@ def _precise_eigenvalue(model: Model, p: np.ndarray, mode: str) -> complex:
     """The named mode's eigenvalue at one point, by LAPACK."""
     jac = model.compiled().jac(np.zeros(model.n_states), p)
     w, v = np.linalg.eig(jac)
-    m = _order_modes(model, w, v, p)
-    hit = np.nonzero(m.names == mode)[0]
-    return complex(m.eigenvalues[hit[0]]) if hit.size else complex(np.nan)
+    return complex(_order_modes(model, w, v, p).of(mode))
 
 
 def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
@@ -254,8 +259,7 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
     m = modes(model, p)
     found: list[LinearHopf] = []
     for g in model.oscillatory_groups:
-        hit = m.names == g
-        re = np.where(hit.any(-1), np.sum(np.where(hit, m.eigenvalues.real, 0), -1), np.nan)
+        re = m.of(g).real
         sign = np.sign(re)
         for i in np.nonzero(sign[:-1] * sign[1:] < 0)[0]:
             def f(v: float, g: str = g) -> float:

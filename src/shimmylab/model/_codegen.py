@@ -37,7 +37,7 @@ if TYPE_CHECKING:
     from shimmylab.model.base import Model
 
 FUNCTIONS = ("rhs", "jac", "jac_p", "d2", "d3", "jac_xp")
-_GENERATOR_VERSION = "1"
+_GENERATOR_VERSION = "2"
 
 
 @dataclass(frozen=True)
@@ -180,6 +180,73 @@ def _body(model: Model, exprs: sp.Array, printer: object, batch: bool) -> tuple[
     return lines, entries
 
 
+def hoist_parameters(exprs: list[sp.Expr], params: list[sp.Symbol]
+                     ) -> tuple[list[sp.Expr], list[tuple[sp.Symbol, sp.Expr]]]:
+    """Replace every sub-expression that depends on parameters only by a new symbol.
+
+    Within sums and products the parameter-only terms or factors are grouped into one
+    symbol.  Returns the rewritten expressions and the ``(symbol, expression)`` pairs, which
+    are evaluated once per parameter vector instead of once per right-hand-side call.
+    """
+    import sympy as sp
+
+    pset = set(params)
+    table: dict[sp.Expr, sp.Symbol] = {}
+
+    def name(e: sp.Expr) -> sp.Expr:
+        if e.is_Atom or not e.free_symbols:
+            return e
+        if e not in table:
+            table[e] = sp.Symbol(f"q_{len(table)}", real=True)
+        return table[e]
+
+    def visit(e: sp.Basic) -> sp.Basic:
+        if e.is_Atom or not e.free_symbols:
+            return e
+        if e.free_symbols <= pset:
+            return name(e)
+        if isinstance(e, sp.Add | sp.Mul):
+            fixed = [a for a in e.args if a.free_symbols <= pset]
+            moving = [visit(a) for a in e.args if not a.free_symbols <= pset]
+            if fixed:
+                moving.append(name(e.func(*fixed)))
+            return e.func(*moving)
+        return e.func(*[visit(a) for a in e.args])
+
+    return [visit(e) for e in exprs], [(sym, e) for e, sym in table.items()]
+
+
+def _fast_rhs_source(model: Model, printer: object, np_printer: object) -> list[str]:
+    """``rhs_extend(p) -> q`` (numpy) and the kernel ``rhs_fast_k(t, x, q, out)``, which reads
+    the parameters and the hoisted parameter-only sub-expressions from ``q``."""
+    import sympy as sp
+
+    x, p = _symbols(model)
+    pv = [p[k] for k in model.parameters]
+    exprs, hoisted = hoist_parameters(list(model.equations(x, p)), pv)
+    m = len(pv)
+    lines = ["def rhs_extend(p):",
+             '    """Parameter vector extended by the hoisted sub-expressions of the rhs."""',
+             "    p = numpy.asarray(p, dtype=float)"]
+    lines += [f"    {sym} = p[..., {k}]" for k, sym in enumerate(pv)]
+    lines += [f"    {sym} = {np_printer.doprint(e)}" for sym, e in hoisted]  # type: ignore[attr-defined]
+    parts = ", ".join(f"numpy.broadcast_to({sym}, p.shape[:-1])" for sym, _ in hoisted)
+    lines += [f"    extra = numpy.stack([{parts}], axis=-1)" if hoisted else
+              "    extra = numpy.zeros(p.shape[:-1] + (0,))",
+              "    return numpy.concatenate([p, extra], axis=-1)", "", ""]
+    repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("c"), optimizations="basic")
+    used: set[sp.Symbol] = set().union(*(e.free_symbols for e in reduced))
+    for _, r in repl:
+        used |= r.free_symbols
+    lines += ["@njit(cache=True)", "def rhs_fast_k(t, x, q, out):"]
+    lines += [f"    {s} = x[{i}]" for i, s in enumerate(x) if s in used]
+    lines += [f"    {s} = q[{k}]" for k, s in enumerate(pv) if s in used]
+    lines += [f"    {sym} = q[{m + k}]" for k, (sym, _) in enumerate(hoisted) if sym in used]
+    lines += [f"    {sym} = {printer.doprint(r)}" for sym, r in repl]  # type: ignore[attr-defined]
+    lines += [f"    out[{i}] = {printer.doprint(e)}" for i, e in enumerate(reduced)]  # type: ignore[attr-defined]
+    return lines + ["", ""]
+
+
 def _unravel(i: int, shape: tuple[int, ...]) -> str:
     return ", ".join(str(k) for k in np.unravel_index(i, shape))
 
@@ -216,4 +283,5 @@ def generate_source(model: Model) -> str:
         out += [f"    {line}" for line in lines]
         out += [f"    out[{_unravel(i, shape)}] = {e}" for i, e in entries]
         out += ["", ""]
+    out += _fast_rhs_source(model, py_printer, np_printer)
     return "\n".join(out) + "\n"
