@@ -192,14 +192,16 @@ def stability(
         return
     from rich.table import Table
 
-    table = Table("mode", "Re λ (1/s)", "Im λ (rad/s)", "frequency (Hz)", "damping ratio",
-                  "share (torsional/lateral)", title=f"straight rolling at V = {v:g} m/s, "
-                  f"Fz = {fz / 1e3:g} kN: {'stable' if result.stable else 'UNSTABLE'}")
+    groups = list(result.participation)
+    table = Table("mode", "Re λ (1/s)", "Im λ (rad/s)", "f (Hz)", "ζ",
+                  *(f"share {g}" for g in groups),
+                  title=f"straight rolling at V = {v:g} m/s, Fz = {fz / 1e3:g} kN: "
+                  f"{'stable' if result.stable else 'UNSTABLE'}")
     for r in rows:
-        share = "/".join(f"{s:.2f}" for s in r["participation"].values())
         table.add_row(r["mode"], f"{r['eigenvalue_real_1_s']:.4f}",
                       f"{r['eigenvalue_imag_rad_s']:.3f}", f"{r['frequency_Hz']:.3f}",
-                      f"{r['damping_ratio']:.4f}", share)
+                      f"{r['damping_ratio']:.4f}",
+                      *(f"{r['participation'][g]:.2f}" for g in groups))
     _console().print(table)
 
 

@@ -49,9 +49,8 @@ def run_demo(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
             progress.advance(task)
 
         task = progress.add_task("stability map 400 × 400", total=1)
-        V = np.linspace(1.0, 250.0, 400)
-        Fz = np.linspace(10e3, 700e3, 400)
-        ds = stability.stability_map(model, gear, V, Fz)
+        ds = stability.stability_map(model, gear, np.linspace(1.0, 250.0, 400),
+                                     np.linspace(10e3, 700e3, 400))
         atomic_write(out / "stability_map.nc", lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
         progress.advance(task)
 

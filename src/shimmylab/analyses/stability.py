@@ -10,7 +10,7 @@ part, and double-Hopf points (two modes critical at once) by a two-dimensional N
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -88,7 +88,7 @@ class Modes:
         return self.max_real < 0
 
 
-def _put(arr: np.ndarray, idx: np.ndarray, value: object, where: np.ndarray) -> None:
+def _put(arr: np.ndarray, idx: np.ndarray, value: Any, where: np.ndarray) -> None:
     """arr[..., idx] = value where ``where`` (idx, where of the batch shape)."""
     old = np.take_along_axis(arr, idx[..., None], -1)[..., 0]
     np.put_along_axis(arr, idx[..., None], np.where(where, value, old)[..., None], -1)
@@ -193,7 +193,37 @@ def stability_map(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray) -> xr
         zeta = -lam.real / np.abs(lam)
         data[f"{g}_damping_ratio"] = (("Fz", "V"), zeta,
                                       {"units": "1", "long_name": f"{g} mode damping ratio"})
+    for g, cut in _naming_cuts({g: m.of(g) for g in model.oscillatory_groups}).items():
+        data[f"{g}_cut"] = (("Fz", "V"), cut, {
+            "long_name": f"{g} mode name jumps to another eigenvalue next to this point"})
     return xr.Dataset(data, coords=coords, attrs={"model": model.name, "gear": gear.name})
+
+
+def _naming_cuts(lams: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Points next to a grid edge across which a mode's name passes to another eigenvalue.
+
+    Names follow the energy share, so where two strongly coupled modes have equal shares the
+    names swap between two eigenvalues that are themselves continuous.  Across such an edge
+    the named real part jumps; a zero contour drawn there would be no Hopf curve.  An edge
+    (a, b) is a cut for mode g if another mode's eigenvalue at b is closer to g's at a than
+    g's own eigenvalue at b.
+    """
+    cuts = {}
+    for g, lam in lams.items():
+        cut = np.zeros(lam.shape, dtype=bool)
+        for axis in (0, 1):
+            a = [slice(None)] * 2
+            b = [slice(None)] * 2
+            a[axis], b[axis] = slice(None, -1), slice(1, None)
+            own = np.abs(lam[tuple(a)] - lam[tuple(b)])
+            swap = np.zeros(own.shape, dtype=bool)
+            for h, other in lams.items():
+                if h != g:
+                    swap |= np.abs(lam[tuple(a)] - other[tuple(b)]) < own
+            cut[tuple(a)] |= swap
+            cut[tuple(b)] |= swap
+        cuts[g] = cut
+    return cuts
 
 
 # --------------------------------------------------------------------------- Hopf points

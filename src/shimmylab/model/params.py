@@ -274,7 +274,7 @@ def _unwrapped(exc: ValidationError) -> InputError:
         inner = (error.get("ctx") or {}).get("error")
         if isinstance(inner, InputError):
             return inner
-    first = exc.errors()[0] if exc.errors() else {}
+    first: dict[str, Any] = dict(exc.errors()[0]) if exc.errors() else {}
     where = ".".join(str(p) for p in first.get("loc", ())) or "gear"
     return InputError(where, first.get("input"), str(first.get("msg", "invalid value")))
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,13 +22,13 @@ if TYPE_CHECKING:
 MODE_COLOURS = {"torsional": "tab:red", "lateral": "tab:blue"}
 
 
-def _figure(*args: object, **kw: object) -> tuple[Figure, object]:
+def _figure(*args: Any, **kw: Any) -> tuple[Figure, Any]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(*args, **kw)  # type: ignore[arg-type]
+    fig, ax = plt.subplots(*args, **kw)
     return fig, ax
 
 
@@ -48,19 +48,19 @@ def save(fig: Figure, path: str | os.PathLike[str], dpi: int = 130) -> Path:
 def time_series(traj: Trajectory, title: str | None = None) -> Figure:
     """Fig. 5 style: ψ (deg) on top; δ* (mm, black) and λ (mm, blue) below."""
     fig, axes = _figure(2, 1, figsize=(7.5, 5.0), sharex=True)
-    top, bottom = axes  # type: ignore[misc]
+    top, bottom = axes
     top.plot(traj.t, np.degrees(traj["psi"]), color="k", lw=0.8)
     top.set_ylabel("ψ (deg)")
+    bottom.plot(traj.t, 1e3 * traj["lam"], color="tab:blue", lw=0.8, label="λ")
     if "delta_star" in traj.outputs:
         bottom.plot(traj.t, 1e3 * traj["delta_star"], color="k", lw=0.8, label="δ*")
-    bottom.plot(traj.t, 1e3 * traj["lam"], color="tab:blue", lw=0.8, label="λ")
     bottom.set_ylabel("δ*, λ (mm)")
     bottom.set_xlabel("t (s)")
     bottom.legend(loc="upper right", fontsize=8)
     s = traj.summary()
     top.set_title(title or f"V = {traj.V:g} m/s, Fz = {traj.Fz / 1e3:g} kN: {s.motion}",
                   fontsize=10)
-    for ax in axes:  # type: ignore[attr-defined]
+    for ax in axes:
         ax.grid(alpha=0.3)
     return fig
 
@@ -74,10 +74,13 @@ def stability_map(ds: xr.Dataset, hopf: list[LinearHopf] | None = None,
     mesh = ax.pcolormesh(V, Fz, ds["max_real"].values, cmap="RdBu_r", vmin=-lim, vmax=lim,
                          shading="auto", rasterized=True)
     fig.colorbar(mesh, ax=ax, label="largest Re λ (1/s)")
-    for name in [v[:-5] for v in ds.data_vars if str(v).endswith("_real") and v != "max_real"]:
+    names = [str(v)[:-5] for v in ds.data_vars if str(v).endswith("_real") and v != "max_real"]
+    for name in names:
         colour = MODE_COLOURS.get(name, "k")
-        ax.contour(V, Fz, ds[f"{name}_real"].values, levels=[0.0], colors=colour,
-                   linewidths=1.6)
+        real = ds[f"{name}_real"].values
+        if f"{name}_cut" in ds:  # no contour across a jump of the mode's name
+            real = np.where(ds[f"{name}_cut"].values, np.nan, real)
+        ax.contour(V, Fz, real, levels=[0.0], colors=colour, linewidths=1.6)
         ax.plot([], [], color=colour, label=f"H ({name}): Re λ = 0")
     for d in double_hopf or []:
         ax.plot(d.V, d.Fz / 1e3, "ko", ms=6)

@@ -1,0 +1,26 @@
+"""The documentation stays in step with the code: every gear key documented, README rules."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from shimmylab.model.params import PARAM_SPECS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_guide_documents_every_gear_key():
+    guide = (ROOT / "docs" / "guide.md").read_text()
+    for name in PARAM_SPECS:
+        assert f"| `{name}` |" in guide, name
+
+
+def test_readme_quick_start_has_two_commands_and_ci_runs_the_second():
+    readme = (ROOT / "README.md").read_text()
+    block = re.search(r"## Quick start.*?```bash\n(.*?)```", readme, re.S)
+    assert block is not None
+    lines = [ln for ln in block.group(1).splitlines() if ln.strip()]
+    assert len(lines) == 2
+    assert "shimmylab demo" in lines[0]
+    assert lines[1] in (ROOT / ".ci" / "run").read_text()
