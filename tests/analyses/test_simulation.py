@@ -118,3 +118,29 @@ def test_bad_arguments(kwargs, name):
     with pytest.raises(InputError) as err:
         simulate(**kwargs)
     assert str(err.value).startswith(name) and "\n" not in str(err.value)
+
+
+def test_growing_transient_is_not_called_shimmy():
+    """At (175 m/s, 350 kN) the lateral oscillation is still growing after 20 s."""
+    s = simulate(175.0, 350e3, t_end=20.0).summary()
+    assert s.motion == "quasiperiodic or not settled"
+    assert s.envelope_change > 0.5
+
+
+def test_two_frequencies_are_quasiperiodic(thota, gear):
+    """A synthetic beat of the two modes' frequencies is neither shimmy nor decay."""
+    from shimmylab.results import Trajectory
+
+    t = np.linspace(0.0, 20.0, 20001)
+    x = np.zeros((t.size, 5))
+    x[:, 0] = 0.05 * np.sin(2 * np.pi * 11.0 * t) + 0.03 * np.sin(2 * np.pi * 16.0 * t)
+    x[:, 1] = np.gradient(x[:, 0], t)
+    traj = Trajectory(thota, gear, 40.0, 150e3, thota.param_vector(gear, 40.0, 150e3), t, x)
+    assert traj.summary().motion == "quasiperiodic or not settled"
+    # the same with one frequency is torsional shimmy at that frequency
+    x[:, 0] = 0.05 * np.sin(2 * np.pi * 11.0 * t)
+    x[:, 1] = np.gradient(x[:, 0], t)
+    s = Trajectory(thota, gear, 40.0, 150e3, thota.param_vector(gear, 40.0, 150e3), t,
+                   x).summary()
+    assert s.motion == "torsional shimmy"
+    assert s.frequency_Hz["psi"] == pytest.approx(11.0, abs=1e-3)

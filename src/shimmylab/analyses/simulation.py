@@ -193,8 +193,8 @@ def summarize(traj: Trajectory, settle_fraction: float = 0.5,
     Classification, on the energy-weighted amplitude of the model's oscillatory coordinates:
 
     * straight rolling if that amplitude at the end is below ``decay_threshold`` times its
-      largest value, or it is still shrinking (by more than ``settle_tolerance`` across the
-      window);
+      largest value, or — where straight rolling is linearly stable — it shrinks from each
+      eighth of the window to the next (by more than ``settle_tolerance`` overall);
     * ``<mode> shimmy`` if the envelope is constant to ``settle_tolerance`` and one frequency
       dominates: the mode whose linear eigenfrequency lies nearest the oscillation frequency
       (the paper's criterion: torsional shimmy oscillates at the torsional-mode frequency,
@@ -233,7 +233,8 @@ def summarize(traj: Trajectory, settle_fraction: float = 0.5,
                * np.sqrt(weights[model.groups[g][0]]))
     lead_state = model.groups[lead][0]
     peak = float(size.max()) if size.size else 0.0
-    if peak == 0.0 or env[-1] <= decay_threshold * peak or change < -settle_tolerance:
+    shrinking = bool(np.all(np.diff(env) < 0)) and change < -settle_tolerance
+    if peak == 0.0 or env[-1] <= decay_threshold * peak or (shrinking and bool(lin.stable)):
         motion = STRAIGHT_ROLLING
         if peak > 0 and env[-1] > decay_threshold * peak:
             notes.append(f"still decaying at the end (envelope {change:+.1%} over the window)")
