@@ -15,7 +15,6 @@ Prints, for 20 s simulated at (40 m/s, 150 kN), rtol 1e-8, outputs every 1 ms:
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import subprocess
 import sys
@@ -25,7 +24,7 @@ import time
 import numpy as np
 
 from shimmylab.analyses.simulation import simulate
-from shimmylab.analyses.stability import modes, stability_map
+from shimmylab.analyses.stability import stability_map
 from shimmylab.model.params import preset
 from shimmylab.model.thota2009 import Thota2009
 
@@ -118,17 +117,18 @@ def bench_map() -> None:
     p = model.param_vector(gear, Vg[None, :], Fg[:, None])
     jac = model.compiled().jac(np.zeros(5), p)
     t_lapack, _, _ = best(lambda: np.linalg.eig(jac), 2)
-    sample = [(v, f) for v in Vg[::20] for f in Fg[::20]]
+    sample = [(v, f) for v in Vg[::10] for f in Fg[::10]]
+    jac_fn, x0 = model.compiled().jac, np.zeros(5)
     t0 = time.perf_counter()
-    for v, f in sample:
-        modes(model, model.param_vector(gear, v, f))
+    for v, f in sample:  # the plain way: one Jacobian and one LAPACK call per point
+        np.linalg.eig(jac_fn(x0, model.param_vector(gear, v, f)))
     t_loop = (time.perf_counter() - t0) / len(sample) * Vg.size * Fg.size
     print("stability map: 400 x 400 (V, Fz) points, eigenvalues + named modes")
     print(f"  shimmylab.stability_map      {t_map:7.3f} s   (target <= 1 s)")
     print(f"  numpy.linalg.eig (batched)   {t_lapack:7.3f} s   eigenpairs only, "
           f"ratio {t_lapack / t_map:.2f}")
-    print(f"  Python loop over points      {t_loop:7.1f} s   (from {len(sample)} points), "
-          f"ratio {t_loop / t_map:.0f}")
+    print(f"  Python loop over points      {t_loop:7.1f} s   jacobian + eig per point, timed on "
+          f"{len(sample)} points, ratio {t_loop / t_map:.0f}")
 
 
 def main() -> None:
@@ -142,7 +142,6 @@ def main() -> None:
     if not args.skip_cli:
         bench_cli()
     bench_map()
-    assert math.isfinite(0.0)
 
 
 if __name__ == "__main__":
