@@ -276,6 +276,127 @@ def hopf(
     _console().print(table)
 
 
+def _range_or_value(text: str, unit: str, name: str) -> tuple[float, float] | float:
+    from shimmylab.units import parse_range
+
+    if ":" in text:
+        lo, hi, _ = parse_range(text, unit, name)
+        return lo, hi
+    return _quantity(text, unit, name)
+
+
+@app.command("continue")
+def continue_(
+    V: Annotated[str, typer.Option("--V", help="Range start:stop (m/s) when continuing in "
+                                   "V, else the fixed value.")] = "0.5:180",
+    Fz: Annotated[str, typer.Option("--Fz", help="Fixed value (e.g. 150kN), or the range "
+                                    "when continuing in Fz.")] = "150kN",
+    param: Annotated[str, typer.Option("--param", help="Continued parameter: V, Fz or any "
+                                       "gear parameter (then give --range).")] = "V",
+    range_: Annotated[str | None, typer.Option("--range", help="start:stop of a gear "
+                                               "parameter, e.g. 0deg:10deg.")] = None,
+    start_from: Annotated[str | None, typer.Option("--from", help="Restart from a stored "
+                                                   "point: FILE.nc:LABEL.")] = None,
+    ntst: Annotated[int, typer.Option("--ntst", help="Collocation mesh intervals.")] = 40,
+    gear: GearOpt = None,
+    model: ModelOpt = "thota2009",
+    out: Annotated[Path | None, typer.Option("--out", help="Write the branches (netCDF, "
+                                             "one group per branch).")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Fig. 2-style plot.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Continue straight rolling and the shimmy orbits born at its Hopf points in one
+    parameter; label Hopf (with l1), SL, torus and period-doubling points."""
+    from rich.progress import BarColumn, Progress, TextColumn
+
+    from shimmylab.analyses import one_param
+    from shimmylab.model.params import PARAM_SPECS
+    from shimmylab.results import find_special, load_branches, save_branches
+
+    m = _model(model)
+    g = _gear(gear)
+    if param not in m.parameters:
+        raise InputError("--param", param, f"a parameter of {m.name}: {', '.join(m.parameters)}")
+    if out is not None and out.suffix.lower() != ".nc":
+        raise InputError("--out", str(out), "a file name ending in .nc")
+    v = _range_or_value(V, "m/s", "V")
+    fz = _range_or_value(Fz, "N", "Fz")
+    if param == "V":
+        if not isinstance(v, tuple):
+            raise InputError("--V", V, "a range start:stop when continuing in V")
+        lo, hi = v
+    elif param == "Fz":
+        if not isinstance(fz, tuple):
+            raise InputError("--Fz", Fz, "a range start:stop when continuing in Fz")
+        lo, hi = fz
+    else:
+        if range_ is None:
+            raise InputError("--range", None, f"start:stop of {param} when continuing in it")
+        from shimmylab.units import parse_range
+
+        lo, hi, _ = parse_range(range_, PARAM_SPECS[param].unit, param)
+    fixed_v = v if not isinstance(v, tuple) else v[0]
+    fixed_fz = fz if not isinstance(fz, tuple) else fz[0]
+    if param != "V" and isinstance(v, tuple):
+        raise InputError("--V", V, f"a single value when continuing in {param}")
+    if param != "Fz" and isinstance(fz, tuple):
+        raise InputError("--Fz", Fz, f"a single value when continuing in {param}")
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[n]}"
+                  " points, {task.fields[where]}"), console=_console(), transient=True,
+                  disable=as_json) as bar:
+        task = bar.add_task(f"continuing in {param}", total=None, n=0, where="")
+
+        def progress(point: Any) -> None:
+            bar.update(task, n=bar.tasks[0].fields["n"] + 1,
+                       where=f"{param} = {point.u[-1]:.6g}")
+
+        if start_from is not None:
+            path, _, label = start_from.rpartition(":")
+            if not path or not label:
+                raise InputError("--from", start_from, "FILE.nc:LABEL")
+            if not Path(path).exists():
+                raise InputError("--from", start_from, f"an existing file ({path} not found)")
+            stored = load_branches(path)
+            branch, sp = find_special(stored, label)
+            origin: Any = sp if sp.kind == "H" else (branch, label)
+            branches = [one_param.orbit_branch(m, g, origin, param, lower=min(lo, hi),
+                                               upper=max(lo, hi), V=fixed_v, Fz=fixed_fz,
+                                               ntst=ntst, progress=progress)]
+        else:
+            branches = one_param.diagram(m, g, param, lo, hi, V=fixed_v, Fz=fixed_fz,
+                                         ntst=ntst, progress=progress)
+    if out is not None:
+        save_branches(out, branches)
+    if plot is not None:
+        from shimmylab import plot as plots
+
+        plots.save(plots.bifurcation_diagram(branches), plot)
+    specials = [sp.as_dict() | {"branch": i} for i, b in enumerate(branches)
+                for sp in b.special_points]
+    if as_json:
+        _print_json({"model": m.name, "gear": g.name, "parameter": param,
+                     "branches": [{"kind": b.kind, "points": len(b), "stop": b.stop,
+                                   "message": b.message} for b in branches],
+                     "special_points": specials})
+        return
+    from rich.table import Table
+
+    table = Table("label", "type", f"{param}", "Fz (kN)", "f (Hz)", "stability", "detail",
+                  title=f"continuation in {param}: {len(branches)} branches")
+    for sp in (sp for b in branches for sp in b.special_points):
+        detail = (f"l1 = {sp.data['l1']:.3g} ({sp.data['criticality']})" if sp.kind == "H"
+                  else f"rotation {sp.data['rotation_number']:.4f}" if sp.kind == "TR" else "")
+        table.add_row(sp.label, sp.kind, f"{sp.values[param]:.6g}",
+                      f"{sp.values['Fz'] / 1e3:.6g}",
+                      f"{sp.frequency_Hz:.4f}" if sp.frequency_Hz == sp.frequency_Hz else "",
+                      sp.stability, detail)
+    con = _console()
+    con.print(table)
+    for b in branches:
+        con.print(f"{b.kind} branch: {len(b)} points, ended: {b.message}")
+
+
 @app.command()
 def demo(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("shimmylab-demo"),

@@ -94,3 +94,52 @@ def stability_map(ds: xr.Dataset, hopf: list[LinearHopf] | None = None,
     ax.set_title("straight rolling: stable where dotted", fontsize=10)
     ax.legend(loc="upper right", fontsize=8)
     return fig
+
+
+BRANCH_STYLE = {True: {"color": "tab:green", "ls": "-"}, False: {"color": "tab:red", "ls": "--"}}
+
+
+def _stability_runs(stable: np.ndarray) -> list[tuple[int, int, bool]]:
+    """(start, stop, stable) index runs, each sharing its end point with the next."""
+    runs = []
+    start = 0
+    for i in range(1, stable.size + 1):
+        if i == stable.size or stable[i] != stable[start]:
+            runs.append((start, min(i + 1, stable.size), bool(stable[start])))
+            start = i
+    return runs
+
+
+def bifurcation_diagram(branches: list[Any], measures: tuple[str, ...] | None = None,
+                        title: str | None = None) -> Figure:
+    """Fig. 2 / Fig. 4 style: max ψ (deg) on top, max δ* (mm) below, against the continued
+    parameter; stable parts solid green, unstable dashed red; special points labelled."""
+    if measures is None:
+        has_delta = any("max_delta_star_mm" in b.columns for b in branches if
+                        b.kind == "periodic")
+        measures = ("max_psi_deg", "max_delta_star_mm") if has_delta else ("max_psi_deg",)
+    ylabels = {"max_psi_deg": "max ψ (deg)", "max_delta_star_mm": "max δ* (mm)",
+               "max_lambda_m": "max λ (m)"}
+    fig, axes = _figure(len(measures), 1, figsize=(7.0, 2.8 * len(measures)), sharex=True,
+                        squeeze=False)
+    axes = axes[:, 0]
+    param = branches[0].parameter
+    scale = 1e-3 if param == "Fz" else 1.0
+    for ax, measure in zip(axes, measures, strict=True):
+        for b in branches:
+            x = b[param] * scale
+            y = b[measure] if b.kind == "periodic" else np.zeros(len(b))
+            for i0, i1, st in _stability_runs(np.asarray(b["stable"], bool)):
+                ax.plot(x[i0:i1], y[i0:i1], lw=1.4, **BRANCH_STYLE[st])
+            for sp in b.special_points:
+                if sp.kind in ("H", "SL", "TR", "PD", "LP", "BP"):
+                    yy = y[sp.index]
+                    ax.plot(x[sp.index], yy, "o", ms=4, color="k")
+                    ax.annotate(sp.label.rstrip("0123456789"), (x[sp.index], yy),
+                                textcoords="offset points", xytext=(3, 4), fontsize=8)
+        ax.set_ylabel(ylabels.get(measure, measure))
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel({"V": "V (m/s)", "Fz": "Fz (kN)"}.get(param, param))
+    if title:
+        axes[0].set_title(title, fontsize=10)
+    return fig

@@ -1,0 +1,509 @@
+"""One-parameter continuation of equilibria and periodic orbits of a model (paper Figs. 2, 4).
+
+:func:`equilibrium_branch` follows an equilibrium (straight rolling by default) in any
+parameter and labels its Hopf points (with frequency, mode and first Lyapunov coefficient),
+folds and branch points.  :func:`orbit_branch` follows the periodic orbits born at a Hopf
+point, or through any given orbit, by orthogonal collocation, and labels folds of cycles
+(SL), torus (TR) and period-doubling (PD) points from the Floquet multipliers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from shimmylab.errors import InputError
+from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS, Gear, preset
+from shimmylab.numerics.continuation.core import Continuation, Point, Settings
+from shimmylab.numerics.continuation.equilibria import EquilibriumProblem, equilibrium_tests
+from shimmylab.results import Branch, SpecialPoint
+
+if TYPE_CHECKING:
+    from shimmylab.model.base import Model
+
+Progress = Callable[[Point], None]
+
+
+def _spec(name: str) -> Any:
+    return OPERATING_SPECS.get(name) or PARAM_SPECS.get(name)
+
+
+def _check_parameter(model: Model, name: str) -> None:
+    if name not in model.parameters:
+        raise InputError("param", name, f"a parameter of model {model.name!r}: "
+                         f"{', '.join(model.parameters)}")
+
+
+def _check_range(name: str, start: float, stop: float) -> tuple[float, float]:
+    spec = _spec(name)
+    for value in (start, stop):
+        if spec is not None:
+            spec.check(value)
+        elif not np.isfinite(value):
+            raise InputError(name, value, "a finite number")
+    if start == stop:
+        raise InputError(name, f"{start}:{stop}", "a range with start != stop")
+    return float(start), float(stop)
+
+
+def _default_settings(start: float, stop: float, settings: Settings | None,
+                      **kw: Any) -> Settings:
+    span = abs(stop - start)
+    base = settings or Settings(ds=span / 100, ds_max=span / 25, ds_min=span * 1e-9)
+    from dataclasses import replace
+
+    return replace(base, mu_min=min(start, stop), mu_max=max(start, stop), **kw)
+
+
+def _values(model: Model, p: np.ndarray) -> dict[str, float]:
+    return {name: float(p[model.param_index(name)]) for name in ("V", "Fz")
+            if name in model.parameters}
+
+
+def _label(kind: str, mode: str | None, counts: dict[str, int]) -> str:
+    base = kind if mode is None else f"{kind}{mode[0]}"
+    counts[base] = counts.get(base, 0) + 1
+    return f"{base}{counts[base]}"
+
+
+def _stability_change(before: bool, after: bool) -> str:
+    if before == after:
+        return ""
+    return "stable→unstable" if before else "unstable→stable"
+
+
+# --------------------------------------------------------------------------- equilibria
+def equilibrium_branch(
+    model: Model | None = None,
+    gear: Gear | None = None,
+    parameter: str = "V",
+    start: float = 0.5,
+    stop: float = 180.0,
+    *,
+    V: float = 40.0,
+    Fz: float = 150e3,
+    x0: np.ndarray | None = None,
+    settings: Settings | None = None,
+    progress: Progress | None = None,
+    counts: dict[str, int] | None = None,
+    **fixed: float,
+) -> Branch:
+    """Continue an equilibrium in one parameter and label its special points.
+
+    Parameters
+    ----------
+    model, gear
+        Default: the Thota (2009) model with the Table 1 gear.
+    parameter
+        The continued parameter (any of ``model.parameters``), continued from ``start`` to
+        ``stop`` (SI units).
+    V, Fz
+        Operating point, m/s and N (the continued one is overridden by ``start``).
+    x0
+        Equilibrium at the start; default x = 0 (straight rolling).
+    fixed
+        Other parameters to override, SI.
+    """
+    from shimmylab.analyses.stability import _order_modes
+    from shimmylab.numerics.normal_forms import lyapunov_at
+
+    model = model or _default_model()
+    gear = gear or preset("thota2009")
+    _check_parameter(model, parameter)
+    start, stop = _check_range(parameter, start, stop)
+    ops = {"V": V, "Fz": Fz}
+    ops[parameter] = start
+    overrides = {k: v for k, v in {**fixed}.items()}
+    if parameter not in ("V", "Fz"):
+        overrides[parameter] = start
+    for k, v in ops.items():
+        if k != parameter:
+            OPERATING_SPECS[k].check(v)
+    p0 = model.param_vector(gear, ops["V"], ops["Fz"], **overrides)
+    c = model.compiled()
+    idx = model.param_index(parameter)
+    n = model.n_states
+    problem = EquilibriumProblem(c.rhs, c.jac, c.jac_p, p0, idx, n)
+    u0 = np.concatenate([np.zeros(n) if x0 is None else np.asarray(x0, float), [start]])
+    direction = np.zeros(n + 1)
+    direction[-1] = np.sign(stop - start)
+
+    def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
+        p = problem.params(u[-1])
+        jx = c.jac(u[:-1], p)
+        bordered = np.vstack([problem.jacobian(u), t[None, :]])
+        lam = np.linalg.eigvals(jx)
+        return {"tests": equilibrium_tests(jx, bordered), "eigenvalues": lam, "p": p,
+                "stable": bool(np.all(lam.real < 0)), "n_unstable": int(np.sum(lam.real > 0))}
+
+    run = Continuation(problem, u0, direction, _default_settings(start, stop, settings),
+                       observe)
+    points: list[Point] = []
+    for point in run:
+        points.append(point)
+        if progress is not None:
+            progress(point)
+
+    specials: list[SpecialPoint] = []
+    counts = {} if counts is None else counts
+    for i, pt in enumerate(points):
+        event = pt.data.get("event")
+        if event is None:
+            continue
+        p = pt.data["p"]
+        before = points[i - 1].data["stable"] if i > 0 else pt.data["stable"]
+        after = points[i + 1].data["stable"] if i + 1 < len(points) else pt.data["stable"]
+        values = _values(model, p)
+        values[parameter] = float(pt.u[-1])
+        if event == "hopf":
+            lam = pt.data["eigenvalues"]
+            k = int(np.argmin(np.abs(lam.real) + np.where(lam.imag > 0, 0.0, np.inf)))
+            if not (lam[k].imag > 0 and abs(lam[k].real) < 1e-6 * abs(lam[k])):
+                continue  # a neutral saddle, not a Hopf point
+            omega = float(lam[k].imag)
+            w, v = np.linalg.eig(c.jac(pt.u[:-1], p))
+            named = _order_modes(model, w, v, p)
+            j = int(np.argmin(np.abs(named.eigenvalues - lam[k])))
+            mode = named.labels[named.codes[j]].rstrip("*")
+            nf = lyapunov_at(model, p, pt.u[:-1], omega)
+            specials.append(SpecialPoint(
+                "H", _label("H", mode, counts), i, values, 2 * np.pi / omega,
+                _stability_change(before, after),
+                {"mode": mode, "l1": nf.l1, "criticality": nf.criticality,
+                 "omega_rad_s": omega}))
+        elif event == "fold":
+            specials.append(SpecialPoint("LP", _label("LP", None, counts), i, values,
+                                         stability=_stability_change(before, after)))
+        elif event == "bp":
+            specials.append(SpecialPoint("BP", _label("BP", None, counts), i, values,
+                                         stability=_stability_change(before, after)))
+    cols = {
+        parameter: np.array([pt.u[-1] for pt in points]),
+        "x": np.array([pt.u[:-1] for pt in points]),
+        "eigenvalues": np.array([pt.data["eigenvalues"] for pt in points]),
+        "stable": np.array([pt.data["stable"] for pt in points]),
+        "n_unstable": np.array([pt.data["n_unstable"] for pt in points]),
+        "arclength": np.cumsum([pt.ds for pt in points]),
+    }
+    for name in ("V", "Fz"):
+        cols[name] = np.array([pt.data["p"][model.param_index(name)] for pt in points])
+    assert run.stop is not None
+    return Branch("equilibrium", model.name, gear.name, parameter, cols, specials,
+                  run.stop.value, run.stop.message)
+
+
+def _default_model() -> Model:
+    from shimmylab.model.thota2009 import Thota2009
+
+    return Thota2009()
+
+
+# --------------------------------------------------------------------------- periodic orbits
+def _orbit_tests(mult: np.ndarray, tangent_mu: float) -> dict[str, float]:
+    """Test functions of cycles from the multipliers without the trivial one.
+
+    ``fold``: dμ/ds (a fold of the branch in the parameter); ``pd``: Π (1 + μ_i);
+    ``tr``: Π_{i<j} (μ_i μ_j − 1), zero when a complex pair lies on the unit circle (or two
+    real multipliers are reciprocal, a neutral saddle, which is discarded afterwards).
+    """
+    i, j = np.triu_indices(mult.size, 1)
+    return {"fold": float(tangent_mu),
+            "pd": float(np.prod(1.0 + mult).real),
+            "tr": float(np.prod(mult[i] * mult[j] - 1.0).real)}
+
+
+def nontrivial_multipliers(mult: np.ndarray) -> np.ndarray:
+    """The multipliers without the one closest to 1 (the trivial one of autonomous orbits)."""
+    k = int(np.argmin(np.abs(mult - 1.0)))
+    return np.delete(mult, k)
+
+
+def orbit_branch(
+    model: Model | None = None,
+    gear: Gear | None = None,
+    start: SpecialPoint | Any = None,
+    parameter: str = "V",
+    stop: float | None = None,
+    *,
+    lower: float | None = None,
+    upper: float | None = None,
+    V: float = 40.0,
+    Fz: float = 150e3,
+    mode: str | None = None,
+    ntst: int = 40,
+    ncol: int = 4,
+    amplitude: float = 1e-3,
+    settings: Settings | None = None,
+    progress: Progress | None = None,
+    counts: dict[str, int] | None = None,
+    **fixed: float,
+) -> Branch:
+    """Continue periodic orbits in one parameter by orthogonal collocation.
+
+    Parameters
+    ----------
+    start
+        A Hopf :class:`SpecialPoint` of an equilibrium branch (the orbits are born there),
+        or a :class:`~shimmylab.results.Trajectory` whose last period is taken as the first
+        orbit (e.g. a simulated, settled shimmy), or a ``(Branch, label_or_index)`` pair of
+        a stored orbit branch.
+    parameter
+        The continued parameter; ``lower``/``upper`` bound it (SI; default: the paper's
+        window, V in [0.5, 180] m/s or Fz in [1 kN, 1000 kN]).
+    V, Fz, fixed
+        The other parameters (taken from ``start`` where it carries them).
+    mode
+        Name of the orbit family (``"torsional"``, ``"lateral"``), used for labels Tt / Tl;
+        default the Hopf point's mode, or the dominant group of the start orbit.
+    ntst, ncol
+        Collocation mesh intervals and degree.
+    amplitude
+        Size of the first step off a Hopf point, in the weighted norm.
+    """
+
+    model = model or _default_model()
+    gear = gear or preset("thota2009")
+    _check_parameter(model, parameter)
+    c = model.compiled()
+    idx = model.param_index(parameter)
+    n = model.n_states
+    limits = {"V": (0.5, 180.0), "Fz": (1e3, 1e6)}.get(parameter, (-np.inf, np.inf))
+    lo = limits[0] if lower is None else lower
+    hi = limits[1] if upper is None else upper
+    if stop is not None:
+        hi = stop if stop > _start_value(start, model, parameter, V, Fz, fixed) else hi
+        lo = stop if stop < _start_value(start, model, parameter, V, Fz, fixed) else lo
+    _check_range(parameter, lo, hi)
+
+    p, u0, direction, prob, mode = _orbit_start(model, gear, c, start, idx, n, parameter,
+                                                V, Fz, fixed, mode, ntst, ncol, amplitude)
+    span = hi - lo if np.isfinite(hi - lo) else 1.0
+    base = settings or Settings(ds=0.02, ds_max=0.5, ds_min=1e-8, max_points=2000,
+                                newton_tol=1e-8)
+    from dataclasses import replace
+
+    run_settings = replace(base, mu_min=lo, mu_max=hi)
+    del span
+    ix = {name: model.index(name) for name in model.state_names}
+    lg = p[model.param_index("lg")] if "lg" in model.parameters else None
+
+    def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
+        mult = prob.multipliers(u)
+        rest = nontrivial_multipliers(mult)
+        max_abs = np.array([prob.norm_max(u, i) for i in range(n)])
+        tau, x, T, mu = prob.orbit(u)
+        return {"tests": _orbit_tests(rest, t[-1]), "multipliers": mult, "T": T, "mu": mu,
+                "max_abs": max_abs, "stable": bool(np.all(np.abs(rest) < 1.0)),
+                "n_unstable": int(np.sum(np.abs(rest) > 1.0)), "profile": (tau, x)}
+
+    def until(point: Point) -> str | None:
+        if point.data["max_abs"].max() < 0.05 * amplitude:
+            return "the orbits shrank onto an equilibrium (a Hopf point)"
+        if "psi" in ix and point.data["max_abs"][ix["psi"]] > np.pi / 2:
+            return "the torsion amplitude exceeded 90°, outside the model's validity"
+        return None
+
+    run = Continuation(prob, u0, direction, run_settings, observe, until=until)
+    points: list[Point] = []
+    for point in run:
+        points.append(point)
+        if progress is not None:
+            progress(point)
+    return _orbit_branch_result(model, gear, parameter, p, idx, points, run, mode, lg, ix,
+                                {} if counts is None else counts)
+
+
+def _start_value(start: Any, model: Model, parameter: str, V: float, Fz: float,
+                 fixed: dict[str, float]) -> float:
+    if isinstance(start, SpecialPoint):
+        return float(start.values.get(parameter, {"V": V, "Fz": Fz}.get(parameter, 0.0)))
+    if hasattr(start, "V") and hasattr(start, "Fz") and hasattr(start, "t"):
+        return float({"V": start.V, "Fz": start.Fz}.get(parameter,
+                     start.p[model.param_index(parameter)]))
+    if isinstance(start, tuple):
+        branch, key = start
+        i = branch.special(key).index if isinstance(key, str) else int(key)
+        return float(branch[parameter][i]) if parameter in branch.columns else float("nan")
+    return {"V": V, "Fz": Fz}.get(parameter, fixed.get(parameter, float("nan")))
+
+
+def _orbit_start(model: Model, gear: Gear, c: Any, start: Any, idx: int, n: int,
+                 parameter: str, V: float, Fz: float, fixed: dict[str, float],
+                 mode: str | None, ntst: int, ncol: int, amplitude: float) -> tuple:
+    from shimmylab.numerics.periodic.collocation import PeriodicProblem
+
+    if isinstance(start, SpecialPoint):
+        if start.kind != "H":
+            raise InputError("start", start.label, "a Hopf point (kind 'H') of an "
+                             "equilibrium branch")
+        vals = {**{"V": V, "Fz": Fz}, **start.values}
+        p = model.param_vector(gear, vals["V"], vals["Fz"],
+                               **{k: v for k, v in {**fixed, **vals}.items()
+                                  if k not in ("V", "Fz")})
+        omega = float(start.data["omega_rad_s"])
+        x0 = np.zeros(n)
+        w, vecs = np.linalg.eig(c.jac(x0, p))
+        k = int(np.argmin(np.abs(w - 1j * omega)))
+        prob = PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol)
+        u0, t0 = prob.from_hopf(x0, omega, vecs[:, k], amplitude)
+        return p, u0 + amplitude * t0, t0, prob, mode or start.data.get("mode")
+    if hasattr(start, "t") and hasattr(start, "x") and hasattr(start, "p"):  # a Trajectory
+        p = np.array(start.p, dtype=float)
+        t, x = _last_period(start.t, start.x, model)
+        prob = PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol)
+        u0 = prob.from_orbit(t - t[0], x, t[-1] - t[0], p[idx])
+        u0 = prob.solve_fixed_parameter(u0)
+        direction = np.zeros(u0.size)
+        direction[-1] = 1.0
+        return p, u0, direction, prob, mode or _dominant_group(model, x, p)
+    if isinstance(start, tuple) and len(start) == 2:  # (orbit Branch, label or row)
+        branch, key = start
+        if branch.kind != "periodic":
+            raise InputError("start", key, "a point of a periodic-orbit branch")
+        i = branch.special(key).index if isinstance(key, str) else int(key)
+        p = np.array(branch.attrs["parameters"], dtype=float)
+        for name in ("V", "Fz"):
+            p[model.param_index(name)] = branch[name][i]
+        p[model.param_index(branch.parameter)] = branch[branch.parameter][i]
+        tau = branch["profile_tau"][i]
+        ok = np.isfinite(tau)
+        T = float(branch["period_s"][i])
+        prob = PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol)
+        u0 = prob.from_orbit(tau[ok] * T, branch["profile_x"][i][ok], T, p[idx])
+        u0 = prob.solve_fixed_parameter(u0)
+        direction = np.zeros(u0.size)
+        direction[-1] = 1.0
+        return p, u0, direction, prob, mode or branch.attrs.get("mode") or None
+    raise InputError("start", type(start).__name__, "a Hopf SpecialPoint, a Trajectory or a "
+                     "(Branch, label) pair")
+
+
+def _last_period(t: np.ndarray, x: np.ndarray, model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """One period at the end of a trajectory, between upward zero crossings of the first
+    coordinate (interpolated at both ends)."""
+    y = x[:, 0] - x[len(x) // 2:, 0].mean()
+    up = np.nonzero((y[:-1] < 0) & (y[1:] >= 0))[0]
+    if up.size < 3:
+        raise InputError("start", "trajectory", "a trajectory that oscillates: at least three "
+                         "periods are needed to take one")
+    i0, i1 = up[-2], up[-1]
+    seg = slice(i0, i1 + 2)
+    return t[seg], x[seg]
+
+
+def _dominant_group(model: Model, x: np.ndarray, p: np.ndarray) -> str:
+    w = model.energy_weights(p)
+    energy = {g: float(np.sum(w[list(idx)] * x[:, list(idx)] ** 2))
+              for g, idx in model.groups.items() if g in model.oscillatory_groups}
+    return max(energy, key=lambda g: energy[g])
+
+
+def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray, idx: int,
+                         points: list[Point], run: Continuation, mode: str | None,
+                         lg: float | None, ix: dict[str, int],
+                         counts: dict[str, int]) -> Branch:
+    specials: list[SpecialPoint] = []
+    stable = [pt.data["stable"] for pt in points]
+    for i, pt in enumerate(points):
+        event = pt.data.get("event")
+        if event is None:
+            continue
+        values = _values(model, p)
+        values[parameter] = float(pt.data["mu"])
+        before = stable[i - 1] if i > 0 else stable[i]
+        after = stable[i + 1] if i + 1 < len(points) else stable[i]
+        rest = nontrivial_multipliers(pt.data["multipliers"])
+        common = {"multipliers": pt.data["multipliers"]}
+        change = _stability_change(before, after)
+        if event == "fold":
+            specials.append(SpecialPoint("SL", _label("SL", None, counts), i, values,
+                                         pt.data["T"], change, common))
+        elif event == "tr":
+            k = int(np.argmin(np.abs(np.abs(rest) - 1.0) + np.where(rest.imag > 0, 0, np.inf)))
+            if not (rest[k].imag > 1e-6 and abs(abs(rest[k]) - 1.0) < 1e-4):
+                continue  # neutral saddle of cycles
+            theta = float(np.angle(rest[k]))
+            specials.append(SpecialPoint("TR", _label("T", mode, counts), i, values,
+                                         pt.data["T"], change,
+                                         {**common, "rotation_number": theta / (2 * np.pi)}))
+        elif event == "pd":
+            specials.append(SpecialPoint("PD", _label("PD", None, counts), i, values,
+                                         pt.data["T"], change, common))
+    cols: dict[str, np.ndarray] = {
+        parameter: np.array([pt.data["mu"] for pt in points]),
+        "period_s": np.array([pt.data["T"] for pt in points]),
+        "max_abs": np.array([pt.data["max_abs"] for pt in points]),
+        "multipliers": np.array([pt.data["multipliers"] for pt in points]),
+        "stable": np.array(stable),
+        "n_unstable": np.array([pt.data["n_unstable"] for pt in points]),
+        "arclength": np.cumsum([pt.ds for pt in points]),
+    }
+    cols["frequency_Hz"] = 1.0 / cols["period_s"]
+    for name in ("V", "Fz"):
+        cols[name] = (cols[parameter] if name == parameter else
+                      np.full(len(points), p[model.param_index(name)]))
+    if "psi" in ix:
+        cols["max_psi_deg"] = np.degrees(cols["max_abs"][:, ix["psi"]])
+    if "delta" in ix and lg is not None:
+        cols["max_delta_star_mm"] = 1e3 * lg * np.sin(cols["max_abs"][:, ix["delta"]])
+    if "lam" in ix:
+        cols["max_lambda_m"] = cols["max_abs"][:, ix["lam"]]
+    nodes = max(pt.data["profile"][0].size for pt in points)
+    tau = np.full((len(points), nodes), np.nan)
+    prof = np.full((len(points), nodes, model.n_states), np.nan)
+    for i, pt in enumerate(points):
+        t_i, x_i = pt.data["profile"]
+        tau[i, :t_i.size], prof[i, :t_i.size] = t_i, x_i
+    cols["profile_tau"], cols["profile_x"] = tau, prof
+    assert run.stop is not None
+    message = run.reason or run.stop.message
+    return Branch("periodic", model.name, gear.name, parameter, cols, specials,
+                  run.stop.value, message, {"mode": mode or "", "parameters": p.tolist()})
+
+
+# --------------------------------------------------------------------------- whole diagrams
+def diagram(
+    model: Model | None = None,
+    gear: Gear | None = None,
+    parameter: str = "V",
+    start: float = 0.5,
+    stop: float = 180.0,
+    *,
+    V: float = 40.0,
+    Fz: float = 150e3,
+    ntst: int = 40,
+    ncol: int = 4,
+    progress: Progress | None = None,
+    **fixed: float,
+) -> list[Branch]:
+    """The equilibrium branch and every orbit branch born at its Hopf points.
+
+    An orbit branch that ends by shrinking onto another Hopf point of the window (as the
+    torsional shimmy branch at 150 kN joins its two Hopf points) is not computed twice.
+    """
+    model = model or _default_model()
+    gear = gear or preset("thota2009")
+    counts: dict[str, int] = {}
+    eq = equilibrium_branch(model, gear, parameter, start, stop, V=V, Fz=Fz,
+                            progress=progress, counts=counts, **fixed)
+    branches = [eq]
+    done: set[str] = set()
+    lo, hi = min(start, stop), max(start, stop)
+    hopfs = eq.of_kind("H")
+    for h in hopfs:
+        if h.label in done:
+            continue
+        done.add(h.label)
+        ob = orbit_branch(model, gear, h, parameter, lower=lo, upper=hi, V=V, Fz=Fz,
+                          ntst=ntst, ncol=ncol, progress=progress, counts=counts, **fixed)
+        branches.append(ob)
+        if ob.stop == "end condition" and "equilibrium" in ob.message:
+            end = ob[parameter][-1]
+            near = min((g for g in hopfs if g.label not in done),
+                       key=lambda g: abs(g.values[parameter] - end), default=None)
+            if near is not None and abs(near.values[parameter] - end) < 1e-3 * (hi - lo):
+                done.add(near.label)
+                ob.attrs["joins"] = [h.label, near.label]
+    return branches

@@ -1,0 +1,350 @@
+"""Pseudo-arclength continuation (Keller): tangent predictor, Newton corrector, step control.
+
+For F: R^(N+1) → R^N the branch through a regular point u₀ is followed by
+
+* predictor  u* = u_k + Δs τ_k, with τ_k the unit tangent, J(u_k) τ_k = 0;
+* corrector  Newton on  F(u) = 0,  ⟨τ_k, u − u*⟩ = 0  (the bordered Jacobian [J; τᵀW]);
+* step control: Δs grows after fast convergence, shrinks after a failure or a sharp turn of
+  the tangent, within [ds_min, ds_max].
+
+All inner products carry the problem's diagonal weights W, so that step sizes mean the same
+for equilibria and for orbits.  A run is an iterator of accepted points (users can watch or
+steer it) and always ends with a :class:`Stop` reason — never a hang, never a silent stop.
+
+Reference: Keller, "Numerical solution of bifurcation and nonlinear eigenvalue problems"
+(1977); Doedel, Keller & Kernévez, Int. J. Bifurcation and Chaos 1 (1991) 493–520.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sps
+import scipy.sparse.linalg as spla
+
+from shimmylab.numerics.continuation.problem import Problem
+
+
+class Stop(enum.Enum):
+    """Why a continuation run ended; ``message`` tells the user what to change."""
+
+    BOUNDARY = "boundary"
+    CLOSED_LOOP = "closed loop"
+    MIN_STEP = "minimum step"
+    MAX_POINTS = "point limit"
+    STOPPED = "stopped by caller"
+    CONDITION = "end condition"
+
+    @property
+    def message(self) -> str:
+        return {
+            Stop.BOUNDARY: "the parameter reached the boundary of the requested range",
+            Stop.CLOSED_LOOP: "the branch closed on itself (an isola or a loop): complete",
+            Stop.MIN_STEP: "Newton failed even at the minimum step; the branch may end, turn "
+                           "sharply or be singular here: lower ds_min or tighten the mesh",
+            Stop.MAX_POINTS: "the point limit was reached; raise max_points to go further",
+            Stop.STOPPED: "the caller stopped the run",
+            Stop.CONDITION: "the problem's end condition was met (see the branch message)",
+        }[self]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Options of a continuation run.
+
+    Attributes
+    ----------
+    ds, ds_min, ds_max
+        Initial, smallest and largest step in the weighted arclength.
+    max_points
+        Largest number of accepted points (the start included).
+    mu_min, mu_max
+        Range of the continued parameter; reaching either end stops the run there exactly.
+    newton_tol
+        Convergence: weighted norm of the Newton step below ``newton_tol (1 + |u|)`` and
+        max-norm of the residual below ``newton_tol (1 + |u|)``.
+    newton_max_iter
+        Newton iterations before a step counts as failed.
+    fast_iter
+        Convergence in at most this many iterations grows the step by ``grow``.
+    max_turn_deg
+        Largest angle between consecutive tangents; a sharper turn is retried with a
+        smaller step (protects against jumping to another branch).
+    """
+
+    ds: float = 0.05
+    ds_min: float = 1e-7
+    ds_max: float = 2.0
+    max_points: int = 1000
+    mu_min: float = -np.inf
+    mu_max: float = np.inf
+    newton_tol: float = 1e-9
+    newton_max_iter: int = 10
+    fast_iter: int = 3
+    grow: float = 1.4
+    shrink: float = 0.5
+    max_turn_deg: float = 25.0
+
+
+@dataclass
+class Point:
+    """An accepted point of a branch: solution, unit tangent, step used, Newton iterations."""
+
+    u: np.ndarray
+    tangent: np.ndarray
+    ds: float
+    iterations: int
+    data: dict[str, object] = field(default_factory=dict)
+
+
+class NewtonFailure(RuntimeError):
+    """The corrector did not converge."""
+
+
+# --------------------------------------------------------------------------- linear algebra
+def _bordered(jac: np.ndarray | sps.spmatrix, row: np.ndarray) -> np.ndarray | sps.spmatrix:
+    if sps.issparse(jac):
+        return sps.vstack([jac, sps.csr_matrix(row[None, :])], format="csc")
+    return np.vstack([jac, row[None, :]])
+
+
+def _solve(mat: np.ndarray | sps.spmatrix, rhs: np.ndarray) -> np.ndarray:
+    if sps.issparse(mat):
+        lu = spla.splu(sps.csc_matrix(mat))
+        return lu.solve(rhs)
+    return np.linalg.solve(mat, rhs)
+
+
+def tangent(problem: Problem, u: np.ndarray, previous: np.ndarray,
+            jac: np.ndarray | sps.spmatrix | None = None) -> np.ndarray:
+    """Unit tangent at ``u`` (weighted norm), oriented like ``previous``."""
+    w = problem.weights()
+    jac = problem.jacobian(u) if jac is None else jac
+    rhs = np.zeros(u.size)
+    rhs[-1] = 1.0
+    t = _solve(_bordered(jac, w * previous), rhs)
+    t /= np.sqrt(np.sum(w * t * t))
+    return t if np.sum(w * t * previous) >= 0 else -t
+
+
+def correct(problem: Problem, u_pred: np.ndarray, direction: np.ndarray, settings: Settings,
+            fix_mu: float | None = None) -> tuple[np.ndarray, int]:
+    """Newton from ``u_pred`` on F(u) = 0 and ⟨direction, u − u_pred⟩_W = 0.
+
+    With ``fix_mu`` the second equation is μ = fix_mu instead (used to land on a boundary).
+    Returns the solution and the number of iterations; raises :class:`NewtonFailure`.
+    """
+    w = problem.weights()
+    u = u_pred.copy()
+    row = w * direction
+    if fix_mu is not None:
+        row = np.zeros(u.size)
+        row[-1] = 1.0
+        u[-1] = fix_mu
+    for k in range(1, settings.newton_max_iter + 1):
+        res = problem.residual(u)
+        extra = u[-1] - fix_mu if fix_mu is not None else float(row @ (u - u_pred))
+        rhs = np.concatenate([res, [extra]])
+        try:
+            du = _solve(_bordered(problem.jacobian(u), row), -rhs)
+        except (np.linalg.LinAlgError, RuntimeError) as err:
+            raise NewtonFailure(str(err)) from err
+        if not np.all(np.isfinite(du)):
+            raise NewtonFailure("non-finite Newton step")
+        u = u + du
+        scale = 1.0 + np.sqrt(np.sum(w * u * u))
+        if (np.sqrt(np.sum(w * du * du)) <= settings.newton_tol * scale
+                and np.max(np.abs(problem.residual(u))) <= settings.newton_tol * scale):
+            return u, k
+    raise NewtonFailure(f"no convergence in {settings.newton_max_iter} iterations")
+
+
+# --------------------------------------------------------------------------- the run
+Observer = Callable[[np.ndarray, np.ndarray], dict[str, Any]]
+"""``observe(u, tangent) -> data``: measurements of a point, made while the problem is in the
+state the point was computed in; ``data["tests"]`` (a dict of floats) are test functions
+whose sign changes mark special points."""
+
+
+def _sign_changes(a: dict[str, float], b: dict[str, float]) -> list[str]:
+    return [k for k in a if k in b and np.isfinite(a[k]) and np.isfinite(b[k])
+            and a[k] * b[k] < 0]
+
+
+class Continuation:
+    """A stepping iterator over the points of a branch, special points included.
+
+    Iterate to receive :class:`Point` objects in arclength order (the start first); a point
+    located at a sign change of a test function has ``data["event"]`` set to the name of that
+    test.  ``stop`` holds the reason once the iteration ends; :meth:`halt` stops early.
+
+    Parameters
+    ----------
+    problem
+        The discretised problem.
+    u0
+        A point on or near the branch; it is corrected on the hyperplane through it
+        orthogonal to ``direction``.
+    direction
+        An approximate tangent (e.g. +e_μ to go towards larger μ); it is refined to the true
+        unit tangent and fixes the orientation.
+    settings
+        Step and stopping options.
+    observe
+        Measurements of each point, with the test functions under ``"tests"``.
+    locate_tol
+        Special points are located until the bracket in arclength is below this.
+    until
+        ``until(point) -> reason or None``: a non-empty reason ends the run after that point
+        with :attr:`Stop.CONDITION` (kept in ``reason``), e.g. an orbit shrinking onto a
+        Hopf point.
+    """
+
+    def __init__(self, problem: Problem, u0: np.ndarray, direction: np.ndarray,
+                 settings: Settings | None = None, observe: Observer | None = None,
+                 locate_tol: float = 1e-9,
+                 until: Callable[[Point], str | None] | None = None) -> None:
+        self.problem = problem
+        self.settings = settings or Settings()
+        self.u0 = np.asarray(u0, dtype=float)
+        self.direction = np.asarray(direction, dtype=float)
+        self.observe = observe or (lambda u, t: {})
+        self.locate_tol = locate_tol
+        self.until = until or (lambda point: None)
+        self.reason = ""
+        self.stop: Stop | None = None
+        self._halt = False
+        self.points: list[Point] = []
+
+    def halt(self) -> None:
+        """Stop after the current point."""
+        self._halt = True
+
+    def _point(self, u: np.ndarray, t: np.ndarray, ds: float, its: int) -> Point:
+        return Point(u, t, ds, its, self.observe(u, t))
+
+    def _at(self, prev: Point, s: float) -> Point:
+        """The corrected point at arclength ``s`` beyond ``prev`` (not accepted)."""
+        u, its = correct(self.problem, prev.u + s * prev.tangent, prev.tangent, self.settings)
+        return self._point(u, tangent(self.problem, u, prev.tangent), s, its)
+
+    def _locate(self, prev: Point, new: Point, key: str) -> Point | None:
+        """Regula falsi (Illinois) in arclength for the zero of test ``key``."""
+        lo, hi = 0.0, new.ds
+        f_lo, f_hi = prev.data["tests"][key], new.data["tests"][key]
+        best = None
+        side = 0
+        for _ in range(60):
+            s = hi - f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
+            if not lo < s < hi or hi - lo < 4 * self.locate_tol:
+                s = 0.5 * (lo + hi)
+            try:
+                best = self._at(prev, s)
+            except NewtonFailure:
+                return best
+            f = best.data["tests"].get(key, np.nan)
+            if not np.isfinite(f) or f == 0.0:
+                break
+            if f * f_lo < 0:
+                hi, f_hi = s, f
+                if side == -1:
+                    f_lo *= 0.5
+                side = -1
+            else:
+                lo, f_lo = s, f
+                if side == 1:
+                    f_hi *= 0.5
+                side = 1
+            if hi - lo < self.locate_tol:
+                break
+        if best is not None:
+            best.data["event"] = key
+        return best
+
+    def __iter__(self) -> Iterator[Point]:
+        s = self.settings
+        w = self.problem.weights()
+        d = self.direction / np.sqrt(np.sum(w * self.direction ** 2))
+        u, its = correct(self.problem, self.u0, d, s)
+        t = tangent(self.problem, u, d)
+        first = self._point(u, t, 0.0, its)
+        first.u, first.tangent = self.problem.accept(first.u, first.tangent)
+        self.points.append(first)
+        yield first
+        ds = s.ds
+        cos_max = np.cos(np.radians(s.max_turn_deg))
+        travelled = 0.0
+        while True:
+            if self._halt:
+                self.stop = Stop.STOPPED
+                return
+            if len(self.points) >= s.max_points:
+                self.stop = Stop.MAX_POINTS
+                return
+            prev = self.points[-1]
+            try:
+                new = self._at(prev, ds)
+                turn = float(np.sum(w * new.tangent * prev.tangent))
+                if turn < cos_max and ds > s.ds_min:
+                    raise NewtonFailure(f"tangent turned by {np.degrees(np.arccos(turn)):.0f}°")
+            except NewtonFailure:
+                if ds <= s.ds_min:
+                    self.stop = Stop.MIN_STEP
+                    return
+                ds = max(ds * s.shrink, s.ds_min)
+                continue
+            mu = new.u[-1]
+            bound = s.mu_max if mu > s.mu_max else s.mu_min if mu < s.mu_min else None
+            if bound is not None:  # land exactly on the boundary
+                try:
+                    u_b, its_b = correct(self.problem, new.u, prev.tangent, s, fix_mu=bound)
+                    new = self._point(u_b, tangent(self.problem, u_b, prev.tangent),
+                                      float(np.sqrt(np.sum(w * (u_b - prev.u) ** 2))), its_b)
+                except NewtonFailure:
+                    new = None  # type: ignore[assignment]
+            if new is not None:
+                specials = [self._locate(prev, new, k) for k in
+                            _sign_changes(prev.data.get("tests", {}), new.data.get("tests", {}))]
+                for sp in sorted((p for p in specials if p is not None), key=lambda p: p.ds):
+                    self.points.append(sp)
+                    yield sp
+                new.u, new.tangent = self.problem.accept(new.u, new.tangent)
+                self.points.append(new)
+                yield new
+            if bound is not None:
+                self.stop = Stop.BOUNDARY
+                return
+            reason = self.until(new)
+            if reason:
+                self.stop, self.reason = Stop.CONDITION, reason
+                return
+            travelled += ds
+            gap = np.sqrt(np.sum(w * (new.u - first.u) ** 2))
+            if (len(self.points) > 3 and travelled > 4 * ds and gap < 0.5 * ds
+                    and np.sum(w * new.tangent * first.tangent) > 0.9):
+                self.stop = Stop.CLOSED_LOOP
+                return
+            if its_ok(new.iterations, s):
+                ds = min(ds * s.grow, s.ds_max)
+            elif new.iterations >= s.newton_max_iter - 2:
+                ds = max(ds * s.shrink, s.ds_min)
+
+    def run(self) -> list[Point]:
+        """Run to the end; returns the points (``self.stop`` gives the reason)."""
+        for _ in self:
+            pass
+        return self.points
+
+
+def its_ok(iterations: int, settings: Settings) -> bool:
+    """True if the corrector converged fast enough to grow the step."""
+    return iterations <= settings.fast_iter
+
+
+def with_settings(settings: Settings, **changes: object) -> Settings:
+    """A copy of ``settings`` with some fields changed."""
+    return replace(settings, **changes)  # type: ignore[arg-type]

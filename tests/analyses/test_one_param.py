@@ -1,0 +1,81 @@
+"""One-parameter continuation of the Thota model against the paper (Figs. 2 and 4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shimmylab.analyses.one_param import equilibrium_branch
+from shimmylab.analyses.stability import linear_hopf_points
+from shimmylab.errors import InputError
+
+
+@pytest.fixture(scope="module")
+def eq150():
+    return equilibrium_branch(start=0.5, stop=180.0, Fz=150e3)
+
+
+@pytest.fixture(scope="module")
+def eq500():
+    return equilibrium_branch(start=0.5, stop=180.0, Fz=500e3)
+
+
+def test_hopf_points_at_150kN_are_supercritical_torsional(eq150, thota, gear):
+    hopf = eq150.of_kind("H")
+    assert [h.label for h in hopf] == ["Ht1", "Ht2"]
+    assert hopf[0].values["V"] == pytest.approx(5.61, abs=0.05)
+    assert hopf[1].values["V"] == pytest.approx(93.3, abs=0.5)
+    assert all(h.data["criticality"] == "supercritical" and h.data["l1"] < 0 for h in hopf)
+    assert hopf[0].stability == "stable→unstable" and hopf[1].stability == "unstable→stable"
+    # the continuation and the linear root finder are independent: they agree to 1e-8
+    linear = linear_hopf_points(thota, gear, 150e3)
+    for h, ref in zip(hopf, linear, strict=True):
+        assert h.values["V"] == pytest.approx(ref.V, abs=1e-8)
+        assert h.frequency_Hz == pytest.approx(ref.frequency_Hz, rel=1e-8)
+    assert eq150.stop == "boundary" and eq150["V"][-1] == pytest.approx(180.0)
+
+
+def test_hopf_points_at_500kN_are_subcritical(eq500):
+    """Paper: subcritical Ht at V ≈ 4.1 m/s; straight rolling already unstable (lateral)."""
+    hopf = eq500.of_kind("H")
+    assert hopf[0].values["V"] == pytest.approx(4.1, abs=0.3)
+    assert all(h.data["criticality"] == "subcritical" for h in hopf)
+    assert not eq500["stable"].any()
+    assert all(h.stability == "" for h in hopf)
+
+
+def test_continuation_in_another_parameter(thota, gear):
+    """In Fz at V = 40 m/s: the lower boundary of the Ht isola (≈ 65 kN at 40 m/s)."""
+    b = equilibrium_branch(parameter="Fz", start=10e3, stop=700e3, V=40.0)
+    hopf = b.of_kind("H")
+    assert hopf and hopf[0].data["mode"] == "torsional"
+    p = thota.param_vector(gear, 40.0, hopf[0].values["Fz"])
+    from shimmylab.analyses.stability import mode_eigenvalue
+
+    assert abs(mode_eigenvalue(thota, p, "torsional").real) < 1e-8
+    # continuation in the rake angle
+    b = equilibrium_branch(parameter="phi", start=0.0, stop=0.3, V=40.0, Fz=150e3)
+    assert b["phi"][0] == 0.0 and b["phi"][-1] == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize(("kwargs", "name"), [
+    ({"parameter": "k_oleo"}, "param"),
+    ({"start": 0.0}, "V"),
+    ({"start": 5.0, "stop": 5.0}, "V"),
+    ({"parameter": "Fz", "start": -1.0, "stop": 1e5}, "Fz"),
+])
+def test_bad_input(kwargs, name):
+    with pytest.raises(InputError) as err:
+        equilibrium_branch(**kwargs)
+    assert str(err.value).startswith(name)
+
+
+def test_branch_roundtrip(tmp_path, eq150):
+    from shimmylab.results import Branch
+
+    path = eq150.to_netcdf(tmp_path / "eq.nc")
+    back = Branch.load(path)
+    assert back.parameter == "V" and len(back) == len(eq150)
+    np.testing.assert_array_equal(back["eigenvalues"], eq150["eigenvalues"])
+    assert [s.label for s in back.special_points] == ["Ht1", "Ht2"]
+    assert back.special("Ht2").data["l1"] == pytest.approx(eq150.special("Ht2").data["l1"])
