@@ -11,7 +11,7 @@ import tempfile
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -183,7 +183,7 @@ class SpecialPoint:
     values: dict[str, float]
     period_s: float = float("nan")
     stability: str = ""
-    data: dict[str, object] = field(default_factory=dict)
+    data: dict[str, Any] = field(default_factory=dict)
 
     @property
     def frequency_Hz(self) -> float:
@@ -211,7 +211,8 @@ def _finite_or_none(x: float) -> float | None:
 
 def _jsonable(v: object) -> object:
     if isinstance(v, complex | np.complexfloating):
-        return [float(np.real(v)), float(np.imag(v))]
+        z = complex(v)
+        return [z.real, z.imag]
     if isinstance(v, np.ndarray):
         if np.iscomplexobj(v):
             return [[float(z.real), float(z.imag)] for z in v.ravel()]

@@ -48,13 +48,24 @@ def _check_range(name: str, start: float, stop: float) -> tuple[float, float]:
     return float(start), float(stop)
 
 
-def _default_settings(start: float, stop: float, settings: Settings | None,
+_DISPLAY_SCALE = {"kN": 1e3, "MN": 1e6, "deg": np.pi / 180, "mm": 1e-3}
+
+
+def mu_scale(name: str) -> float:
+    """Size of one display unit of a parameter in SI (1 kN for Fz, 1° for angles, else 1):
+    continuation steps are measured in display units."""
+    spec = _spec(name)
+    return _DISPLAY_SCALE.get(getattr(spec, "display_unit", None) or "", 1.0)
+
+
+def _default_settings(name: str, start: float, stop: float, settings: Settings | None,
                       **kw: Any) -> Settings:
-    span = abs(stop - start)
-    base = settings or Settings(ds=span / 100, ds_max=span / 25, ds_min=span * 1e-9)
     from dataclasses import replace
 
-    return replace(base, mu_min=min(start, stop), mu_max=max(start, stop), **kw)
+    span = abs(stop - start) / mu_scale(name)
+    base = settings or Settings(ds=span / 100, ds_max=span / 25, ds_min=span * 1e-9)
+    return replace(base, mu_min=min(start, stop), mu_max=max(start, stop),
+                   mu_scale=mu_scale(name), **kw)
 
 
 def _values(model: Model, p: np.ndarray) -> dict[str, float]:
@@ -68,10 +79,45 @@ def _label(kind: str, mode: str | None, counts: dict[str, int]) -> str:
     return f"{base}{counts[base]}"
 
 
-def _stability_change(before: bool, after: bool) -> str:
-    if before == after:
+def _stability_change(before: bool, others_stable: bool) -> str:
+    """The change of stability at a special point.
+
+    ``before``: stability of the last regular point before it; ``others_stable``: whether
+    every eigenvalue or multiplier other than the critical ones is stable at the point.
+    Stability changes there only in that case, in the direction away from ``before``.
+    """
+    if not others_stable:
         return ""
     return "stable→unstable" if before else "unstable→stable"
+
+
+def _previous_regular(points: list[Point], i: int, margin: float = 1e-3) -> Point:
+    """The last point before ``i`` that is no special point and whose stability is clear:
+    every eigenvalue's real part (or multiplier's modulus minus one, the trivial multiplier
+    excluded) at least ``margin`` (relative) away from zero."""
+    fallback = None
+    for j in range(i - 1, -1, -1):
+        d = points[j].data
+        if d.get("event") is not None:
+            continue
+        fallback = fallback or points[j]
+        if "multipliers" in d:
+            gap = np.abs(np.abs(nontrivial_multipliers(d["multipliers"])) - 1.0)
+        else:
+            lam = d["eigenvalues"]
+            gap = np.abs(lam.real) / np.maximum(np.abs(lam), 1e-300)
+        if np.all(gap > margin):
+            return points[j]
+    return fallback or points[i]
+
+
+def _without(values: np.ndarray, targets: list[complex]) -> np.ndarray:
+    """``values`` without the entry nearest to each target (one each)."""
+    rest = list(values)
+    for z in targets:
+        if rest:
+            rest.pop(int(np.argmin(np.abs(np.array(rest) - z))))
+    return np.array(rest)
 
 
 # --------------------------------------------------------------------------- equilibria
@@ -138,8 +184,8 @@ def equilibrium_branch(
         return {"tests": equilibrium_tests(jx, bordered), "eigenvalues": lam, "p": p,
                 "stable": bool(np.all(lam.real < 0)), "n_unstable": int(np.sum(lam.real > 0))}
 
-    run = Continuation(problem, u0, direction, _default_settings(start, stop, settings),
-                       observe)
+    run = Continuation(problem, u0, direction,
+                       _default_settings(parameter, start, stop, settings), observe)
     points: list[Point] = []
     for point in run:
         points.append(point)
@@ -153,32 +199,37 @@ def equilibrium_branch(
         if event is None:
             continue
         p = pt.data["p"]
-        before = points[i - 1].data["stable"] if i > 0 else pt.data["stable"]
-        after = points[i + 1].data["stable"] if i + 1 < len(points) else pt.data["stable"]
+        before = bool(_previous_regular(points, i).data["stable"])
+        lam_all = pt.data["eigenvalues"]
         values = _values(model, p)
         values[parameter] = float(pt.u[-1])
         if event == "hopf":
             lam = pt.data["eigenvalues"]
-            k = int(np.argmin(np.abs(lam.real) + np.where(lam.imag > 0, 0.0, np.inf)))
-            if not (lam[k].imag > 0 and abs(lam[k].real) < 1e-6 * abs(lam[k])):
+            crit = int(np.argmin(np.abs(lam.real) + np.where(lam.imag > 0, 0.0, np.inf)))
+            if not (lam[crit].imag > 0 and abs(lam[crit].real) < 1e-6 * abs(lam[crit])):
                 continue  # a neutral saddle, not a Hopf point
-            omega = float(lam[k].imag)
-            w, v = np.linalg.eig(c.jac(pt.u[:-1], p))
-            named = _order_modes(model, w, v, p)
-            j = int(np.argmin(np.abs(named.eigenvalues - lam[k])))
+            omega = float(lam[crit].imag)
+            w_all, vecs = np.linalg.eig(c.jac(pt.u[:-1], p))
+            named = _order_modes(model, w_all, vecs, p)
+            j = int(np.argmin(np.abs(named.eigenvalues - lam[crit])))
             mode = named.labels[named.codes[j]].rstrip("*")
             nf = lyapunov_at(model, p, pt.u[:-1], omega)
+            rest = _without(lam_all, [1j * omega, -1j * omega])
             specials.append(SpecialPoint(
                 "H", _label("H", mode, counts), i, values, 2 * np.pi / omega,
-                _stability_change(before, after),
+                _stability_change(before, bool(np.all(rest.real < 0))),
                 {"mode": mode, "l1": nf.l1, "criticality": nf.criticality,
                  "omega_rad_s": omega}))
         elif event == "fold":
+            rest = _without(lam_all, [0.0])
             specials.append(SpecialPoint("LP", _label("LP", None, counts), i, values,
-                                         stability=_stability_change(before, after)))
+                                         stability=_stability_change(
+                                             before, bool(np.all(rest.real < 0)))))
         elif event == "bp":
+            rest = _without(lam_all, [0.0])
             specials.append(SpecialPoint("BP", _label("BP", None, counts), i, values,
-                                         stability=_stability_change(before, after)))
+                                         stability=_stability_change(
+                                             before, bool(np.all(rest.real < 0)))))
     cols = {
         parameter: np.array([pt.u[-1] for pt in points]),
         "x": np.array([pt.u[:-1] for pt in points]),
@@ -280,11 +331,11 @@ def orbit_branch(
     p, u0, direction, prob, mode = _orbit_start(model, gear, c, start, idx, n, parameter,
                                                 V, Fz, fixed, mode, ntst, ncol, amplitude)
     span = hi - lo if np.isfinite(hi - lo) else 1.0
-    base = settings or Settings(ds=0.02, ds_max=0.5, ds_min=1e-8, max_points=2000,
+    base = settings or Settings(ds=0.02, ds_max=2.0, ds_min=1e-8, max_points=2000,
                                 newton_tol=1e-8)
     from dataclasses import replace
 
-    run_settings = replace(base, mu_min=lo, mu_max=hi)
+    run_settings = replace(base, mu_min=lo, mu_max=hi, mu_scale=mu_scale(parameter))
     del span
     ix = {name: model.index(name) for name in model.state_names}
     lg = p[model.param_index("lg")] if "lg" in model.parameters else None
@@ -292,14 +343,34 @@ def orbit_branch(
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
         mult = prob.multipliers(u)
         rest = nontrivial_multipliers(mult)
-        max_abs = np.array([prob.norm_max(u, i) for i in range(n)])
+        max_abs = prob.norm_max(u)
         tau, x, T, mu = prob.orbit(u)
         return {"tests": _orbit_tests(rest, t[-1]), "multipliers": mult, "T": T, "mu": mu,
                 "max_abs": max_abs, "stable": bool(np.all(np.abs(rest) < 1.0)),
                 "n_unstable": int(np.sum(np.abs(rest) > 1.0)), "profile": (tau, x)}
 
+    last: dict[str, Any] = {}
+
     def until(point: Point) -> str | None:
-        if point.data["max_abs"].max() < 0.05 * amplitude:
+        # a closed loop (isola): back at the first orbit after having gone round
+        # (the parameter passes its first value again, with the first orbit's amplitude)
+        d = point.data
+        first = last.setdefault("first", d)
+        mu_prev = last.get("mu", d["mu"])
+        last["mu"] = d["mu"]
+        last["travel"] = last.get("travel", 0.0) + point.ds
+        if (last["travel"] > 3 * run_settings.ds_max and d is not first
+                and (mu_prev - first["mu"]) * (d["mu"] - first["mu"]) <= 0):
+            a0, a1 = first["max_abs"], d["max_abs"]
+            if np.all(np.abs(a1 - a0) <= 0.05 * np.maximum(a0, 1e-12)):
+                return "the branch closed on itself (an isola or a loop): complete"
+        # through zero amplitude the continuation would come back along the same family,
+        # mirrored by half a period: the deviation from the mean flips sign
+        tau, x = point.data["profile"]
+        dev = x - x.mean(axis=0)
+        prev = last.get("dev")
+        last["dev"] = dev
+        if prev is not None and prev.shape == dev.shape and np.sum(prev * dev) < 0:
             return "the orbits shrank onto an equilibrium (a Hopf point)"
         if "psi" in ix and point.data["max_abs"][ix["psi"]] > np.pi / 2:
             return "the torsion amplitude exceeded 90°, outside the model's validity"
@@ -332,7 +403,6 @@ def _start_value(start: Any, model: Model, parameter: str, V: float, Fz: float,
 def _orbit_start(model: Model, gear: Gear, c: Any, start: Any, idx: int, n: int,
                  parameter: str, V: float, Fz: float, fixed: dict[str, float],
                  mode: str | None, ntst: int, ncol: int, amplitude: float) -> tuple:
-    from shimmylab.numerics.periodic.collocation import PeriodicProblem
 
     if isinstance(start, SpecialPoint):
         if start.kind != "H":
@@ -346,13 +416,13 @@ def _orbit_start(model: Model, gear: Gear, c: Any, start: Any, idx: int, n: int,
         x0 = np.zeros(n)
         w, vecs = np.linalg.eig(c.jac(x0, p))
         k = int(np.argmin(np.abs(w - 1j * omega)))
-        prob = PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol)
+        prob = _periodic_problem(c, p, idx, n, ntst, ncol)
         u0, t0 = prob.from_hopf(x0, omega, vecs[:, k], amplitude)
         return p, u0 + amplitude * t0, t0, prob, mode or start.data.get("mode")
     if hasattr(start, "t") and hasattr(start, "x") and hasattr(start, "p"):  # a Trajectory
         p = np.array(start.p, dtype=float)
         t, x = _last_period(start.t, start.x, model)
-        prob = PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol)
+        prob = _periodic_problem(c, p, idx, n, ntst, ncol)
         u0 = prob.from_orbit(t - t[0], x, t[-1] - t[0], p[idx])
         u0 = prob.solve_fixed_parameter(u0)
         direction = np.zeros(u0.size)
@@ -370,7 +440,7 @@ def _orbit_start(model: Model, gear: Gear, c: Any, start: Any, idx: int, n: int,
         tau = branch["profile_tau"][i]
         ok = np.isfinite(tau)
         T = float(branch["period_s"][i])
-        prob = PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol)
+        prob = _periodic_problem(c, p, idx, n, ntst, ncol)
         u0 = prob.from_orbit(tau[ok] * T, branch["profile_x"][i][ok], T, p[idx])
         u0 = prob.solve_fixed_parameter(u0)
         direction = np.zeros(u0.size)
@@ -378,6 +448,18 @@ def _orbit_start(model: Model, gear: Gear, c: Any, start: Any, idx: int, n: int,
         return p, u0, direction, prob, mode or branch.attrs.get("mode") or None
     raise InputError("start", type(start).__name__, "a Hopf SpecialPoint, a Trajectory or a "
                      "(Branch, label) pair")
+
+
+def _periodic_problem(c: Any, p: np.ndarray, idx: int, n: int, ntst: int, ncol: int) -> Any:
+    """The collocation problem; for a model with kinks the orbit's crossings of the
+    switching surfaces are made mesh points at every step, which keeps the order of the
+    method and the accuracy of the multipliers (the kink, issue of the tyre model)."""
+    from shimmylab.numerics.periodic.collocation import PeriodicProblem
+
+    if c.smooth:
+        return PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol)
+    return PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol,
+                           adapt_every=1, switching=c.switching)
 
 
 def _last_period(t: np.ndarray, x: np.ndarray, model: Model) -> tuple[np.ndarray, np.ndarray]:
@@ -412,12 +494,12 @@ def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray
             continue
         values = _values(model, p)
         values[parameter] = float(pt.data["mu"])
-        before = stable[i - 1] if i > 0 else stable[i]
-        after = stable[i + 1] if i + 1 < len(points) else stable[i]
+        before = bool(_previous_regular(points, i).data["stable"])
         rest = nontrivial_multipliers(pt.data["multipliers"])
         common = {"multipliers": pt.data["multipliers"]}
-        change = _stability_change(before, after)
         if event == "fold":
+            others = _without(rest, [1.0])
+            change = _stability_change(before, bool(np.all(np.abs(others) < 1)))
             specials.append(SpecialPoint("SL", _label("SL", None, counts), i, values,
                                          pt.data["T"], change, common))
         elif event == "tr":
@@ -425,10 +507,14 @@ def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray
             if not (rest[k].imag > 1e-6 and abs(abs(rest[k]) - 1.0) < 1e-4):
                 continue  # neutral saddle of cycles
             theta = float(np.angle(rest[k]))
+            others = _without(rest, [rest[k], np.conj(rest[k])])
+            change = _stability_change(before, bool(np.all(np.abs(others) < 1)))
             specials.append(SpecialPoint("TR", _label("T", mode, counts), i, values,
                                          pt.data["T"], change,
                                          {**common, "rotation_number": theta / (2 * np.pi)}))
         elif event == "pd":
+            others = _without(rest, [-1.0])
+            change = _stability_change(before, bool(np.all(np.abs(others) < 1)))
             specials.append(SpecialPoint("PD", _label("PD", None, counts), i, values,
                                          pt.data["T"], change, common))
     cols: dict[str, np.ndarray] = {
@@ -487,7 +573,7 @@ def diagram(
     gear = gear or preset("thota2009")
     counts: dict[str, int] = {}
     eq = equilibrium_branch(model, gear, parameter, start, stop, V=V, Fz=Fz,
-                            progress=progress, counts=counts, **fixed)
+                            progress=progress, counts=counts, **fixed)  # type: ignore[arg-type]
     branches = [eq]
     done: set[str] = set()
     lo, hi = min(start, stop), max(start, stop)
@@ -497,7 +583,8 @@ def diagram(
             continue
         done.add(h.label)
         ob = orbit_branch(model, gear, h, parameter, lower=lo, upper=hi, V=V, Fz=Fz,
-                          ntst=ntst, ncol=ncol, progress=progress, counts=counts, **fixed)
+                          ntst=ntst, ncol=ncol, progress=progress, counts=counts,
+                          **fixed)  # type: ignore[arg-type]
         branches.append(ob)
         if ob.stop == "end condition" and "equilibrium" in ob.message:
             end = ob[parameter][-1]

@@ -37,7 +37,7 @@ if TYPE_CHECKING:
     from shimmylab.model.base import Model
 
 FUNCTIONS = ("rhs", "jac", "jac_p", "d2", "d3", "jac_xp")
-_GENERATOR_VERSION = "2"
+_GENERATOR_VERSION = "3"
 
 
 @dataclass(frozen=True)
@@ -80,6 +80,16 @@ class CompiledModel:
     def jac_xp(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
         """∂²f/∂x∂p, shape (..., n, n, m)."""
         return self.module.jac_xp(x, p)
+
+    def switching(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Switching functions g (..., r): f is smooth where no g changes sign (r ≥ 1; a
+        model without kinks has the single function g = 0)."""
+        return self.module.switching(x, p)
+
+    @property
+    def smooth(self) -> bool:
+        """True if the model's vector field has no kinks."""
+        return bool(getattr(self.module, "SMOOTH", False))
 
     def outputs(self, x: np.ndarray, p: np.ndarray) -> dict[str, np.ndarray]:
         """Derived outputs by name, each of the broadcast batch shape."""
@@ -137,7 +147,24 @@ def derivatives(model: Model) -> dict[str, sp.Array]:
     out_exprs = model.output_expressions(x, p)
     outputs = sp.Array([out_exprs[q.name] for q in model.outputs])
     return {"rhs": f, "jac": fx, "jac_p": fp, "d2": d2, "d3": d3, "jac_xp": fxp,
-            "outputs": outputs}
+            "outputs": outputs, "switching": sp.Array(switching_functions(list(f)) or [0])}
+
+
+def switching_functions(exprs: list[sp.Expr]) -> list[sp.Expr]:
+    """g(x, p) whose zero sets are where the vector field is not smooth: for every condition
+    ``a <= b`` (or ``<``, ``>=``, ``>``) of a Piecewise in ``exprs``, g = b − a (or a − b)."""
+    import sympy as sp
+
+    found: list[sp.Expr] = []
+    for e in exprs:
+        for pw in e.atoms(sp.Piecewise):
+            for _, cond in pw.args:
+                if isinstance(cond, sp.core.relational.Relational):
+                    g = (cond.rhs - cond.lhs) if isinstance(cond, sp.LessThan | sp.StrictLessThan) \
+                        else (cond.lhs - cond.rhs)
+                    if g not in found:
+                        found.append(g)
+    return found
 
 
 def _printers() -> tuple[object, object]:
@@ -262,6 +289,8 @@ def generate_source(model: Model) -> str:
         "from numba import njit",
         "",
     ]
+    out.append(f"SMOOTH = {not switching_functions(list(arrays['rhs']))}")
+    out.append("")
     for name, arr in arrays.items():
         shape = tuple(arr.shape)
         # numpy, broadcasting

@@ -74,6 +74,9 @@ class Settings:
     max_turn_deg
         Largest angle between consecutive tangents; a sharper turn is retried with a
         smaller step (protects against jumping to another branch).
+    mu_scale
+        The parameter counts as μ / mu_scale in the arclength (e.g. 1e3 to measure a force
+        in kN), so that steps mean the same whatever the parameter's unit.
     """
 
     ds: float = 0.05
@@ -88,6 +91,7 @@ class Settings:
     grow: float = 1.4
     shrink: float = 0.5
     max_turn_deg: float = 25.0
+    mu_scale: float = 1.0
 
 
 @dataclass
@@ -98,7 +102,7 @@ class Point:
     tangent: np.ndarray
     ds: float
     iterations: int
-    data: dict[str, object] = field(default_factory=dict)
+    data: dict[str, Any] = field(default_factory=dict)
 
 
 class NewtonFailure(RuntimeError):
@@ -106,60 +110,102 @@ class NewtonFailure(RuntimeError):
 
 
 # --------------------------------------------------------------------------- linear algebra
-def _bordered(jac: np.ndarray | sps.spmatrix, row: np.ndarray) -> np.ndarray | sps.spmatrix:
+Solver = Callable[[np.ndarray], np.ndarray]
+
+
+def factorize(jac: np.ndarray | sps.spmatrix, row: np.ndarray) -> Solver:
+    """A solver for the bordered system [J; rowᵀ] x = b.
+
+    Sparse Jacobians are bordered in CSR form (appending a row is a concatenation), converted
+    to CSC and factorised by SuperLU with the symmetric-structure minimum-degree ordering,
+    which on the cyclic band of collocation matrices fills far less than COLAMD (measured on
+    the Thota model, 807 unknowns: 1.4 ms against 4.1 ms; 23 k against 108 k non-zeros).
+    """
     if sps.issparse(jac):
-        return sps.vstack([jac, sps.csr_matrix(row[None, :])], format="csc")
-    return np.vstack([jac, row[None, :]])
+        j = sps.csr_matrix(jac)
+        nz = np.flatnonzero(row)
+        data = np.concatenate([j.data, row[nz]])
+        indices = np.concatenate([j.indices, nz]).astype(np.int32)
+        indptr = np.concatenate([j.indptr, [j.indptr[-1] + nz.size]]).astype(np.int32)
+        a = sps.csr_matrix((data, indices, indptr), shape=(j.shape[1], j.shape[1])).tocsc()
+        try:
+            lu = spla.splu(a, permc_spec="MMD_AT_PLUS_A")
+        except RuntimeError as err:  # exactly singular
+            raise np.linalg.LinAlgError(str(err)) from err
+        return lu.solve
+    from scipy.linalg import lu_factor, lu_solve
+
+    with np.errstate(all="ignore"):
+        factors = lu_factor(np.vstack([jac, row[None, :]]), check_finite=False)
+    if not np.all(np.isfinite(factors[0])) or np.any(np.diag(factors[0]) == 0):
+        raise np.linalg.LinAlgError("singular bordered matrix")
+    return lambda b: lu_solve(factors, b, check_finite=False)
 
 
-def _solve(mat: np.ndarray | sps.spmatrix, rhs: np.ndarray) -> np.ndarray:
-    if sps.issparse(mat):
-        lu = spla.splu(sps.csc_matrix(mat))
-        return lu.solve(rhs)
-    return np.linalg.solve(mat, rhs)
+def weights(problem: Problem, settings: Settings) -> np.ndarray:
+    """The problem's weights with the parameter's scaled by ``settings.mu_scale``."""
+    w = np.array(problem.weights(), dtype=float)
+    w[-1] /= settings.mu_scale ** 2
+    return w
 
 
-def tangent(problem: Problem, u: np.ndarray, previous: np.ndarray,
-            jac: np.ndarray | sps.spmatrix | None = None) -> np.ndarray:
-    """Unit tangent at ``u`` (weighted norm), oriented like ``previous``."""
-    w = problem.weights()
-    jac = problem.jacobian(u) if jac is None else jac
+def tangent(problem: Problem, u: np.ndarray, previous: np.ndarray, settings: Settings,
+            solve: Solver | None = None) -> np.ndarray:
+    """Unit tangent at ``u`` (weighted norm), oriented like ``previous``.
+
+    ``solve`` may be the factorisation of [J; (W previous)ᵀ] left by the corrector.
+    """
+    w = weights(problem, settings)
+    if solve is None:
+        solve = factorize(problem.jacobian(u), w * previous)
     rhs = np.zeros(u.size)
     rhs[-1] = 1.0
-    t = _solve(_bordered(jac, w * previous), rhs)
+    t = solve(rhs)
     t /= np.sqrt(np.sum(w * t * t))
     return t if np.sum(w * t * previous) >= 0 else -t
 
 
 def correct(problem: Problem, u_pred: np.ndarray, direction: np.ndarray, settings: Settings,
-            fix_mu: float | None = None) -> tuple[np.ndarray, int]:
+            fix_mu: float | None = None) -> tuple[np.ndarray, int, Solver]:
     """Newton from ``u_pred`` on F(u) = 0 and ⟨direction, u − u_pred⟩_W = 0.
 
     With ``fix_mu`` the second equation is μ = fix_mu instead (used to land on a boundary).
-    Returns the solution and the number of iterations; raises :class:`NewtonFailure`.
+    The factorisation is kept while the steps shrink at least twofold (chord steps) and
+    renewed otherwise.  Returns the solution, the number of iterations and the last
+    factorisation; raises :class:`NewtonFailure`.
     """
-    w = problem.weights()
+    w = weights(problem, settings)
     u = u_pred.copy()
     row = w * direction
     if fix_mu is not None:
         row = np.zeros(u.size)
         row[-1] = 1.0
         u[-1] = fix_mu
+    solve: Solver | None = None
+    last = np.inf
+    res = problem.residual(u)
     for k in range(1, settings.newton_max_iter + 1):
-        res = problem.residual(u)
         extra = u[-1] - fix_mu if fix_mu is not None else float(row @ (u - u_pred))
         rhs = np.concatenate([res, [extra]])
         try:
-            du = _solve(_bordered(problem.jacobian(u), row), -rhs)
+            if solve is None:
+                solve = factorize(problem.jacobian(u), row)
+            du = solve(-rhs)
         except (np.linalg.LinAlgError, RuntimeError) as err:
             raise NewtonFailure(str(err)) from err
         if not np.all(np.isfinite(du)):
             raise NewtonFailure("non-finite Newton step")
         u = u + du
+        size = float(np.sqrt(np.sum(w * du * du)))
+        res = problem.residual(u)
         scale = 1.0 + np.sqrt(np.sum(w * u * u))
-        if (np.sqrt(np.sum(w * du * du)) <= settings.newton_tol * scale
-                and np.max(np.abs(problem.residual(u))) <= settings.newton_tol * scale):
-            return u, k
+        tol = settings.newton_tol * scale
+        if size <= tol and np.max(np.abs(res)) <= tol:
+            assert solve is not None
+            return u, k, solve
+        if size > 0.5 * last:
+            solve = None  # slow contraction: a fresh Jacobian next time
+        last = size
     raise NewtonFailure(f"no convergence in {settings.newton_max_iter} iterations")
 
 
@@ -199,9 +245,11 @@ class Continuation:
     locate_tol
         Special points are located until the bracket in arclength is below this.
     until
-        ``until(point) -> reason or None``: a non-empty reason ends the run after that point
-        with :attr:`Stop.CONDITION` (kept in ``reason``), e.g. an orbit shrinking onto a
-        Hopf point.
+        ``until(point) -> reason or None``, asked of each new point before special points
+        are sought in the step that led to it: a non-empty reason ends the run with that
+        point (no special points sought in its step) and :attr:`Stop.CONDITION`, the reason
+        kept in ``reason`` — e.g. an orbit branch passing through zero amplitude at a Hopf
+        point, where the test functions flip without a bifurcation.
     """
 
     def __init__(self, problem: Problem, u0: np.ndarray, direction: np.ndarray,
@@ -229,8 +277,10 @@ class Continuation:
 
     def _at(self, prev: Point, s: float) -> Point:
         """The corrected point at arclength ``s`` beyond ``prev`` (not accepted)."""
-        u, its = correct(self.problem, prev.u + s * prev.tangent, prev.tangent, self.settings)
-        return self._point(u, tangent(self.problem, u, prev.tangent), s, its)
+        u, its, solve = correct(self.problem, prev.u + s * prev.tangent, prev.tangent,
+                                self.settings)
+        return self._point(u, tangent(self.problem, u, prev.tangent, self.settings, solve), s,
+                           its)
 
     def _locate(self, prev: Point, new: Point, key: str) -> Point | None:
         """Regula falsi (Illinois) in arclength for the zero of test ``key``."""
@@ -267,10 +317,10 @@ class Continuation:
 
     def __iter__(self) -> Iterator[Point]:
         s = self.settings
-        w = self.problem.weights()
+        w = weights(self.problem, s)
         d = self.direction / np.sqrt(np.sum(w * self.direction ** 2))
-        u, its = correct(self.problem, self.u0, d, s)
-        t = tangent(self.problem, u, d)
+        u, its, _ = correct(self.problem, self.u0, d, s)
+        t = tangent(self.problem, u, d, s)
         first = self._point(u, t, 0.0, its)
         first.u, first.tangent = self.problem.accept(first.u, first.tangent)
         self.points.append(first)
@@ -286,6 +336,7 @@ class Continuation:
                 self.stop = Stop.MAX_POINTS
                 return
             prev = self.points[-1]
+            w = weights(self.problem, s)  # they change with the mesh of orbits
             try:
                 new = self._at(prev, ds)
                 turn = float(np.sum(w * new.tangent * prev.tangent))
@@ -301,14 +352,16 @@ class Continuation:
             bound = s.mu_max if mu > s.mu_max else s.mu_min if mu < s.mu_min else None
             if bound is not None:  # land exactly on the boundary
                 try:
-                    u_b, its_b = correct(self.problem, new.u, prev.tangent, s, fix_mu=bound)
-                    new = self._point(u_b, tangent(self.problem, u_b, prev.tangent),
+                    u_b, its_b, _ = correct(self.problem, new.u, prev.tangent, s, fix_mu=bound)
+                    new = self._point(u_b, tangent(self.problem, u_b, prev.tangent, s),
                                       float(np.sqrt(np.sum(w * (u_b - prev.u) ** 2))), its_b)
                 except NewtonFailure:
                     new = None  # type: ignore[assignment]
+            reason = self.until(new) if new is not None else None
             if new is not None:
-                specials = [self._locate(prev, new, k) for k in
-                            _sign_changes(prev.data.get("tests", {}), new.data.get("tests", {}))]
+                changes = [] if reason else _sign_changes(prev.data.get("tests", {}),
+                                                          new.data.get("tests", {}))
+                specials = [self._locate(prev, new, k) for k in changes]
                 for sp in sorted((p for p in specials if p is not None), key=lambda p: p.ds):
                     self.points.append(sp)
                     yield sp
@@ -318,7 +371,6 @@ class Continuation:
             if bound is not None:
                 self.stop = Stop.BOUNDARY
                 return
-            reason = self.until(new)
             if reason:
                 self.stop, self.reason = Stop.CONDITION, reason
                 return

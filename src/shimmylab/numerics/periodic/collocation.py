@@ -1,0 +1,687 @@
+"""Periodic orbits of x' = f(x, p) by orthogonal collocation (the method of AUTO).
+
+Discretisation (Doedel, Keller & Kernévez 1991, "Numerical analysis and control of
+bifurcation problems (II)", Int. J. Bifurcation and Chaos 1; the AUTO manual; Ascher,
+Mattheij & Russell 1995, ch. 5):
+
+* Time is rescaled by the unknown period T to τ ∈ [0, 1], so x'(τ) = T f(x(τ), p).
+* A mesh 0 = τ_0 < … < τ_ntst = 1, h_j = τ_(j+1) − τ_j.  On interval j the orbit is a
+  polynomial of degree m = ``ncol`` given by its values at m + 1 equally spaced nodes; the end
+  nodes are shared by neighbouring intervals, so there are ntst·m + 1 node values (the first
+  and the last both stand for τ = 0 ≡ 1 and are tied by the periodicity equations).
+* The unknown vector is ``u = (X.ravel(), T, μ)`` with X of shape (ntst·m + 1, n) in node
+  order (node j·m + i is local node i of interval j), i.e. ``u[node*n + a]`` is component a
+  at that node; μ = u[-1] replaces ``p[param_index]``.
+* Equations, in this order (N = ntst·m·n + n + 1 of them):
+
+  - collocation at the m Gauss–Legendre points z_k of every interval, written in the local
+    coordinate s = (τ − τ_j)/h_j:  Σ_i ℓ_i'(z_k) X_(j,i) − h_j T f(x(z_k), p) = 0,
+    rows ``(j*m + k)*n + a``;
+  - periodicity x(0) − x(1) = 0 (n rows);
+  - the integral phase condition ∫₀¹ ⟨x(τ) − x_ref(τ), x_ref'(τ)⟩ dτ / ‖x_ref'‖ = 0 against
+    the reference orbit (the last accepted point), evaluated exactly by the Gauss rule
+    (the integrand is a polynomial of degree 2m − 1 on each interval).
+
+Mesh adaptation follows AUTO: the m-th derivative of the piecewise polynomial is constant on
+each interval; its jumps between neighbouring intervals estimate the (m+1)-th derivative, and
+the new mesh equidistributes ∫ |x^(m+1)|^(1/(m+1)) dτ (the local error per interval is
+∝ h^(m+1) |x^(m+1)|; Russell & Christiansen 1978, Doedel et al. 1991).  Because the vector
+fields of interest have a kink (a continuous f whose Jacobian jumps on a switching surface),
+the indicator is large at the crossings and the mesh concentrates there; three safeguards keep
+it from degenerating: the indicator is smoothed over neighbouring intervals, it is floored at
+a fraction of its mean (so no interval grows beyond a few times 1/ntst), and the new mesh is
+blended with the uniform one so that every interval is at least ``MIN_INTERVAL_FRACTION/ntst``
+long.
+
+Floquet multipliers come from the linearised collocation equations at fixed T and μ
+(condensation; Doedel et al. 1991): on each interval the m·n collocation equations are solved
+for the m non-initial node values in terms of the initial one, giving an n×n transfer matrix
+Φ_j.  Rather than multiplying all Φ_j (which loses the small multipliers and, when some are
+large, the accuracy of the others), consecutive intervals are multiplied in at most
+``FLOQUET_BLOCKS`` groups and the multipliers are computed as the finite eigenvalues of the
+cyclic pencil of the groups with the QZ algorithm (the idea of Fairgrieve & Jepson 1991,
+"O.K. Floquet multipliers", SIAM J. Numer. Anal. 28).  On a converged smooth orbit the
+trivial multiplier is 1 to the discretisation error (≪ 1e-6 on moderate meshes).
+
+Kinks: where an interval contains a crossing of a switching surface, the linearised
+equations see the jump of f_x only at the Gauss points on one side of it, so the multipliers
+lose accuracy to O(h) (the trivial one can be off by 1e-2 at ntst = 40) and the orbit itself
+to a low order; equidistribution shrinks those intervals but does not remove the effect.
+Passing ``switching`` puts the crossings on mesh points at every adaptation, which restores
+the full order; the crossings drift off the mesh points between adaptations, with an error
+∝ the drift, so use a small ``adapt_every`` (1 or 2) when multipliers matter.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sps
+import scipy.sparse.linalg as spla
+from scipy.interpolate import CubicSpline
+
+from shimmylab.errors import InputError
+from shimmylab.numerics.periodic.tables import collocation_tables, lagrange_values
+
+__all__ = ["ConvergenceError", "PeriodicProblem"]
+
+VectorField = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+MAX_NCOL = 7
+MIN_INTERVAL_FRACTION = 0.05
+"""Every adapted interval is at least this fraction of the uniform length 1/ntst."""
+INDICATOR_FLOOR = 0.2
+"""The adaptation density is floored at this fraction of its mean."""
+FLOQUET_BLOCKS = 16
+"""Largest number of interval groups in the cyclic pencil of the multipliers."""
+SPLU_ORDERING = "MMD_AT_PLUS_A"
+"""Column ordering for ``scipy.sparse.linalg.splu`` of the bordered Jacobian: minimum degree
+on AᵀA + A keeps the fill of the block structure with its dense phase and bordering rows
+several times lower (and the factorisation correspondingly faster) than the default COLAMD."""
+
+
+class ConvergenceError(RuntimeError):
+    """Newton's method did not converge."""
+
+
+class PeriodicProblem:
+    """Periodic orbits of x' = f(x, p) continued in p[param_index] (the ``Problem`` protocol).
+
+    Parameters
+    ----------
+    f, f_x, f_p
+        Vectorised vector field and its Jacobians: for x of shape (k, n) and p of shape (m,)
+        they return arrays of shape (k, n), (k, n, n) and (k, n, len(p)).
+    p
+        The full parameter vector; ``p[param_index]`` is replaced by μ = u[-1].
+    param_index
+        Index of the continued parameter in ``p``.
+    n
+        Dimension of the state.
+    ntst
+        Number of mesh intervals (kept fixed by the adaptation; see :meth:`remesh`).
+    ncol
+        Degree of the polynomial on each interval = number of Gauss collocation points.
+    adapt_every
+        Redistribute the mesh on every ``adapt_every``-th accepted point (0: never).
+    switching
+        Optional ``g(x, p)`` (vectorised like ``f``, returning shape (k,) or (k, r)) whose
+        zero sets are the surfaces where f_x jumps.  When given, the adaptation makes every
+        crossing of the orbit with them a mesh point (the remaining intervals are
+        equidistributed between the crossings), so that no interval contains a kink and the
+        high order of the method — and the accuracy of the multipliers — are kept.
+
+    Notes
+    -----
+    ``weights()`` returns the composite trapezoid weights of the node values on their
+    sub-grid (positive for every ``ncol``, unlike Newton–Cotes weights, and summing to 1
+    over one period), repeated for the n components, so that Σ w X² ≈ ∫₀¹ |x(τ)|² dτ; T and μ
+    carry weight 1.  They change when the mesh does: call ``weights()`` again after
+    ``accept``.
+
+    The phase reference is set by :meth:`accept`, :meth:`from_orbit`, :meth:`from_hopf` and
+    :meth:`set_reference`; on a mesh change it is interpolated onto the new mesh.
+    """
+
+    def __init__(self, f: VectorField, f_x: VectorField, f_p: VectorField, p: np.ndarray,
+                 param_index: int, n: int, ntst: int = 40, ncol: int = 4,
+                 adapt_every: int = 3, switching: VectorField | None = None) -> None:
+        p = np.array(p, dtype=float)
+        if p.ndim != 1:
+            raise InputError("p", p.shape, "a one-dimensional parameter vector")
+        if not 0 <= int(param_index) < p.size:
+            raise InputError("param_index", param_index, f"an index into p (0..{p.size - 1})")
+        if int(n) < 1:
+            raise InputError("n", n, "a positive state dimension")
+        if not 1 <= int(ncol) <= MAX_NCOL:
+            raise InputError("ncol", ncol, f"an integer from 1 to {MAX_NCOL}")
+        if int(adapt_every) < 0:
+            raise InputError("adapt_every", adapt_every, "a non-negative integer (0: never)")
+        self.f, self.f_x, self.f_p = f, f_x, f_p
+        self.switching = switching
+        self.p = p
+        self.param_index = int(param_index)
+        self.n = int(n)
+        self.ncol = int(ncol)
+        self.adapt_every = int(adapt_every)
+        self.tables = collocation_tables(self.ncol)
+        self.accepted = 0
+        self._set_mesh(self._uniform(self._check_ntst(ntst)))
+        self._ref_value = np.zeros((self.n_nodes, self.n))
+        self._ref_shape = np.zeros((self.n_nodes, self.n))
+        self._update_phase()
+
+    # ------------------------------------------------------------------ sizes and layout
+    @staticmethod
+    def _check_ntst(ntst: int) -> int:
+        if int(ntst) < 2:
+            raise InputError("ntst", ntst, "an integer ≥ 2")
+        return int(ntst)
+
+    @staticmethod
+    def _uniform(ntst: int) -> np.ndarray:
+        return np.linspace(0.0, 1.0, ntst + 1)
+
+    @property
+    def mesh(self) -> np.ndarray:
+        """The mesh τ_0 = 0 < … < τ_ntst = 1 (a copy)."""
+        return self._mesh.copy()
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of node values per component, ntst·ncol + 1."""
+        return self.ntst * self.ncol + 1
+
+    @property
+    def n_unknowns(self) -> int:
+        """Length of u: (ntst·ncol + 1)·n + 2."""
+        return self.n_nodes * self.n + 2
+
+    @property
+    def n_equations(self) -> int:
+        """Length of F(u): n_unknowns − 1."""
+        return self.n_unknowns - 1
+
+    def node_times(self) -> np.ndarray:
+        """τ of every node, shape (ntst·ncol + 1,)."""
+        m = self.ncol
+        tau = (self._mesh[:-1, None] + self._h[:, None] * self.tables.nodes[None, :m]).ravel()
+        return np.append(tau, 1.0)
+
+    def _set_mesh(self, mesh: np.ndarray) -> None:
+        """Install a mesh and everything that depends on it (node weights, sparsity)."""
+        self._mesh = np.asarray(mesh, dtype=float).copy()
+        self._mesh[0], self._mesh[-1] = 0.0, 1.0
+        self.ntst = self._mesh.size - 1
+        self._h = np.diff(self._mesh)
+        m, n, ntst = self.ncol, self.n, self.ntst
+        # node index of local node i of interval j
+        self._int_idx = np.arange(ntst)[:, None] * m + np.arange(m + 1)[None, :]
+        wn = np.zeros(self.n_nodes)
+        sub = self._h / m
+        np.add.at(wn, self._int_idx[:, :-1], 0.5 * sub[:, None])  # left ends of sub-steps
+        np.add.at(wn, self._int_idx[:, 1:], 0.5 * sub[:, None])  # right ends
+        self._node_weights = wn
+        self._weights = np.concatenate([np.repeat(wn, n), [1.0, 1.0]])
+        if getattr(self, "_pattern_key", None) != (ntst, m, n):  # the pattern ignores h
+            self._build_pattern()
+            self._pattern_key = (ntst, m, n)
+
+    def _build_pattern(self) -> None:
+        """COO pattern of the Jacobian (fixed per mesh) and its permutation into CSR order."""
+        m, n, ntst = self.ncol, self.n, self.ntst
+        nx = self.n_nodes * n
+        j, k, a, i, b = np.meshgrid(np.arange(ntst), np.arange(m), np.arange(n),
+                                    np.arange(m + 1), np.arange(n), indexing="ij")
+        rows_c = ((j * m + k) * n + a).ravel()
+        cols_c = ((j * m + i) * n + b).ravel()
+        rows_tm = np.arange(ntst * m * n)
+        r0 = ntst * m * n
+        rows = np.concatenate([rows_c, rows_tm, rows_tm,
+                               r0 + np.arange(n), r0 + np.arange(n),
+                               np.full(nx, r0 + n)])
+        cols = np.concatenate([cols_c, np.full(rows_tm.size, nx), np.full(rows_tm.size, nx + 1),
+                               np.arange(n), (self.n_nodes - 1) * n + np.arange(n),
+                               np.arange(nx)])
+        order = np.lexsort((cols, rows))
+        self._perm = order
+        self._indices = cols[order].astype(np.int32)
+        counts = np.bincount(rows, minlength=self.n_equations)
+        self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+        self._periodic_data = np.concatenate([np.ones(n), -np.ones(n)])
+
+    # ------------------------------------------------------------------ unpacking
+    def _split(self, u: np.ndarray) -> tuple[np.ndarray, float, float]:
+        u = np.asarray(u, dtype=float)
+        if u.shape != (self.n_unknowns,):
+            raise InputError("u", u.shape, f"a vector of length {self.n_unknowns} "
+                             f"(ntst={self.ntst}, ncol={self.ncol}, n={self.n})")
+        return u[:-2].reshape(self.n_nodes, self.n), float(u[-2]), float(u[-1])
+
+    def params(self, mu: float) -> np.ndarray:
+        """The full parameter vector with the continued parameter set to ``mu``."""
+        p = self.p.copy()
+        p[self.param_index] = mu
+        return p
+
+    def _at_gauss(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Values and local s-derivatives at all Gauss points, each (ntst, ncol, n)."""
+        xi = x[self._int_idx]
+        tab = self.tables
+        return (np.einsum("ki,jia->jka", tab.values, xi),
+                np.einsum("ki,jia->jka", tab.derivatives, xi))
+
+    # ------------------------------------------------------------------ the Problem protocol
+    def residual(self, u: np.ndarray) -> np.ndarray:
+        """F(u), shape (N,): collocation, periodicity, phase (see the module docstring)."""
+        x, period, mu = self._split(u)
+        xc, dc = self._at_gauss(x)
+        fc = np.asarray(self.f(xc.reshape(-1, self.n), self.params(mu))).reshape(xc.shape)
+        coll = dc - (self._h * period)[:, None, None] * fc
+        phase = self._phase_c @ x.ravel() - self._phase_offset
+        return np.concatenate([coll.ravel(), x[0] - x[-1], [phase]])
+
+    def jacobian(self, u: np.ndarray) -> sps.csr_matrix:
+        """∂F/∂u, shape (N, N+1), CSR, with the ∂/∂T and ∂/∂μ columns."""
+        x, period, mu = self._split(u)
+        n, m = self.n, self.ncol
+        xc, _ = self._at_gauss(x)
+        pts = xc.reshape(-1, n)
+        p = self.params(mu)
+        fc = np.asarray(self.f(pts, p)).reshape(self.ntst, m, n)
+        ac = np.asarray(self.f_x(pts, p)).reshape(self.ntst, m, n, n)
+        fpc = np.asarray(self.f_p(pts, p))[..., self.param_index].reshape(self.ntst, m, n)
+        hp = self._h * period
+        data = np.concatenate([
+            self._collocation_blocks(ac, hp).ravel(),
+            (-self._h[:, None, None] * fc).ravel(),
+            (-hp[:, None, None] * fpc).ravel(),
+            self._periodic_data,
+            self._phase_c,
+        ])
+        return sps.csr_matrix((data[self._perm], self._indices.copy(), self._indptr.copy()),
+                              shape=(self.n_equations, self.n_unknowns))
+
+    def _collocation_blocks(self, ac: np.ndarray, hp: np.ndarray) -> np.ndarray:
+        """∂(collocation)/∂(node values), shape (ntst, m, n, m+1, n) = (j, k, a, i, b)."""
+        tab, n = self.tables, self.n
+        blk = -(hp[:, None, None, None, None] * ac[:, :, :, None, :]
+                * tab.values[None, :, None, :, None])
+        blk += tab.derivatives[None, :, None, :, None] * np.eye(n)[None, None, :, None, :]
+        return blk
+
+    def weights(self) -> np.ndarray:
+        """Trapezoid weights of the node values (Σ w X² ≈ ∫|x|² dτ), then 1 for T and μ."""
+        return self._weights.copy()
+
+    def accept(self, u: np.ndarray, tangent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Count the point, adapt the mesh every ``adapt_every`` points, set the reference.
+
+        On adaptation ``u`` and ``tangent`` are interpolated onto the new mesh (same length);
+        the tangent's T and μ entries are kept and it is rescaled to keep its weighted norm.
+        """
+        self.accepted += 1
+        if self.adapt_every and self.accepted % self.adapt_every == 0:
+            u, moved = self.adapt_mesh(u, tangent)
+            tangent = tangent if moved is None else moved
+        self.set_reference(u, tangent)
+        return u, tangent
+
+    # ------------------------------------------------------------------ phase condition
+    def set_reference(self, u: np.ndarray, tangent: np.ndarray | None = None) -> None:
+        """Make the orbit in ``u`` the phase reference.
+
+        If that orbit is (numerically) constant — an equilibrium, e.g. at a Hopf point — the
+        shape of ``tangent`` (its node part) supplies the direction x_ref' instead.
+        """
+        x, _, _ = self._split(u)
+        shape = x
+        if tangent is not None and self._derivative_norm(x) <= 1e-12 * (1.0 + np.abs(x).max()):
+            shape = np.asarray(tangent, dtype=float)[:-2].reshape(x.shape)
+        self._ref_value = x.copy()
+        self._ref_shape = shape.copy()
+        self._update_phase()
+
+    def _derivative_norm(self, x: np.ndarray) -> float:
+        """‖x'‖ in L2(0, 1) of the piecewise polynomial with node values x."""
+        _, dc = self._at_gauss(x)
+        sq = np.einsum("k,jka->j", self.tables.gauss_weights, dc ** 2) / self._h
+        return float(np.sqrt(sq.sum()))
+
+    def _update_phase(self) -> None:
+        """Coefficients c (on the node values) and offset of the phase equation."""
+        tab = self.tables
+        _, dref = self._at_gauss(self._ref_shape)  # h_j x_ref'(z_k)
+        # ∫ ⟨x, x_ref'⟩ = Σ_j h_j Σ_k w_k ⟨x(z_jk), dref_jk / h_j⟩: h_j cancels
+        local = np.einsum("k,ki,jka->jia", tab.gauss_weights, tab.values, dref)
+        c = np.zeros((self.n_nodes, self.n))
+        np.add.at(c, self._int_idx, local)
+        norm = self._derivative_norm(self._ref_shape)
+        c = c.ravel() / norm if norm > 0 else c.ravel()
+        self._phase_c = c
+        self._phase_offset = float(c @ self._ref_value.ravel())
+
+    # ------------------------------------------------------------------ interpolation
+    def evaluate(self, u: np.ndarray, tau: np.ndarray | float) -> np.ndarray:
+        """The orbit at times ``tau`` (taken modulo 1), shape ``tau.shape + (n,)``."""
+        x, _, _ = self._split(u)
+        return self._evaluate_nodes(x, tau)
+
+    def _evaluate_nodes(self, x: np.ndarray, tau: np.ndarray | float,
+                        mesh: np.ndarray | None = None) -> np.ndarray:
+        mesh = self._mesh if mesh is None else mesh
+        ntst = mesh.size - 1
+        tau = np.asarray(tau, dtype=float)
+        t = np.where((tau >= 0.0) & (tau <= 1.0), tau, np.mod(tau, 1.0))
+        j = np.clip(np.searchsorted(mesh, t, side="right") - 1, 0, ntst - 1)
+        s = (t - mesh[j]) / (mesh[j + 1] - mesh[j])
+        vals = lagrange_values(s, self.tables.nodes)
+        idx = j[..., None] * self.ncol + np.arange(self.ncol + 1)
+        return np.einsum("...i,...ia->...a", vals, x.reshape(-1, self.n)[idx])
+
+    def orbit(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """(τ of the nodes (nodes,), node values (nodes, n), T, μ)."""
+        x, period, mu = self._split(u)
+        return self.node_times(), x.copy(), period, mu
+
+    def norm_max(self, u: np.ndarray, index: int | None = None) -> float | np.ndarray:
+        """max over the orbit of |x_index(τ)| of the piecewise polynomial (to rounding);
+        with ``index=None`` the maxima of all components, shape (n,).
+
+        Each interval is sampled at 8·ncol + 1 points and the largest sample of every interval
+        is refined by Newton's method on the derivative of its polynomial.
+        """
+        x, _, _ = self._split(u)
+        if index is None:
+            return self._norm_max(x, None)
+        if not 0 <= int(index) < self.n:
+            raise InputError("index", index, f"a state index 0..{self.n - 1}")
+        return float(self._norm_max(x, int(index))[0])
+
+    def _norm_max(self, x: np.ndarray, index: int | None) -> np.ndarray:
+        """max |x_a| for the component ``index`` (or all, shape (n,))."""
+        m = self.ncol
+        comps = np.arange(self.n) if index is None else np.array([int(index)])
+        xi = x[self._int_idx][:, :, comps]  # (ntst, m+1, c)
+        nodes = self.tables.nodes
+        cols = xi.transpose(1, 0, 2).reshape(m + 1, -1)  # (m+1, ntst·c)
+        coef = np.linalg.solve(np.vander(nodes, m + 1, increasing=True), cols)
+        s = np.linspace(0.0, 1.0, 8 * m + 1)
+        samples = np.polynomial.polynomial.polyval(s, coef)  # (ntst·c, len(s))
+        best = np.abs(samples).max(axis=1)
+        sk = s[np.abs(samples).argmax(axis=1)]
+        d1 = np.polynomial.polynomial.polyder(coef, 1)
+        d2 = np.polynomial.polynomial.polyder(coef, 2)
+        for _ in range(8):
+            g1 = np.polynomial.polynomial.polyval(sk, d1, tensor=False)
+            g2 = np.polynomial.polynomial.polyval(sk, d2, tensor=False)
+            step = np.divide(g1, g2, out=np.zeros_like(g1), where=np.abs(g2) > 0)
+            sk = np.clip(sk - step, 0.0, 1.0)
+        refined = np.abs(np.polynomial.polynomial.polyval(sk, coef, tensor=False))
+        per = np.maximum(best, refined).reshape(self.ntst, comps.size)
+        return per.max(axis=0)
+
+    # ------------------------------------------------------------------ starting points
+    def from_hopf(self, x0: np.ndarray, omega: float, q: np.ndarray, amplitude: float = 0.0,
+                  mu: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Start of the orbit branch at a Hopf point.
+
+        ``x0`` is the equilibrium, ``omega`` > 0 the angular frequency and ``q`` an
+        eigenvector of f_x(x0) for iω (any scaling; if ``q`` is the eigenvector of −iω it is
+        conjugated).  The tangent's node part is Re(q e^(2πiτ)) scaled to unit weighted norm
+        (so ``amplitude`` is the L2(0,1) norm of the deviation from x0), its T and μ parts 0.
+        Returns ``u0 = (x0 + amplitude·Re(q e^(2πiτ))/‖·‖, 2π/ω, μ)`` and the tangent; μ is
+        ``p[param_index]`` unless given.  ``amplitude = 0`` gives the equilibrium orbit itself,
+        which is a singular point of F: a corrector that corrects its starting point should
+        be given a small positive amplitude instead.  The phase reference is set to x0 with
+        the direction of the tangent's orbit; the accepted-point counter is reset.
+        """
+        x0 = np.asarray(x0, dtype=float)
+        q = np.asarray(q, dtype=complex)
+        if x0.shape != (self.n,):
+            raise InputError("x0", x0.shape, f"an equilibrium of shape ({self.n},)")
+        if q.shape != (self.n,) or not np.any(q != 0):
+            raise InputError("q", q.shape, f"a non-zero complex eigenvector of shape ({self.n},)")
+        if not (np.isfinite(omega) and omega > 0):
+            raise InputError("omega", omega, "a positive angular frequency")
+        mu = float(self.p[self.param_index]) if mu is None else float(mu)
+        a = np.asarray(self.f_x(x0[None, :], self.params(mu)))[0]
+        if (np.linalg.norm(a @ q.conj() - 1j * omega * q.conj())
+                < np.linalg.norm(a @ q - 1j * omega * q)):
+            q = q.conj()
+        tau = self.node_times()
+        shape = np.real(q[None, :] * np.exp(2j * np.pi * tau)[:, None])
+        shape /= np.sqrt(np.sum(self._node_weights[:, None] * shape ** 2))
+        tangent = np.concatenate([shape.ravel(), [0.0, 0.0]])
+        u0 = np.concatenate([(x0[None, :] + amplitude * shape).ravel(),
+                             [2.0 * np.pi / omega, mu]])
+        self._ref_value = np.tile(x0, (self.n_nodes, 1))
+        self._ref_shape = shape
+        self._update_phase()
+        self.accepted = 0
+        return u0, tangent
+
+    def from_orbit(self, t: np.ndarray, x: np.ndarray, T: float, mu: float) -> np.ndarray:
+        """u on the current mesh from an orbit sampled at times ``t`` (any spacing).
+
+        ``x`` has shape (len(t), n); the samples must cover one period ``T`` starting at
+        t[0] (a last sample at t[0] + T is allowed and dropped).  They are interpolated
+        by a periodic cubic spline.  The orbit becomes the phase reference; the
+        accepted-point counter is reset.
+        """
+        t = np.asarray(t, dtype=float)
+        x = np.asarray(x, dtype=float)
+        if t.ndim != 1 or x.shape != (t.size, self.n):
+            raise InputError("x", x.shape, f"samples of shape (len(t), {self.n})")
+        if not (np.isfinite(T) and T > 0):
+            raise InputError("T", T, "a positive period")
+        tau = np.mod((t - t[0]) / T, 1.0)
+        tau[np.isclose(tau, 1.0, rtol=0.0, atol=1e-9)] = 0.0
+        order = np.argsort(tau, kind="stable")
+        tau, x = tau[order], x[order]
+        keep = np.concatenate([[True], np.diff(tau) > 1e-9])
+        tau, x = tau[keep], x[keep]
+        gaps = np.diff(np.append(tau, tau[0] + 1.0))
+        if tau.size < 4 or gaps.max() > 0.25:
+            raise InputError("t", f"{t.size} samples", "samples covering one period densely "
+                             "(at least 4, no gap above a quarter period)")
+        spline = CubicSpline(np.append(tau, tau[0] + 1.0), np.vstack([x, x[:1]]),
+                             bc_type="periodic")
+        nodes = self.node_times()
+        xn = spline(np.where(nodes < tau[0], nodes + 1.0, nodes))
+        u = np.concatenate([xn.ravel(), [T, mu]])
+        self.set_reference(u)
+        self.accepted = 0
+        return u
+
+    # ------------------------------------------------------------------ meshes
+    def _density(self, x: np.ndarray) -> np.ndarray | None:
+        """AUTO's indicator |x^(m+1)|^(1/(m+1)) per interval, smoothed and floored (None if
+        it vanishes, e.g. for a constant orbit)."""
+        m, h = self.ncol, self._h
+        xi = x[self._int_idx]  # (ntst, m+1, n)
+        dm = np.diff(xi, n=m, axis=1)[:, 0, :] * ((m / h) ** m)[:, None]  # x^(m) per interval
+        jump = np.linalg.norm(dm - np.roll(dm, 1, axis=0), axis=1)  # at τ_j (periodic)
+        theta = jump / (0.5 * (h + np.roll(h, 1)))  # ≈ |x^(m+1)| at τ_j
+        dens = (0.5 * (theta + np.roll(theta, -1))) ** (1.0 / (m + 1))
+        dens = 0.25 * np.roll(dens, 1) + 0.5 * dens + 0.25 * np.roll(dens, -1)
+        total = float(np.sum(dens * h))
+        if not np.isfinite(total) or total <= 0.0:
+            return None
+        return dens + INDICATOR_FLOOR * total
+
+    def crossings(self, u: np.ndarray) -> np.ndarray:
+        """τ in (0, 1) where the orbit crosses a zero set of ``switching`` (sorted; empty
+        without ``switching``)."""
+        x, _, mu = self._split(u)
+        return self._crossings(x, mu)
+
+    def _crossings(self, x: np.ndarray, mu: float) -> np.ndarray:
+        switching = self.switching
+        if switching is None:
+            return np.empty(0)
+        p = self.params(mu)
+
+        def g(tau: np.ndarray) -> np.ndarray:
+            pts = self._evaluate_nodes(x, tau).reshape(-1, self.n)
+            val = np.asarray(switching(pts, p), dtype=float)
+            return val.reshape(pts.shape[0], -1)
+
+        sub = 4 * self.ncol
+        tau = np.append((self._mesh[:-1, None] + self._h[:, None]
+                         * (np.arange(sub) / sub)[None, :]).ravel(), 1.0)
+        val = g(tau)
+        found: list[float] = []
+        for col in range(val.shape[1]):
+            v = val[:, col]
+            i = np.flatnonzero(np.sign(v[:-1]) * np.sign(v[1:]) < 0)
+            if i.size == 0:
+                continue
+            # regula falsi (Illinois variant) on all brackets at once
+            lo, hi, g_lo, g_hi = tau[i], tau[i + 1], v[i], v[i + 1]
+            for _ in range(60):
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    mid = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+                bad = ~((lo < mid) & (mid < hi))
+                mid[bad] = 0.5 * (lo[bad] + hi[bad])
+                g_mid = g(mid)[:, col]
+                left = np.sign(g_mid) == np.sign(g_lo)
+                lo, g_lo, g_hi = (np.where(left, mid, lo), np.where(left, g_mid, g_lo),
+                                  np.where(left, 0.5 * g_hi, g_hi))
+                hi, g_hi, g_lo = (np.where(left, hi, mid), np.where(left, g_hi, g_mid),
+                                  np.where(left, g_lo, 0.5 * g_lo))
+                exact = g_mid == 0.0
+                lo, hi = np.where(exact, mid, lo), np.where(exact, mid, hi)
+                if np.all(hi - lo < 1e-14):
+                    break
+            found.extend((0.5 * (lo + hi)).tolist())
+        return np.sort(np.array(found, dtype=float))
+
+    def _adapted_mesh(self, x: np.ndarray, mu: float) -> np.ndarray:
+        """Equidistribution of AUTO's error indicator (with the safeguards above), between
+        the crossings of the switching surfaces if there are any."""
+        ntst = self.ntst
+        dens = self._density(x)
+        if dens is None:
+            return self._mesh.copy()
+        cum = np.concatenate([[0.0], np.cumsum(dens * self._h)])
+        # forced mesh points: 0, the crossings (unless too close to another one), 1
+        h_min = MIN_INTERVAL_FRACTION / ntst
+        forced = [0.0]
+        for c in self._crossings(x, mu):
+            if c - forced[-1] > 0.25 * h_min and 1.0 - c > 0.25 * h_min:
+                forced.append(float(c))
+        forced.append(1.0)
+        if len(forced) - 1 > ntst // 2:  # too many crossings to resolve: ignore them
+            forced = [0.0, 1.0]
+        edges = np.array(forced)
+        mass = np.diff(np.interp(edges, self._mesh, cum))
+        counts = self._allocate(mass, ntst)
+        pieces = []
+        for a, b, k in zip(edges[:-1], edges[1:], counts, strict=True):
+            xi_u = np.arange(k) / k
+            c_a, c_b = np.interp([a, b], self._mesh, cum)
+            eq = np.interp(c_a + xi_u * (c_b - c_a), cum, self._mesh)
+            uni = a + xi_u * (b - a)
+            pieces.append((1.0 - MIN_INTERVAL_FRACTION) * eq + MIN_INTERVAL_FRACTION * uni)
+        new = np.append(np.concatenate(pieces), 1.0)
+        new[0] = 0.0
+        return new
+
+    @staticmethod
+    def _allocate(mass: np.ndarray, total: int) -> np.ndarray:
+        """Integers ≥ 1 summing to ``total``, proportional to ``mass`` (largest remainder)."""
+        share = mass / mass.sum() * total
+        counts = np.maximum(np.floor(share).astype(int), 1)
+        while counts.sum() > total:
+            counts[np.argmax(np.where(counts > 1, counts - share, -np.inf))] -= 1
+        while counts.sum() < total:
+            counts[np.argmax(share - counts)] += 1
+        return counts
+
+    def _change_mesh(self, mesh: np.ndarray, *vectors: np.ndarray) -> list[np.ndarray]:
+        """Install ``mesh``; re-express the reference and the node parts of ``vectors``."""
+        old_mesh = self._mesh
+        old = [np.asarray(v, dtype=float)[:-2].reshape(self.n_nodes, self.n) for v in vectors]
+        ref_value, ref_shape = self._ref_value, self._ref_shape
+        self._set_mesh(mesh)
+        tau = self.node_times()
+        out = [np.concatenate([self._evaluate_nodes(xv, tau, old_mesh).ravel(),
+                               np.asarray(v, dtype=float)[-2:]]) for xv, v in zip(old, vectors,
+                                                                                  strict=True)]
+        self._ref_value = self._evaluate_nodes(ref_value, tau, old_mesh)
+        self._ref_shape = self._evaluate_nodes(ref_shape, tau, old_mesh)
+        self._update_phase()
+        return out
+
+    def adapt_mesh(self, u: np.ndarray,
+                   tangent: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """Redistribute the ntst intervals for the orbit in ``u``; return u (and tangent)
+        interpolated onto the new mesh.  The tangent keeps its weighted norm."""
+        x, _, mu = self._split(u)
+        mesh = self._adapted_mesh(x, mu)
+        if tangent is None:
+            return self._change_mesh(mesh, u)[0], None
+        w_old = self._weights
+        norm_old = float(np.sqrt(np.sum(w_old * np.asarray(tangent) ** 2)))
+        u_new, t_new = self._change_mesh(mesh, u, tangent)
+        norm_new = float(np.sqrt(np.sum(self._weights * t_new ** 2)))
+        if norm_new > 0:
+            t_new *= norm_old / norm_new
+        return u_new, t_new
+
+    def remesh(self, u: np.ndarray, ntst: int) -> np.ndarray:
+        """u on ``ntst`` intervals distributed like the current ones (the mesh as a function
+        of the interval index is interpolated linearly, so doubling ntst halves every
+        interval); the problem switches to the new mesh."""
+        ntst = self._check_ntst(ntst)
+        self._split(u)
+        old = self._uniform(self.ntst)
+        mesh = np.interp(self._uniform(ntst), old, self._mesh)
+        return self._change_mesh(mesh, u)[0]
+
+    # ------------------------------------------------------------------ stability
+    def transfer_matrices(self, u: np.ndarray) -> np.ndarray:
+        """Φ_j (ntst, n, n): x(τ_(j+1)) = Φ_j x(τ_j) for the linearised collocation equations
+        at fixed T and μ (interior nodes condensed)."""
+        x, period, mu = self._split(u)
+        n, m = self.n, self.ncol
+        xc, _ = self._at_gauss(x)
+        ac = np.asarray(self.f_x(xc.reshape(-1, n), self.params(mu))).reshape(self.ntst, m, n, n)
+        blk = self._collocation_blocks(ac, self._h * period).reshape(self.ntst, m * n,
+                                                                     (m + 1) * n)
+        rest = np.linalg.solve(blk[:, :, n:], -blk[:, :, :n])  # (ntst, m n, n)
+        return rest[:, -n:, :]
+
+    def multipliers(self, u: np.ndarray) -> np.ndarray:
+        """Floquet multipliers (n,), complex, by decreasing modulus (see the module notes)."""
+        phi = self.transfer_matrices(u)
+        n = self.n
+        groups = np.array_split(np.arange(self.ntst), min(self.ntst, FLOQUET_BLOCKS))
+        prods = []
+        for g in groups:
+            prod = phi[g[0]]
+            for j in g[1:]:
+                prod = phi[j] @ prod
+            prods.append(prod)
+        nb = len(prods)
+        a = np.zeros((nb * n, nb * n))
+        b = np.zeros((nb * n, nb * n))
+        # block row 0: P_last z_last = λ z_0;  block row k: P_(k-1) z_(k-1) − z_k = 0
+        a[:n, (nb - 1) * n:] = prods[-1]
+        b[:n, :n] = np.eye(n)
+        for k in range(1, nb):
+            a[k * n:(k + 1) * n, (k - 1) * n:k * n] = prods[k - 1]
+            a[k * n:(k + 1) * n, k * n:(k + 1) * n] = -np.eye(n)
+        if nb == 1:
+            a, b = prods[0], np.eye(n)
+        alpha, beta = sla.eig(a, b, right=False, homogeneous_eigvals=True)
+        finite = np.argsort(-np.abs(beta) / np.hypot(np.abs(alpha), np.abs(beta)))[:n]
+        mult = alpha[finite] / beta[finite]
+        return mult[np.argsort(-np.abs(mult), kind="stable")]
+
+    # ------------------------------------------------------------------ Newton
+    def solve_fixed_parameter(self, u0: np.ndarray, tol: float = 1e-10,
+                              max_iter: int = 20) -> np.ndarray:
+        """Newton's method on F(u) = 0 with μ = u0[-1] fixed (phase reference unchanged).
+
+        Stops when max|Δu| ≤ tol·(1 + max|u|); raises :class:`ConvergenceError` otherwise.
+        """
+        u = np.array(u0, dtype=float)
+        self._split(u)
+        last = sps.csr_matrix(([1.0], ([0], [self.n_unknowns - 1])), shape=(1, self.n_unknowns))
+        for _ in range(max_iter):
+            rhs = -np.append(self.residual(u), 0.0)
+            mat = sps.vstack([self.jacobian(u), last], format="csc")
+            try:
+                du = spla.splu(mat, permc_spec=SPLU_ORDERING).solve(rhs)
+            except RuntimeError as err:  # singular factor
+                raise ConvergenceError(f"singular Newton matrix: {err}") from err
+            if not np.all(np.isfinite(du)):
+                raise ConvergenceError("non-finite Newton step")
+            u += du
+            if np.abs(du).max() <= tol * (1.0 + np.abs(u).max()):
+                return u
+        raise ConvergenceError(f"Newton did not converge in {max_iter} iterations")
