@@ -265,6 +265,9 @@ def _orbit_tests(mult: np.ndarray, tangent_mu: float) -> dict[str, float]:
             "tr": float(np.prod(mult[i] * mult[j] - 1.0).real)}
 
 
+_GRID = np.linspace(0.0, 1.0, 64, endpoint=False)
+
+
 def nontrivial_multipliers(mult: np.ndarray) -> np.ndarray:
     """The multipliers without the one closest to 1 (the trivial one of autonomous orbits)."""
     k = int(np.argmin(np.abs(mult - 1.0)))
@@ -286,6 +289,7 @@ def orbit_branch(
     ntst: int = 40,
     ncol: int = 4,
     amplitude: float = 1e-3,
+    direction: int = 1,
     settings: Settings | None = None,
     progress: Progress | None = None,
     counts: dict[str, int] | None = None,
@@ -312,6 +316,9 @@ def orbit_branch(
         Collocation mesh intervals and degree.
     amplitude
         Size of the first step off a Hopf point, in the weighted norm.
+    direction
+        From a stored or simulated orbit: +1 towards larger, −1 towards smaller values of
+        the parameter (from a Hopf point the orbits always grow away from it).
     """
 
     model = model or _default_model()
@@ -328,8 +335,10 @@ def orbit_branch(
         lo = stop if stop < _start_value(start, model, parameter, V, Fz, fixed) else lo
     _check_range(parameter, lo, hi)
 
-    p, u0, direction, prob, mode = _orbit_start(model, gear, c, start, idx, n, parameter,
-                                                V, Fz, fixed, mode, ntst, ncol, amplitude)
+    p, u0, heading, prob, mode = _orbit_start(model, gear, c, start, idx, n, parameter,
+                                              V, Fz, fixed, mode, ntst, ncol, amplitude)
+    if not isinstance(start, SpecialPoint):
+        heading = heading * (1 if direction >= 0 else -1)
     span = hi - lo if np.isfinite(hi - lo) else 1.0
     base = settings or Settings(ds=0.02, ds_max=2.0, ds_min=1e-8, max_points=2000,
                                 newton_tol=1e-8)
@@ -341,13 +350,15 @@ def orbit_branch(
     lg = p[model.param_index("lg")] if "lg" in model.parameters else None
 
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-        mult = prob.multipliers(u)
+        fit, u = prob.polished(u, t)  # crossings of the kink on mesh points
+        mult = fit.multipliers(u)
         rest = nontrivial_multipliers(mult)
-        max_abs = prob.norm_max(u)
-        tau, x, T, mu = prob.orbit(u)
+        max_abs = fit.norm_max(u)
+        tau, x, T, mu = fit.orbit(u)
         return {"tests": _orbit_tests(rest, t[-1]), "multipliers": mult, "T": T, "mu": mu,
                 "max_abs": max_abs, "stable": bool(np.all(np.abs(rest) < 1.0)),
-                "n_unstable": int(np.sum(np.abs(rest) > 1.0)), "profile": (tau, x)}
+                "n_unstable": int(np.sum(np.abs(rest) > 1.0)), "profile": (tau, x),
+                "shape": fit.evaluate(u, _GRID)}
 
     last: dict[str, Any] = {}
 
@@ -366,8 +377,8 @@ def orbit_branch(
                 return "the branch closed on itself (an isola or a loop): complete"
         # through zero amplitude the continuation would come back along the same family,
         # mirrored by half a period: the deviation from the mean flips sign
-        tau, x = point.data["profile"]
-        dev = x - x.mean(axis=0)
+        shape = point.data["shape"]  # on a fixed grid: meshes differ between points
+        dev = shape - shape.mean(axis=0)
         prev = last.get("dev")
         last["dev"] = dev
         if prev is not None and prev.shape == dev.shape and np.sum(prev * dev) < 0:
@@ -376,7 +387,7 @@ def orbit_branch(
             return "the torsion amplitude exceeded 90°, outside the model's validity"
         return None
 
-    run = Continuation(prob, u0, direction, run_settings, observe, until=until)
+    run = Continuation(prob, u0, heading, run_settings, observe, until=until)
     points: list[Point] = []
     for point in run:
         points.append(point)
@@ -562,12 +573,16 @@ def diagram(
     ntst: int = 40,
     ncol: int = 4,
     progress: Progress | None = None,
+    isolated: bool = True,
     **fixed: float,
 ) -> list[Branch]:
     """The equilibrium branch and every orbit branch born at its Hopf points.
 
     An orbit branch that ends by shrinking onto another Hopf point of the window (as the
     torsional shimmy branch at 150 kN joins its two Hopf points) is not computed twice.
+    With ``isolated`` (continuation in V only), each oscillatory mode that has no Hopf point
+    in the window is looked for on orbit branches not connected to straight rolling, by
+    :func:`isolated_branches` (the paper's Fig. 4 at 650 kN).
     """
     model = model or _default_model()
     gear = gear or preset("thota2009")
@@ -593,4 +608,123 @@ def diagram(
             if near is not None and abs(near.values[parameter] - end) < 1e-3 * (hi - lo):
                 done.add(near.label)
                 ob.attrs["joins"] = [h.label, near.label]
+    if isolated and parameter == "V":
+        missing = [g for g in model.oscillatory_groups
+                   if not any(h.data.get("mode") == g for h in hopfs)]
+        for group in missing:
+            branches += isolated_branches(model, gear, Fz, group, lower=lo, upper=hi,
+                                          known=branches, ntst=ntst, ncol=ncol,
+                                          progress=progress, counts=counts, **fixed)
     return branches
+
+
+def isolated_branches(
+    model: Model,
+    gear: Gear,
+    Fz: float,
+    mode: str,
+    *,
+    lower: float = 0.5,
+    upper: float = 180.0,
+    known: list[Branch] | None = None,
+    step: float = 50e3,
+    ntst: int = 40,
+    ncol: int = 4,
+    progress: Progress | None = None,
+    counts: dict[str, int] | None = None,
+    **fixed: float,
+) -> list[Branch]:
+    """Orbit branches of ``mode`` at force ``Fz`` that no Hopf point of this force reaches.
+
+    Walks the vertical force away from ``Fz`` in steps of ``step`` (first down, then up)
+    until straight rolling has a Hopf point of ``mode`` in the velocity window; follows the
+    orbits born there; takes the largest stable orbit (the largest one if none is stable);
+    continues it in Fz at fixed V back to ``Fz``; and from there continues it in V.  The
+    result is dropped if it duplicates a branch in ``known`` (same V, same period).
+
+    Returns
+    -------
+    list of Branch
+        The V-branch found at ``Fz`` (empty if none).
+    """
+    from shimmylab.analyses.stability import linear_hopf_points
+
+    for sign in (-1, 1):
+        for k in range(1, 20):
+            ref = Fz + sign * k * step
+            if ref < 0 or ref > 2e6:
+                break
+            hopf = [h for h in linear_hopf_points(model, gear, ref, lower, upper)
+                    if h.mode == mode]
+            if not hopf:
+                continue
+            eq = equilibrium_branch(model, gear, "V", lower, upper, Fz=ref, **fixed)
+            hs = [h for h in eq.of_kind("H") if h.data.get("mode") == mode]
+            if not hs:
+                continue
+            base = orbit_branch(model, gear, hs[0], "V", lower=lower, upper=upper, Fz=ref,
+                                ntst=ntst, ncol=ncol, **fixed)
+            stable = np.nonzero(base["stable"])[0]
+            pool = stable if stable.size else np.arange(len(base))
+            i = int(pool[np.argsort(base["V"][pool])[pool.size // 2]])  # mid-window orbit
+            v0 = float(base["V"][i])
+            path = orbit_branch(model, gear, (base, i), "Fz", lower=min(ref, Fz),
+                                upper=max(ref, Fz), V=v0, ntst=ntst, ncol=ncol, **fixed)
+            if path.stop != "boundary" or abs(path["Fz"][-1] - Fz) > 1e-6 * max(Fz, 1.0):
+                return []
+            found = orbit_branch(model, gear, (path, len(path) - 1), "V", lower=lower,
+                                 upper=upper, Fz=Fz, ntst=ntst, ncol=ncol, progress=progress,
+                                 counts=counts, mode=mode, **fixed)
+            if found.stop != "closed loop" and "closed" not in found.message:
+                back = orbit_branch(model, gear, (path, len(path) - 1), "V", lower=lower,
+                                    upper=upper, Fz=Fz, ntst=ntst, ncol=ncol,
+                                    progress=progress, counts=counts, mode=mode,
+                                    direction=-1, **fixed)
+                found = join_branches(back, found)
+            found.attrs["reached_from"] = {"Fz_N": ref, "V_m_s": v0, "mode": mode}
+            if _duplicate(found, known or []):
+                return []
+            return [found]
+    return []
+
+
+def join_branches(backward: Branch, forward: Branch) -> Branch:
+    """One branch from two runs that start at the same point in opposite directions:
+    ``backward`` reversed, then ``forward`` without its (shared) first point."""
+    k = len(backward)
+    cols = {}
+    for name, a in backward.columns.items():
+        b = forward.columns[name]
+        if name == "arclength":
+            cols[name] = np.concatenate([-a[::-1], b[1:]])
+            continue
+        width = max(a.shape[1] if a.ndim > 1 else 0, b.shape[1] if b.ndim > 1 else 0)
+        if a.ndim > 1 and a.shape[1] != b.shape[1]:  # profiles of different lengths
+            pad = [(0, 0), (0, width - a.shape[1])] + [(0, 0)] * (a.ndim - 2)
+            a = np.pad(a, pad, constant_values=np.nan)
+            pad = [(0, 0), (0, width - b.shape[1])] + [(0, 0)] * (b.ndim - 2)
+            b = np.pad(b, pad, constant_values=np.nan)
+        cols[name] = np.concatenate([a[::-1], b[1:]])
+    specials = [replace_index(sp, k - 1 - sp.index) for sp in reversed(backward.special_points)]
+    specials += [replace_index(sp, k - 1 + sp.index) for sp in forward.special_points]
+    message = f"backward: {backward.message}; forward: {forward.message}"
+    return Branch(forward.kind, forward.model_name, forward.gear_name, forward.parameter, cols,
+                  specials, forward.stop, message, dict(forward.attrs))
+
+
+def replace_index(sp: SpecialPoint, index: int) -> SpecialPoint:
+    from dataclasses import replace
+
+    return replace(sp, index=index)
+
+
+def _duplicate(branch: Branch, known: list[Branch]) -> bool:
+    """True if a known orbit branch passes through the first orbit of ``branch``."""
+    v0, t0 = branch["V"][0], branch["period_s"][0]
+    for b in known:
+        if b.kind != "periodic" or abs(b["Fz"][0] - branch["Fz"][0]) > 1e-6 * branch["Fz"][0]:
+            continue
+        close = (np.abs(b["V"] - v0) < 1e-3) & (np.abs(b["period_s"] - t0) < 1e-4 * t0)
+        if close.any():
+            return True
+    return False

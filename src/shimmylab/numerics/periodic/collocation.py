@@ -612,6 +612,43 @@ class PeriodicProblem:
             t_new *= norm_old / norm_new
         return u_new, t_new
 
+    def drift(self, u: np.ndarray) -> float:
+        """Largest distance (in τ) from a crossing of the switching surfaces to the nearest
+        mesh point; 0 without switching functions or crossings."""
+        cross = self.crossings(u)
+        if cross.size == 0:
+            return 0.0
+        return float(np.max(np.min(np.abs(cross[:, None] - self._mesh[None, :]), axis=1)))
+
+    def polished(self, u: np.ndarray, tangent: np.ndarray,
+                 tol: float = 1e-9) -> tuple[PeriodicProblem, np.ndarray]:
+        """A problem and solution fit for accurate measurements of the orbit in ``u``.
+
+        Between mesh adaptations the orbit's crossings of the switching surfaces drift off
+        the mesh points, and an interval holding a kink loses the method's order — the
+        multipliers most of all.  If the drift exceeds ``tol``, a copy of this problem gets a
+        mesh adapted to ``u`` and the orbit is corrected on it (Newton on F = 0 and the
+        hyperplane through ``u`` orthogonal to ``tangent``); this problem is not changed.
+        """
+        if self.switching is None or self.drift(u) <= tol:
+            return self, u
+        import copy
+
+        from shimmylab.numerics.continuation.core import NewtonFailure, Settings, correct
+
+        other = copy.copy(self)
+        t: np.ndarray | None = tangent
+        for _ in range(4):  # adapting moves the orbit a little: repeat until it stays
+            u, t = other.adapt_mesh(u, t)
+            assert t is not None
+            try:
+                u, _, _ = correct(other, u, t, Settings(newton_tol=1e-10, newton_max_iter=12))
+            except NewtonFailure:
+                return self, u
+            if other.drift(u) <= tol:
+                break
+        return other, u
+
     def remesh(self, u: np.ndarray, ntst: int) -> np.ndarray:
         """u on ``ntst`` intervals distributed like the current ones (the mesh as a function
         of the interval index is interpolated linearly, so doubling ntst halves every

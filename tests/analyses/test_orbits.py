@@ -1,0 +1,147 @@
+"""Periodic shimmy orbits continued in V against the paper's Figs. 2 and 4, and cross-checked
+by independent methods (simulation, shooting, a finer mesh)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shimmylab.analyses.one_param import (
+    diagram,
+    isolated_branches,
+    nontrivial_multipliers,
+    orbit_branch,
+)
+from shimmylab.analyses.simulation import simulate
+
+
+@pytest.fixture(scope="module")
+def d150():
+    return diagram(Fz=150e3, isolated=False)
+
+
+@pytest.fixture(scope="module")
+def d500():
+    return diagram(Fz=500e3, isolated=False)
+
+
+@pytest.fixture(scope="module")
+def isola650(thota, gear):
+    found = isolated_branches(thota, gear, 650e3, "torsional")
+    assert len(found) == 1
+    return found[0]
+
+
+def test_150kN_shimmy_branch_joins_the_two_hopf_points_and_is_stable(d150):
+    eq, orbits = d150[0], d150[1:]
+    assert len(orbits) == 1
+    ob = orbits[0]
+    assert ob.attrs["joins"] == ["Ht1", "Ht2"]
+    assert ob["V"][0] == pytest.approx(eq.special("Ht1").values["V"], abs=1e-6)
+    assert ob["V"][-1] == pytest.approx(93.3, abs=0.5)
+    assert ob["stable"][1:].all()  # stable throughout (the first point is the Hopf point)
+    assert not ob.special_points
+    # max ψ grows quickly with V: above 10° within 3 m/s of the Hopf point
+    assert ob["max_psi_deg"][ob["V"] < ob["V"][0] + 3.0].max() > 10.0
+    # the trivial multiplier of every converged orbit lies within 1e-6 of 1
+    trivial = np.abs(ob["multipliers"] - 1.0).min(axis=1)
+    assert trivial[1:].max() < 1e-6
+
+
+def test_500kN_diagram_matches_fig2b(d500):
+    eq, orbits = d500[0], d500[1:]
+    ht1 = eq.special("Ht1")
+    assert ht1.values["V"] == pytest.approx(4.1, abs=0.3)
+    assert ht1.data["criticality"] == "subcritical"
+    assert len(orbits) == 1
+    ob = orbits[0]
+    labels = [sp.label for sp in ob.special_points]
+    assert labels == ["SL1", "Tt1", "SL2", "Tt2"]
+    sl1, tt1, sl2, tt2 = ob.special_points
+    assert sl1.values["V"] == pytest.approx(4.3, abs=0.3)
+    assert tt1.values["V"] == pytest.approx(4.3, abs=0.3)
+    assert tt1.stability == "unstable→stable"  # stable torsional shimmy after Tt
+    assert sl2.values["V"] == pytest.approx(133.0, abs=3.0)
+    assert sl2.stability == "stable→unstable"
+    assert tt2.values["V"] < sl2.values["V"]  # the branch turns back, then the torus point
+    i1, i2 = tt1.index, sl2.index
+    assert ob["stable"][i1 + 1:i2].all()
+    assert 0 < tt1.data["rotation_number"] < 0.5
+    # it ends on the second (subcritical) Hopf point of straight rolling
+    assert "Hopf" in ob.message
+    assert ob["V"][-1] == pytest.approx(eq.special("Ht2").values["V"], abs=0.5)
+
+
+def test_650kN_isolated_branch_matches_fig4(isola650):
+    b = isola650
+    assert b.stop == "closed loop" or "closed" in b.message
+    sls = b.of_kind("SL")
+    trs = b.of_kind("TR")
+    assert len(sls) == 2 and len(trs) == 2
+    v_lo, v_hi = sorted(sp.values["V"] for sp in sls)
+    assert all(v_lo < tr.values["V"] < v_hi for tr in trs)
+    # the larger-ψ orbits are stable, the torus points lie on the unstable part
+    stable, unstable = b["stable"], ~b["stable"]
+    assert b["max_psi_deg"][stable].mean() > b["max_psi_deg"][unstable].mean()
+    for tr in trs:
+        assert not b["stable"][tr.index - 1] and not b["stable"][tr.index + 1]
+    assert (b["Fz"] == 650e3).all()
+
+
+def _simulated(model, gear, branch, i, periods=150):
+    tau, x = branch["profile_tau"][i], branch["profile_x"][i]
+    T = branch["period_s"][i]
+    traj = simulate(float(branch["V"][i]), float(branch["Fz"][i]), gear=gear, model=model,
+                    x0=x[0], t_end=periods * T, dt_out=T / 200, rtol=1e-10, atol=1e-14)
+    psi = traj["psi"]
+    tail = traj.t > (periods - 10) * T
+    amp = np.abs(psi[tail]).max()
+    up = np.nonzero((psi[:-1] < 0) & (psi[1:] >= 0))[0]
+    t_cross = traj.t[up] - psi[up] * (traj.t[up + 1] - traj.t[up]) / (psi[up + 1] - psi[up])
+    period = np.mean(np.diff(t_cross[-10:]))
+    return amp, period
+
+
+@pytest.mark.parametrize(("which", "V"), [("d150", 20.0), ("d150", 60.0), ("d500", 40.0),
+                                         ("d500", 110.0), ("isola", 60.0)])
+def test_long_simulation_started_on_a_stable_orbit_stays_on_it(request, thota, gear, which, V):
+    branch = (request.getfixturevalue("isola650") if which == "isola"
+              else request.getfixturevalue(which)[1])
+    idx = np.nonzero(branch["stable"])[0]
+    i = int(idx[np.argmin(np.abs(branch["V"][idx] - V))])
+    amp, period = _simulated(thota, gear, branch, i)
+    assert amp == pytest.approx(np.radians(branch["max_psi_deg"][i]), rel=0.01)
+    assert period == pytest.approx(branch["period_s"][i], rel=1e-3)
+
+
+def test_multipliers_agree_with_shooting(thota, gear, d500, isola650):
+    from shimmylab.numerics.shooting import shooting_multipliers
+
+    for branch, V in ((d500[1], 40.0), (d500[1], 120.0), (isola650, 30.0)):
+        i = int(np.argmin(np.abs(branch["V"] - V)))
+        p = np.array(branch.attrs["parameters"])
+        p[thota.param_index("V")] = branch["V"][i]
+        ref = shooting_multipliers(thota, p, branch["profile_x"][i][0], branch["period_s"][i])
+        ours = branch["multipliers"][i]
+        for z in ours:  # each collocation multiplier has a shooting partner within 1e-4
+            assert np.abs(ref - z).min() < 1e-4
+
+
+def test_halving_the_mesh_moves_bifurcation_points_by_less_than_1e_3(thota, gear, d500):
+    eq = d500[0]
+    fine = orbit_branch(thota, gear, eq.special("Ht1"), lower=0.5, upper=180.0, Fz=500e3,
+                        ntst=80)
+    coarse = d500[1]
+    assert [sp.label for sp in fine.special_points] == [sp.label for sp in
+                                                        coarse.special_points]
+    for a, b in zip(coarse.special_points, fine.special_points, strict=True):
+        assert abs(a.values["V"] - b.values["V"]) < 1e-3, a.label
+
+
+def test_start_from_a_simulated_orbit(thota, gear):
+    traj = simulate(40.0, 150e3, t_end=20.0)
+    b = orbit_branch(thota, gear, traj, "V", lower=30.0, upper=50.0)
+    assert b.stop == "boundary" and b["V"][-1] == pytest.approx(50.0)
+    assert b["period_s"][0] == pytest.approx(1 / traj.summary().frequency_Hz["psi"], rel=2e-3)
+    rest = nontrivial_multipliers(b["multipliers"][0])
+    assert np.all(np.abs(rest) < 1)
