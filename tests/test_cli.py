@@ -118,3 +118,59 @@ def test_help_on_every_command(capsys):
     for cmd in ("simulate", "stability", "stability-map", "hopf", "demo"):
         code, out, _ = run(capsys, cmd, "--help")
         assert code == 0 and "--help" in out
+
+
+def test_continue_json_and_restart(capsys, tmp_path):
+    out = tmp_path / "b150.nc"
+    code, text, _ = run(capsys, "continue", "--Fz", "150kN", "--V", "0.5:180", "--json",
+                        "--out", str(out), "--plot", str(tmp_path / "fig2a.png"))
+    assert code == 0
+    data = json.loads(text)
+    hopf = [sp for sp in data["special_points"] if sp["type"] == "H"]
+    assert [h["label"] for h in hopf] == ["Ht1", "Ht2"]
+    assert hopf[1]["V_m_s"] == pytest.approx(93.3, abs=0.5)
+    assert all(h["l1"] < 0 and h["criticality"] == "supercritical" for h in hopf)
+    assert set(hopf[0]) >= {"type", "V_m_s", "Fz_N", "period_s", "frequency_Hz",
+                            "stability_change", "l1"}
+    assert data["branches"][1]["kind"] == "periodic"
+    assert (tmp_path / "fig2a.png").stat().st_size > 0
+    from shimmylab.results import load_branches
+
+    stored = load_branches(out)
+    assert [b.kind for b in stored][:2] == ["equilibrium", "periodic"]
+    # restart: the orbits from the stored Hopf point Ht2, in V towards smaller speeds
+    code, text, _ = run(capsys, "continue", "--from", f"{out}:Ht2", "--V", "60:100",
+                        "--Fz", "150kN", "--json")
+    assert code == 0
+    assert json.loads(text)["branches"][0]["kind"] == "periodic"
+
+
+def test_continue_in_another_parameter(capsys):
+    code, text, _ = run(capsys, "continue", "--param", "Fz", "--Fz", "10kN:700kN", "--V",
+                        "60", "--json")
+    assert code == 0
+    hopf = [sp for sp in json.loads(text)["special_points"] if sp["type"] == "H"]
+    assert hopf and all(h["V_m_s"] == 60.0 for h in hopf)
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (("continue", "--V", "180:180"), "V"),
+    (("continue", "--V", "40"), "--V"),
+    (("continue", "--param", "k_oleo"), "--param"),
+    (("continue", "--param", "c_psi"), "--range"),
+    (("continue", "--from", "nothing.nc:Ht1"), "--from"),
+    (("continue", "--Fz", "150kN", "--out", "b.txt"), "--out"),
+])
+def test_continue_bad_input(capsys, args, needle):
+    code, out, err = run(capsys, *args)
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and needle in err
+
+
+def test_continue_from_a_label_that_is_not_there(capsys, tmp_path):
+    from shimmylab.analyses.one_param import equilibrium_branch
+    from shimmylab.results import save_branches
+
+    path = save_branches(tmp_path / "eq.nc", [equilibrium_branch(Fz=150e3)])
+    code, _, err = run(capsys, "continue", "--from", f"{path}:SL7")
+    assert code == 2 and "SL7" in err and "Ht1" in err

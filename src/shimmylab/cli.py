@@ -342,24 +342,28 @@ def continue_(
     if param != "Fz" and isinstance(fz, tuple):
         raise InputError("--Fz", Fz, f"a single value when continuing in {param}")
 
+    stored = None
+    if start_from is not None:
+        path, _, label = start_from.rpartition(":")
+        if not path or not label:
+            raise InputError("--from", start_from, "FILE.nc:LABEL")
+        if not Path(path).exists():
+            raise InputError("--from", start_from, f"an existing file ({path} not found)")
+        stored = find_special(load_branches(path), label)
+    from rich.console import Console
+
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[n]}"
-                  " points, {task.fields[where]}"), console=_console(), transient=True,
-                  disable=as_json) as bar:
+                  " points, {task.fields[where]}"), console=Console(stderr=True),
+                  transient=True, disable=as_json) as bar:
         task = bar.add_task(f"continuing in {param}", total=None, n=0, where="")
 
         def progress(point: Any) -> None:
             bar.update(task, n=bar.tasks[0].fields["n"] + 1,
                        where=f"{param} = {point.u[-1]:.6g}")
 
-        if start_from is not None:
-            path, _, label = start_from.rpartition(":")
-            if not path or not label:
-                raise InputError("--from", start_from, "FILE.nc:LABEL")
-            if not Path(path).exists():
-                raise InputError("--from", start_from, f"an existing file ({path} not found)")
-            stored = load_branches(path)
-            branch, sp = find_special(stored, label)
-            origin: Any = sp if sp.kind == "H" else (branch, label)
+        if stored is not None:
+            branch, sp = stored
+            origin: Any = sp if sp.kind == "H" else (branch, sp.label)
             branches = [one_param.orbit_branch(m, g, origin, param, lower=min(lo, hi),
                                                upper=max(lo, hi), V=fixed_v, Fz=fixed_fz,
                                                ntst=ntst, progress=progress)]
