@@ -134,7 +134,7 @@ def equilibrium_branch(
     settings: Settings | None = None,
     progress: Progress | None = None,
     counts: dict[str, int] | None = None,
-    **fixed: float,
+    fixed: dict[str, float] | None = None,
 ) -> Branch:
     """Continue an equilibrium in one parameter and label its special points.
 
@@ -161,7 +161,7 @@ def equilibrium_branch(
     start, stop = _check_range(parameter, start, stop)
     ops = {"V": V, "Fz": Fz}
     ops[parameter] = start
-    overrides = {k: v for k, v in {**fixed}.items()}
+    overrides = dict(fixed or {})
     if parameter not in ("V", "Fz"):
         overrides[parameter] = start
     for k, v in ops.items():
@@ -293,7 +293,7 @@ def orbit_branch(
     settings: Settings | None = None,
     progress: Progress | None = None,
     counts: dict[str, int] | None = None,
-    **fixed: float,
+    fixed: dict[str, float] | None = None,
 ) -> Branch:
     """Continue periodic orbits in one parameter by orthogonal collocation.
 
@@ -320,9 +320,9 @@ def orbit_branch(
         From a stored or simulated orbit: +1 towards larger, −1 towards smaller values of
         the parameter (from a Hopf point the orbits always grow away from it).
     """
-
     model = model or _default_model()
     gear = gear or preset("thota2009")
+    fixed = dict(fixed or {})
     _check_parameter(model, parameter)
     c = model.compiled()
     idx = model.param_index(parameter)
@@ -330,22 +330,20 @@ def orbit_branch(
     limits = {"V": (0.5, 180.0), "Fz": (1e3, 1e6)}.get(parameter, (-np.inf, np.inf))
     lo = limits[0] if lower is None else lower
     hi = limits[1] if upper is None else upper
-    if stop is not None:
-        hi = stop if stop > _start_value(start, model, parameter, V, Fz, fixed) else hi
-        lo = stop if stop < _start_value(start, model, parameter, V, Fz, fixed) else lo
+    if stop is not None:  # one end of the window given as the target
+        here = _start_value(start, model, parameter, V, Fz, fixed)
+        lo, hi = (lo, stop) if stop > here else (stop, hi)
     _check_range(parameter, lo, hi)
 
     p, u0, heading, prob, mode = _orbit_start(model, gear, c, start, idx, n, parameter,
                                               V, Fz, fixed, mode, ntst, ncol, amplitude)
     if not isinstance(start, SpecialPoint):
         heading = heading * (1 if direction >= 0 else -1)
-    span = hi - lo if np.isfinite(hi - lo) else 1.0
     base = settings or Settings(ds=0.02, ds_max=2.0, ds_min=1e-8, max_points=2000,
                                 newton_tol=1e-8)
     from dataclasses import replace
 
     run_settings = replace(base, mu_min=lo, mu_max=hi, mu_scale=mu_scale(parameter))
-    del span
     ix = {name: model.index(name) for name in model.state_names}
     lg = p[model.param_index("lg")] if "lg" in model.parameters else None
 
@@ -574,7 +572,7 @@ def diagram(
     ncol: int = 4,
     progress: Progress | None = None,
     isolated: bool = True,
-    **fixed: float,
+    fixed: dict[str, float] | None = None,
 ) -> list[Branch]:
     """The equilibrium branch and every orbit branch born at its Hopf points.
 
@@ -588,7 +586,7 @@ def diagram(
     gear = gear or preset("thota2009")
     counts: dict[str, int] = {}
     eq = equilibrium_branch(model, gear, parameter, start, stop, V=V, Fz=Fz,
-                            progress=progress, counts=counts, **fixed)  # type: ignore[arg-type]
+                            progress=progress, counts=counts, fixed=fixed)
     branches = [eq]
     done: set[str] = set()
     lo, hi = min(start, stop), max(start, stop)
@@ -599,7 +597,7 @@ def diagram(
         done.add(h.label)
         ob = orbit_branch(model, gear, h, parameter, lower=lo, upper=hi, V=V, Fz=Fz,
                           ntst=ntst, ncol=ncol, progress=progress, counts=counts,
-                          **fixed)  # type: ignore[arg-type]
+                          fixed=fixed)
         branches.append(ob)
         if ob.stop == "end condition" and "equilibrium" in ob.message:
             end = ob[parameter][-1]
@@ -614,7 +612,7 @@ def diagram(
         for group in missing:
             branches += isolated_branches(model, gear, Fz, group, lower=lo, upper=hi,
                                           known=branches, ntst=ntst, ncol=ncol,
-                                          progress=progress, counts=counts, **fixed)
+                                          progress=progress, counts=counts, fixed=fixed)
     return branches
 
 
@@ -632,7 +630,7 @@ def isolated_branches(
     ncol: int = 4,
     progress: Progress | None = None,
     counts: dict[str, int] | None = None,
-    **fixed: float,
+    fixed: dict[str, float] | None = None,
 ) -> list[Branch]:
     """Orbit branches of ``mode`` at force ``Fz`` that no Hopf point of this force reaches.
 
@@ -658,28 +656,28 @@ def isolated_branches(
                     if h.mode == mode]
             if not hopf:
                 continue
-            eq = equilibrium_branch(model, gear, "V", lower, upper, Fz=ref, **fixed)
+            eq = equilibrium_branch(model, gear, "V", lower, upper, Fz=ref, fixed=fixed)
             hs = [h for h in eq.of_kind("H") if h.data.get("mode") == mode]
             if not hs:
                 continue
             base = orbit_branch(model, gear, hs[0], "V", lower=lower, upper=upper, Fz=ref,
-                                ntst=ntst, ncol=ncol, **fixed)
+                                ntst=ntst, ncol=ncol, fixed=fixed)
             stable = np.nonzero(base["stable"])[0]
             pool = stable if stable.size else np.arange(len(base))
             i = int(pool[np.argsort(base["V"][pool])[pool.size // 2]])  # mid-window orbit
             v0 = float(base["V"][i])
             path = orbit_branch(model, gear, (base, i), "Fz", lower=min(ref, Fz),
-                                upper=max(ref, Fz), V=v0, ntst=ntst, ncol=ncol, **fixed)
+                                upper=max(ref, Fz), V=v0, ntst=ntst, ncol=ncol, fixed=fixed)
             if path.stop != "boundary" or abs(path["Fz"][-1] - Fz) > 1e-6 * max(Fz, 1.0):
                 return []
             found = orbit_branch(model, gear, (path, len(path) - 1), "V", lower=lower,
                                  upper=upper, Fz=Fz, ntst=ntst, ncol=ncol, progress=progress,
-                                 counts=counts, mode=mode, **fixed)
+                                 counts=counts, mode=mode, fixed=fixed)
             if found.stop != "closed loop" and "closed" not in found.message:
                 back = orbit_branch(model, gear, (path, len(path) - 1), "V", lower=lower,
                                     upper=upper, Fz=Fz, ntst=ntst, ncol=ncol,
                                     progress=progress, counts=counts, mode=mode,
-                                    direction=-1, **fixed)
+                                    direction=-1, fixed=fixed)
                 found = join_branches(back, found)
             found.attrs["reached_from"] = {"Fz_N": ref, "V_m_s": v0, "mode": mode}
             if _duplicate(found, known or []):
