@@ -89,7 +89,7 @@ def test_650kN_isolated_branch_matches_fig4(isola650):
 
 
 def _simulated(model, gear, branch, i, periods=150):
-    tau, x = branch["profile_tau"][i], branch["profile_x"][i]
+    x = branch["profile_x"][i]
     T = branch["period_s"][i]
     traj = simulate(float(branch["V"][i]), float(branch["Fz"][i]), gear=gear, model=model,
                     x0=x[0], t_end=periods * T, dt_out=T / 200, rtol=1e-10, atol=1e-14)

@@ -106,3 +106,28 @@ def test_hopf_of_the_normal_form_is_located():
                        Settings(ds=0.07, ds_max=0.3, mu_max=1.0), observe_fold(prob))
     hopf = [p for p in run.run() if p.data.get("event") == "hopf"]
     assert len(hopf) == 1 and abs(hopf[0].u[-1]) < 1e-12
+
+
+def test_branch_switching_at_a_pitchfork():
+    """ẋ = μx − x³: the trivial branch has a branch point at μ = 0; switching there finds
+    x = ±√μ."""
+    from shimmylab.numerics.continuation.switching import other_direction
+
+    def f(x, p):
+        return np.array([p[0] * x[0] - x[0] ** 3])
+
+    prob = EquilibriumProblem(f, lambda x, p: np.array([[p[0] - 3 * x[0] ** 2]]),
+                              lambda x, p: np.array([[x[0]]]), np.array([-1.0]), 0, 1)
+    run = Continuation(prob, np.array([0.0, -1.0]), np.array([0.0, 1.0]),
+                       Settings(ds=0.1, ds_max=0.2, mu_max=1.0), observe_fold(prob))
+    bp = [p for p in run.run() if p.data.get("event") == "bp"]
+    assert len(bp) == 1 and abs(bp[0].u[-1]) < 1e-8  # located to the 1e-9 bracket
+    d = other_direction(prob.jacobian(bp[0].u), bp[0].tangent)
+    assert abs(d[-1]) < 1e-8 and abs(abs(d[0]) - 1) < 1e-8  # along x
+    new = Continuation(prob, bp[0].u + 0.05 * d, d, Settings(ds=0.05, ds_max=0.1, mu_max=1.0))
+    points = new.run()
+    assert new.stop is Stop.BOUNDARY
+    end = points[-1].u
+    assert end[-1] == pytest.approx(1.0) and abs(end[0]) == pytest.approx(1.0, abs=1e-9)
+    for p in points[1:]:
+        assert p.u[0] ** 2 == pytest.approx(p.u[-1], abs=1e-9)

@@ -221,6 +221,9 @@ def equilibrium_branch(
                 {"mode": mode, "l1": nf.l1, "criticality": nf.criticality,
                  "omega_rad_s": omega}))
         elif event == "fold":
+            if any(p2.data.get("event") == "bp" and abs(p2.u[-1] - pt.u[-1])
+                   < 1e-6 * mu_scale(parameter) for p2 in points):
+                continue  # det f_x vanishes at a branch point too: that one is the BP
             rest = _without(lam_all, [0.0])
             specials.append(SpecialPoint("LP", _label("LP", None, counts), i, values,
                                          stability=_stability_change(
@@ -257,10 +260,14 @@ def _orbit_tests(mult: np.ndarray, tangent_mu: float) -> dict[str, float]:
 
     ``fold``: dμ/ds (a fold of the branch in the parameter); ``pd``: Π (1 + μ_i);
     ``tr``: Π_{i<j} (μ_i μ_j − 1), zero when a complex pair lies on the unit circle (or two
-    real multipliers are reciprocal, a neutral saddle, which is discarded afterwards).
+    real multipliers are reciprocal, a neutral saddle, which is discarded afterwards);
+    ``one``: Π (μ_i − 1), zero when a second multiplier reaches 1 — at a fold (then the
+    point is the SL found by ``fold``) or at a branch point of cycles (e.g. a symmetry-
+    breaking pitchfork of the odd-symmetric shimmy models), labelled BP.
     """
     i, j = np.triu_indices(mult.size, 1)
     return {"fold": float(tangent_mu),
+            "one": float(np.prod(mult - 1.0).real),
             "pd": float(np.prod(1.0 + mult).real),
             "tr": float(np.prod(mult[i] * mult[j] - 1.0).real)}
 
@@ -521,6 +528,14 @@ def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray
             specials.append(SpecialPoint("TR", _label("T", mode, counts), i, values,
                                          pt.data["T"], change,
                                          {**common, "rotation_number": theta / (2 * np.pi)}))
+        elif event == "one":
+            if any(p2.data.get("event") == "fold" and abs(p2.data["mu"] - pt.data["mu"])
+                   < 1e-4 * mu_scale(parameter) for p2 in points):
+                continue  # the second multiplier 1 of a fold of cycles
+            others = _without(rest, [1.0])
+            change = _stability_change(before, bool(np.all(np.abs(others) < 1)))
+            specials.append(SpecialPoint("BP", _label("BP", None, counts), i, values,
+                                         pt.data["T"], change, common))
         elif event == "pd":
             others = _without(rest, [-1.0])
             change = _stability_change(before, bool(np.all(np.abs(others) < 1)))

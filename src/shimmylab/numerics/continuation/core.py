@@ -133,10 +133,16 @@ def factorize(jac: np.ndarray | sps.spmatrix, row: np.ndarray) -> Solver:
         except RuntimeError as err:  # exactly singular
             raise np.linalg.LinAlgError(str(err)) from err
         return lu.solve
-    from scipy.linalg import lu_factor, lu_solve
+    import warnings
 
-    with np.errstate(all="ignore"):
-        factors = lu_factor(np.vstack([jac, row[None, :]]), check_finite=False)
+    from scipy.linalg import LinAlgWarning, lu_factor, lu_solve
+
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("error", LinAlgWarning)
+        try:
+            factors = lu_factor(np.vstack([jac, row[None, :]]), check_finite=False)
+        except LinAlgWarning as err:
+            raise np.linalg.LinAlgError(str(err)) from err
     if not np.all(np.isfinite(factors[0])) or np.any(np.diag(factors[0]) == 0):
         raise np.linalg.LinAlgError("singular bordered matrix")
     return lambda b: lu_solve(factors, b, check_finite=False)
@@ -294,8 +300,11 @@ class Continuation:
                 s = 0.5 * (lo + hi)
             try:
                 best = self._at(prev, s)
-            except NewtonFailure:
-                return best
+            except NewtonFailure:  # exactly on a singular point: step a hair aside
+                try:
+                    best = self._at(prev, s + 1e-6 * (hi - lo))
+                except NewtonFailure:
+                    return best
             f = best.data["tests"].get(key, np.nan)
             if not np.isfinite(f) or f == 0.0:
                 break
