@@ -28,7 +28,7 @@ def other_direction(jac: np.ndarray | sps.spmatrix, tangent: np.ndarray,
     weights
         Diagonal weights of the inner product; default ones.
     """
-    a = jac.toarray() if sps.issparse(jac) else np.asarray(jac, dtype=float)
+    a = sps.csr_matrix(jac).toarray() if sps.issparse(jac) else np.asarray(jac, dtype=float)
     w = np.ones(a.shape[1]) if weights is None else np.asarray(weights, dtype=float)
     sw = np.sqrt(w)
     # null space in the weighted coordinates y = sqrt(w) u
