@@ -27,6 +27,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ntst", type=int, default=40)
     parser.add_argument("--Fz", type=float, default=500e3)
+    parser.add_argument("--kink", action="store_true",
+                        help="also compare the switching-aware mesh with a plain one")
     args = parser.parse_args()
     model, gear = Thota2009(), preset("thota2009")
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores, "
@@ -67,6 +69,33 @@ def main() -> None:
     print(f"  baseline: one residual + Jacobian sweep over {len(x)} collocation points: "
           f"Python loop {loop * 1e3:.2f} ms, vectorised {vec * 1e3:.2f} ms "
           f"(ratio {loop / vec:.0f})")
+    if args.kink:
+        kink_comparison(args.Fz)
+
+
+def kink_comparison(fz: float) -> None:
+    """Special points and the trivial multiplier with and without switching-aware meshes."""
+    import shimmylab.analyses.one_param as op
+    from shimmylab.numerics.periodic.collocation import PeriodicProblem
+
+    eq = op.equilibrium_branch(Fz=fz)
+    aware = op._periodic_problem
+
+    def plain(c, p, idx, n, ntst, ncol):  # adaptive mesh that ignores the kink
+        return PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol)
+
+    print("kink of the aligning moment: switching-aware mesh against a plain adaptive one")
+    try:
+        for label, fn in (("switching-aware", aware), ("plain", plain)):
+            op._periodic_problem = fn
+            for ntst in (40, 80):
+                ob = op.orbit_branch(start=eq.special("Ht1"), lower=0.5, upper=180.0,
+                                     Fz=fz, ntst=ntst)
+                err = np.abs(ob["multipliers"] - 1).min(axis=1)[1:].max()
+                pts = " ".join(f"{sp.label}@{sp.values['V']:.5f}" for sp in ob.special_points)
+                print(f"  {label:16s} ntst {ntst:3d}: {pts}; max |trivial - 1| {err:.1e}")
+    finally:
+        op._periodic_problem = aware
 
 
 if __name__ == "__main__":
