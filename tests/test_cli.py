@@ -115,7 +115,7 @@ def test_bad_gear_file_key(capsys, tmp_path):
 
 
 def test_help_on_every_command(capsys):
-    for cmd in ("simulate", "stability", "stability-map", "hopf", "demo"):
+    for cmd in ("simulate", "stability", "stability-map", "hopf", "continue", "demo"):
         code, out, _ = run(capsys, cmd, "--help")
         assert code == 0 and "--help" in out
 
@@ -174,3 +174,17 @@ def test_continue_from_a_label_that_is_not_there(capsys, tmp_path):
     path = save_branches(tmp_path / "eq.nc", [equilibrium_branch(Fz=150e3)])
     code, _, err = run(capsys, "continue", "--from", f"{path}:SL7")
     assert code == 2 and "SL7" in err and "Ht1" in err
+
+
+def test_demo_writes_every_file(capsys, tmp_path):
+    code, _, _ = run(capsys, "demo", "--out", str(tmp_path))
+    assert code == 0
+    for name in ("fig5a", "fig5b", "stability_map", "fig2a", "fig2b"):
+        assert (tmp_path / f"{name}.nc").stat().st_size > 0
+        assert (tmp_path / f"{name}.png").stat().st_size > 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["time_series"]["fig5a"]["motion"] == "torsional shimmy"
+    assert summary["time_series"]["fig5b"]["motion"] == "lateral shimmy"
+    assert len(summary["double_hopf_points"]) == 2
+    labels = [sp["label"] for sp in summary["continuation"]["fig2b"]]
+    assert labels == ["Ht1", "Ht2", "SL1", "Tt1", "SL2", "Tt2"]

@@ -1,9 +1,12 @@
-"""The main job: simulate, map the linear stability and locate the Hopf points of a gear.
+"""The main job: simulate, map the linear stability, locate the Hopf points and continue
+the shimmy orbits of a gear.
 
 Writes into one folder: the time series of the paper's Fig. 5(a) and 5(b) operating points
-(netCDF + plot), the (V, Fz) stability map (netCDF + plot), and ``summary.json`` with the
-settled motions, the linear Hopf points at several vertical forces and the double-Hopf
-points.  Every file is written atomically, so an interrupted run leaves no partial file.
+(netCDF + plot), the (V, Fz) stability map (netCDF + plot), the one-parameter diagrams of
+Figs. 2(a) and 2(b) (netCDF + plot), and ``summary.json`` with the settled motions, the
+linear Hopf points at several vertical forces, the double-Hopf points and the special
+points of the diagrams.  Every file is written atomically, so an interrupted run leaves no
+partial file.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ CASES = (
     ("fig5b", 175.0, 350e3, 60.0, {"delta": 1e-3}),
 )
 HOPF_FORCES_N = (150e3, 300e3, 500e3, 650e3)
+DIAGRAM_FORCES_N = {"fig2a": 150e3, "fig2b": 500e3}
 
 
 def run_demo(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
@@ -31,8 +35,10 @@ def run_demo(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
 
     from shimmylab import plot
     from shimmylab.analyses import stability
+    from shimmylab.analyses.one_param import diagram
     from shimmylab.analyses.simulation import simulate
     from shimmylab.model.thota2009 import Thota2009
+    from shimmylab.results import save_branches
 
     model = Thota2009()
     out.mkdir(parents=True, exist_ok=True)
@@ -64,6 +70,19 @@ def run_demo(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
         progress.advance(task)
         plot.save(plot.stability_map(ds, hopf, hh), out / "stability_map.png")
 
+        task = progress.add_task("continuation in V (Figs. 2a, 2b)",
+                                 total=len(DIAGRAM_FORCES_N))
+        summary["continuation"] = {}
+        for name, f in DIAGRAM_FORCES_N.items():
+            branches = diagram(model, gear, "V", 0.5, 180.0, Fz=f, isolated=False)
+            save_branches(out / f"{name}.nc", branches)
+            plot.save(plot.bifurcation_diagram(branches, title=f"Fz = {f / 1e3:g} kN"),
+                      out / f"{name}.png")
+            summary["continuation"][name] = [sp.as_dict() | {"branch": i}
+                                             for i, b in enumerate(branches)
+                                             for sp in b.special_points]
+            progress.advance(task)
+
     summary["hopf_points"] = [h.as_dict() for h in hopf]
     summary["double_hopf_points"] = [d.as_dict() for d in hh]
     text = json.dumps(summary, indent=2)
@@ -81,6 +100,11 @@ def run_demo(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
                       f"V = {h.V:.3f} m/s, {h.frequency_Hz:.2f} Hz")
     for d in hh:
         table.add_row("double Hopf", f"V = {d.V:.2f} m/s, Fz = {d.Fz / 1e3:.1f} kN")
+    for name, points in summary["continuation"].items():
+        for sp in points:
+            if sp["type"] != "H":
+                table.add_row(f"{name}: {sp['label']}", f"V = {sp['V_m_s']:.3f} m/s "
+                              f"{sp['stability_change']}".rstrip())
     console.print(table)
     console.print(f"written to {out}/")
     return summary
