@@ -134,6 +134,7 @@ def test_continue_json_and_restart(capsys, tmp_path):
                             "stability_change", "l1"}
     assert data["branches"][1]["kind"] == "periodic"
     assert (tmp_path / "fig2a.png").stat().st_size > 0
+    assert json.loads(out.with_suffix(".json").read_text()) == data["special_points"]
     from shimmylab.results import load_branches
 
     stored = load_branches(out)

@@ -370,14 +370,18 @@ def continue_(
         else:
             branches = one_param.diagram(m, g, param, lo, hi, V=fixed_v, Fz=fixed_fz,
                                          ntst=ntst, progress=progress)
-    if out is not None:
+    specials = [sp.as_dict() | {"branch": i} for i, b in enumerate(branches)
+                for sp in b.special_points]
+    if out is not None:  # the branches, and their special points as JSON beside them
+        from shimmylab.results import atomic_write
+
         save_branches(out, branches)
+        text = json.dumps(specials, indent=2, default=_json_default)
+        atomic_write(out.with_suffix(".json"), lambda tmp: tmp.write_text(text))
     if plot is not None:
         from shimmylab import plot as plots
 
         plots.save(plots.bifurcation_diagram(branches), plot)
-    specials = [sp.as_dict() | {"branch": i} for i, b in enumerate(branches)
-                for sp in b.special_points]
     if as_json:
         _print_json({"model": m.name, "gear": g.name, "parameter": param,
                      "branches": [{"kind": b.kind, "points": len(b), "stop": b.stop,
