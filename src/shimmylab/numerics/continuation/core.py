@@ -113,6 +113,17 @@ class NewtonFailure(RuntimeError):
 Solver = Callable[[np.ndarray], np.ndarray]
 
 
+@dataclass(frozen=True)
+class Solved:
+    """The corrector's last factorisation; ``fresh`` if made at its last iterate."""
+
+    solve: Solver
+    fresh: bool
+
+    def __call__(self, b: np.ndarray) -> np.ndarray:
+        return self.solve(b)
+
+
 def factorize(jac: np.ndarray | sps.spmatrix, row: np.ndarray) -> Solver:
     """A solver for the bordered system [J; rowᵀ] x = b.
 
@@ -156,23 +167,38 @@ def weights(problem: Problem, settings: Settings) -> np.ndarray:
 
 
 def tangent(problem: Problem, u: np.ndarray, previous: np.ndarray, settings: Settings,
-            solve: Solver | None = None) -> np.ndarray:
+            solve: Solver | None = None, refine: bool = True) -> np.ndarray:
     """Unit tangent at ``u`` (weighted norm), oriented like ``previous``.
 
-    ``solve`` may be the factorisation of [J; (W previous)ᵀ] left by the corrector.
+    ``solve`` may be a factorisation of [J; (W previous)ᵀ] left by the corrector, possibly
+    of an earlier iterate (chord steps): the solution is then refined against the exact
+    J(u) until the residual is at rounding level, so the tangent — and the fold and extremum
+    test functions built from it — are those of ``u``.  ``refine=False`` skips that (the
+    tangent is then good to O(step) — enough for a predictor and for the sign of a test
+    function away from its zero; special points are always located with refined tangents).
     """
     w = weights(problem, settings)
-    if solve is None:
-        solve = factorize(problem.jacobian(u), w * previous)
+    row = w * previous
     rhs = np.zeros(u.size)
     rhs[-1] = 1.0
-    t = solve(rhs)
+    if solve is None:
+        t = factorize(problem.jacobian(u), row)(rhs)
+    elif not refine or (isinstance(solve, Solved) and solve.fresh):
+        t = solve(rhs)
+    else:
+        jac = problem.jacobian(u)
+        t = solve(rhs)
+        for _ in range(6):  # iterative refinement with the exact bordered matrix
+            r = np.concatenate([jac @ t, [row @ t - 1.0]])
+            if np.max(np.abs(r)) <= 1e-13 * (1.0 + np.max(np.abs(t))):
+                break
+            t = t - solve(r)
     t /= np.sqrt(np.sum(w * t * t))
     return t if np.sum(w * t * previous) >= 0 else -t
 
 
 def correct(problem: Problem, u_pred: np.ndarray, direction: np.ndarray, settings: Settings,
-            fix_mu: float | None = None) -> tuple[np.ndarray, int, Solver]:
+            fix_mu: float | None = None) -> tuple[np.ndarray, int, Solved]:
     """Newton from ``u_pred`` on F(u) = 0 and ⟨direction, u − u_pred⟩_W = 0.
 
     With ``fix_mu`` the second equation is μ = fix_mu instead (used to land on a boundary).
@@ -188,12 +214,14 @@ def correct(problem: Problem, u_pred: np.ndarray, direction: np.ndarray, setting
         row[-1] = 1.0
         u[-1] = fix_mu
     solve: Solver | None = None
+    fresh = False
     last = np.inf
     res = problem.residual(u)
     for k in range(1, settings.newton_max_iter + 1):
         extra = u[-1] - fix_mu if fix_mu is not None else float(row @ (u - u_pred))
         rhs = np.concatenate([res, [extra]])
         try:
+            fresh = solve is None
             if solve is None:
                 solve = factorize(problem.jacobian(u), row)
             du = solve(-rhs)
@@ -208,7 +236,9 @@ def correct(problem: Problem, u_pred: np.ndarray, direction: np.ndarray, setting
         tol = settings.newton_tol * scale
         if size <= tol and np.max(np.abs(res)) <= tol:
             assert solve is not None
-            return u, k, solve
+            # a factorisation of the last-but-one iterate is exact to O(|du|) for the
+            # tangent; an older one (chord steps) is marked for refinement
+            return u, k, Solved(solve, fresh)
         if size > 0.5 * last:
             solve = None  # slow contraction: a fresh Jacobian next time
         last = size
@@ -281,12 +311,13 @@ class Continuation:
     def _point(self, u: np.ndarray, t: np.ndarray, ds: float, its: int) -> Point:
         return Point(u, t, ds, its, self.observe(u, t))
 
-    def _at(self, prev: Point, s: float) -> Point:
-        """The corrected point at arclength ``s`` beyond ``prev`` (not accepted)."""
+    def _at(self, prev: Point, s: float, exact: bool = False) -> Point:
+        """The corrected point at arclength ``s`` beyond ``prev`` (not accepted); with
+        ``exact`` its tangent is refined to the exact Jacobian."""
         u, its, solve = correct(self.problem, prev.u + s * prev.tangent, prev.tangent,
                                 self.settings)
-        return self._point(u, tangent(self.problem, u, prev.tangent, self.settings, solve), s,
-                           its)
+        t = tangent(self.problem, u, prev.tangent, self.settings, solve, refine=exact)
+        return self._point(u, t, s, its)
 
     def _locate(self, prev: Point, new: Point, key: str) -> Point | None:
         """Regula falsi (Illinois) in arclength for the zero of test ``key``."""
@@ -299,10 +330,10 @@ class Continuation:
             if not lo < s < hi or hi - lo < 4 * self.locate_tol:
                 s = 0.5 * (lo + hi)
             try:
-                best = self._at(prev, s)
+                best = self._at(prev, s, exact=True)
             except NewtonFailure:  # exactly on a singular point: step a hair aside
                 try:
-                    best = self._at(prev, s + 1e-6 * (hi - lo))
+                    best = self._at(prev, s + 1e-6 * (hi - lo), exact=True)
                 except NewtonFailure:
                     return best
             f = best.data["tests"].get(key, np.nan)

@@ -1,0 +1,245 @@
+"""Two-parameter continuation: curves of Hopf points of straight rolling (paper Fig. 3).
+
+:func:`hopf_curve` follows a Hopf point in two parameters (any pair, by default V and Fz)
+with the extended system of :mod:`shimmylab.numerics.continuation.hopf_curve`, and labels
+on it double-Hopf points (HH, with the second pair's frequency), degenerate (Bautin) Hopf
+points where the first Lyapunov coefficient changes sign (DH), zero-Hopf (ZH) and
+Bogdanov–Takens (BT) points, and the extremal points of the curve in the first parameter
+(``Vmin``/``Vmax``: the leftmost and rightmost points of the Ht isola, Fig. 6b).  Closed
+curves (isolas) are recognised and closed.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from shimmylab.analyses.one_param import (
+    Progress,
+    _check_parameter,
+    _check_range,
+    _label,
+    join_branches,
+    mu_scale,
+)
+from shimmylab.model.params import Gear, preset
+from shimmylab.numerics.continuation.core import Continuation, Point, Settings, Stop
+from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem, remaining_tests
+from shimmylab.results import Branch, SpecialPoint
+
+if TYPE_CHECKING:
+    from shimmylab.model.base import Model
+
+DEFAULT_WINDOW = {"V": (0.5, 300.0), "Fz": (1e3, 1.2e6)}
+
+
+def hopf_curve(
+    model: Model | None = None,
+    gear: Gear | None = None,
+    start: Any = None,
+    params: tuple[str, str] = ("V", "Fz"),
+    *,
+    bounds: dict[str, tuple[float, float]] | None = None,
+    settings: Settings | None = None,
+    progress: Progress | None = None,
+    counts: dict[str, int] | None = None,
+    fixed: dict[str, float] | None = None,
+) -> Branch:
+    """Continue a Hopf point of straight rolling in two parameters.
+
+    Parameters
+    ----------
+    start
+        A Hopf :class:`~shimmylab.results.SpecialPoint` of an equilibrium branch, or a
+        :class:`~shimmylab.analyses.stability.LinearHopf`.
+    params
+        The two free parameters (SI); the curve is followed in both directions unless it
+        closes.
+    bounds
+        Window of each free parameter; default V in [0.5, 300] m/s, Fz in [1 kN, 1200 kN].
+    fixed
+        Other parameters to override, SI.
+
+    Returns
+    -------
+    Branch
+        ``kind="hopf"``, columns ``V``, ``Fz`` (and the free parameters), ``omega_rad_s``,
+        ``frequency_Hz``, ``l1``, ``mode_code`` (index into ``attrs["modes"]``); special
+        points HH, DH, ZH, BT and the extremes ``<p1>min``, ``<p1>max``.
+    """
+    from shimmylab.analyses.stability import LinearHopf
+
+    model = model or _default_model()
+    gear = gear or preset("thota2009")
+    p1, p2 = params
+    for name in params:
+        _check_parameter(model, name)
+    window = {**DEFAULT_WINDOW, **(bounds or {})}
+    for name in params:
+        window.setdefault(name, (-np.inf, np.inf))
+        if np.all(np.isfinite(window[name])):
+            _check_range(name, *window[name])
+    if isinstance(start, LinearHopf):
+        values = {"V": start.V, "Fz": start.Fz}
+        omega0 = start.omega
+    elif isinstance(start, SpecialPoint) and start.kind == "H":
+        values = dict(start.values)
+        omega0 = float(start.data["omega_rad_s"])
+    else:
+        from shimmylab.errors import InputError
+
+        raise InputError("start", type(start).__name__, "a Hopf SpecialPoint or LinearHopf")
+    over = dict(fixed or {})
+    over.update({k: v for k, v in values.items() if k not in ("V", "Fz")})
+    p = model.param_vector(gear, values["V"], values["Fz"], **over)
+    c = model.compiled()
+    n = model.n_states
+    i1, i2 = model.param_index(p1), model.param_index(p2)
+    x0 = np.zeros(n)
+    w, vecs = np.linalg.eig(c.jac(x0, p))
+    k = int(np.argmin(np.abs(w - 1j * omega0)))
+    prob = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (i1, i2), n,
+                            (mu_scale(p1), mu_scale(p2)))
+    u0 = prob.start(x0, float(w[k].imag), vecs[:, k], p[i1], p[i2])
+    span = (window[p2][1] - window[p2][0]) / mu_scale(p2)
+    base = settings or Settings(ds=span / 200, ds_max=span / 40, ds_min=span * 1e-10,
+                                max_points=3000, newton_tol=1e-9)
+    from dataclasses import replace
+
+    run_settings = replace(base, mu_min=window[p2][0], mu_max=window[p2][1],
+                           mu_scale=mu_scale(p2))
+    modes_seen: list[str] = []
+
+    def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
+        from shimmylab.analyses.stability import _order_modes
+        from shimmylab.numerics.normal_forms import lyapunov_at
+
+        x, _, _, om, m1, m2 = prob.split(u)
+        pp = prob.params(m1, m2)
+        lam_all, v = np.linalg.eig(c.jac(x, pp))
+        named = _order_modes(model, lam_all, v, pp)
+        jc = int(np.argmin(np.abs(named.eigenvalues - 1j * om)))
+        mode = named.labels[named.codes[jc]].rstrip("*")
+        if mode not in modes_seen:
+            modes_seen.append(mode)
+        nf = lyapunov_at(model, pp, x, om)
+        tests = remaining_tests(lam_all, om)
+        tests["gh"] = nf.l1
+        tests["extreme"] = float(t[3 * n + 1])
+        return {"tests": tests, "p": pp, "omega": om, "mu": (m1, m2), "l1": nf.l1,
+                "mode": mode, "eigenvalues": lam_all}
+
+    def make_until() -> Any:
+        state: dict[str, Any] = {}
+
+        def until(point: Point) -> str | None:
+            m1, m2 = point.data["mu"]
+            lo, hi = window[p1]
+            if not lo <= m1 <= hi:
+                return f"{p1} left its window [{lo:g}, {hi:g}]"
+            first = state.setdefault("first", point.data["mu"])
+            prev = state.get("prev", point.data["mu"])
+            state["prev"] = point.data["mu"]
+            state["travel"] = state.get("travel", 0.0) + point.ds
+            if state["travel"] > 5 * run_settings.ds_max:
+                # back at the start: the segment from prev to here passes the first point
+                a = np.array([(prev[0] - first[0]) / mu_scale(p1),
+                              (prev[1] - first[1]) / mu_scale(p2)])
+                b = np.array([(m1 - first[0]) / mu_scale(p1), (m2 - first[1]) / mu_scale(p2)])
+                if a @ b < 0 and np.linalg.norm(a - b) < 2.5 * run_settings.ds_max:
+                    return "the curve closed on itself (an isola)"
+            return None
+
+        return until
+
+    counts = {} if counts is None else counts
+    runs = []
+    for sign in (1, -1):
+        direction = np.zeros(u0.size)
+        direction[-1] = sign
+        run = Continuation(prob, u0.copy(), direction, run_settings, observe,
+                           until=make_until())
+        pts: list[Point] = []
+        for point in run:
+            pts.append(point)
+            if progress is not None:
+                progress(point)
+        runs.append((run, pts))
+        if "closed" in run.reason or run.stop is Stop.CLOSED_LOOP:
+            break
+        prob.start(x0, float(w[k].imag), vecs[:, k], p[i1], p[i2])  # reset normalisation
+    branches = [_curve_result(model, gear, params, pts, run, modes_seen, counts)
+                for run, pts in runs]
+    curve = branches[0] if len(branches) == 1 else join_branches(branches[1], branches[0])
+    curve.attrs["closed"] = "closed" in runs[0][0].reason or runs[0][0].stop is Stop.CLOSED_LOOP
+    curve.attrs["modes"] = modes_seen
+    curve.attrs["mode"] = _dominant(curve, modes_seen)
+    return curve
+
+
+def _dominant(curve: Branch, modes: list[str]) -> str:
+    codes = np.asarray(curve["mode_code"], dtype=int)
+    return modes[int(np.bincount(codes, minlength=len(modes)).argmax())] if codes.size else ""
+
+
+def _curve_result(model: Model, gear: Gear, params: tuple[str, str], pts: list[Point],
+                  run: Continuation, modes: list[str], counts: dict[str, int]) -> Branch:
+    p1, p2 = params
+    specials: list[SpecialPoint] = []
+    for i, pt in enumerate(pts):
+        event = pt.data.get("event")
+        if event is None:
+            continue
+        pp = pt.data["p"]
+        values = {name: float(pp[model.param_index(name)]) for name in ("V", "Fz", p1, p2)}
+        om = pt.data["omega"]
+        common = {"omega_rad_s": om, "l1": pt.data["l1"], "mode": pt.data["mode"]}
+        lam = list(pt.data["eigenvalues"])
+        for z in (1j * om, -1j * om):
+            lam.pop(int(np.argmin(np.abs(np.array(lam) - z))))
+        rest = np.array(lam)
+        if event == "hh":
+            k = int(np.argmin(np.abs(rest.real) + np.where(rest.imag > 0, 0.0, np.inf)))
+            if not (rest[k].imag > 0 and abs(rest[k].real) < 1e-6 * abs(rest[k])):
+                continue  # a real pair ±λ: a neutral saddle, not a double Hopf
+            specials.append(SpecialPoint("HH", _label("HH", None, counts), i, values,
+                                         2 * np.pi / om, data={**common,
+                                         "omega2_rad_s": float(rest[k].imag),
+                                         "frequencies_Hz": [om / (2 * np.pi),
+                                                            float(rest[k].imag) / (2 * np.pi)]}))
+        elif event == "gh":
+            specials.append(SpecialPoint("DH", _label("DH", None, counts), i, values,
+                                         2 * np.pi / om, data=common))
+        elif event == "zh":
+            specials.append(SpecialPoint("ZH", _label("ZH", None, counts), i, values,
+                                         2 * np.pi / om, data=common))
+        elif event == "bt":
+            specials.append(SpecialPoint("BT", _label("BT", None, counts), i, values,
+                                         data=common))
+        elif event == "extreme":
+            m1 = pt.data["mu"][0]
+            nb = [pts[j].data["mu"][0] for j in (i - 1, i + 1) if 0 <= j < len(pts)]
+            kind = f"{p1}max" if all(m1 >= x for x in nb) else f"{p1}min"
+            specials.append(SpecialPoint("EX", _label(kind, None, counts), i, values,
+                                         2 * np.pi / om, data=common))
+    cols = {
+        p1: np.array([pt.data["mu"][0] for pt in pts]),
+        p2: np.array([pt.data["mu"][1] for pt in pts]),
+        "omega_rad_s": np.array([pt.data["omega"] for pt in pts]),
+        "l1": np.array([pt.data["l1"] for pt in pts]),
+        "mode_code": np.array([modes.index(pt.data["mode"]) for pt in pts]),
+        "arclength": np.cumsum([pt.ds for pt in pts]),
+    }
+    cols["frequency_Hz"] = cols["omega_rad_s"] / (2 * np.pi)
+    for name in ("V", "Fz"):
+        cols[name] = np.array([pt.data["p"][model.param_index(name)] for pt in pts])
+    assert run.stop is not None
+    return Branch("hopf", model.name, gear.name, p2, cols, specials, run.stop.value,
+                  run.reason or run.stop.message, {"params": list(params)})
+
+
+def _default_model() -> Model:
+    from shimmylab.model.thota2009 import Thota2009
+
+    return Thota2009()

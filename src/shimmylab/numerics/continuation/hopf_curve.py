@@ -1,0 +1,138 @@
+"""Curves of Hopf points in two parameters, by the standard extended system.
+
+Unknowns u = (x, v_r, v_i, ω, μ₁, μ₂) (the continued "parameter" of the core is μ₂, the
+other free parameter μ₁ sits just before it), equations
+
+    f(x, p) = 0,   J v_r + ω v_i = 0,   J v_i − ω v_r = 0,   ⟨c, v_r⟩ = 1,   ⟨c, v_i⟩ = 0,
+
+i.e. J (v_r + i v_i) = iω (v_r + i v_i) with a normalisation; 3n + 2 equations in 3n + 3
+unknowns (Kuznetsov, Elements of Applied Bifurcation Theory, Sect. 10.2.2).  The Jacobian
+uses the model's exact second derivatives ∂²f/∂x² and ∂²f/∂x∂p.  After each accepted point
+the normalisation vector c is set to the current v_r / |v_r|², which keeps the system well
+conditioned along the whole curve.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+Vectorised = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+class HopfCurveProblem:
+    """The extended Hopf system for the continuation core (dense).
+
+    Parameters
+    ----------
+    f, f_x, f_p, f_xx, f_xp
+        Vector field and derivatives: (n,), (n, n), (n, m), (n, n, n), (n, n, m).
+    p
+        Parameter vector; ``p[indices[0]]`` and ``p[indices[1]]`` are replaced by μ₁, μ₂.
+    indices
+        Indices of the two free parameters.
+    n
+        Number of states.
+    scales
+        Size of one display unit of μ₁ and μ₂ (their weights in the arclength are
+        1/scale²; μ₂'s is applied by the core's ``mu_scale``, so only μ₁'s is used here).
+    """
+
+    def __init__(self, f: Vectorised, f_x: Vectorised, f_p: Vectorised, f_xx: Vectorised,
+                 f_xp: Vectorised, p: np.ndarray, indices: tuple[int, int], n: int,
+                 scales: tuple[float, float] = (1.0, 1.0)) -> None:
+        self.f, self.f_x, self.f_p, self.f_xx, self.f_xp = f, f_x, f_p, f_xx, f_xp
+        self.p = np.asarray(p, dtype=float).copy()
+        self.indices = indices
+        self.n = n
+        self.c = np.zeros(n)
+        w = np.ones(3 * n + 3)
+        w[n:3 * n] = 1e-2 / n  # the eigenvector moves without meaning for the step
+        w[3 * n] = 1e-2  # ω
+        w[3 * n + 1] = 1.0 / scales[0] ** 2
+        self._w = w
+
+    # ------------------------------------------------------------------ layout
+    def split(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float,
+                                            float, float]:
+        n = self.n
+        return (u[:n], u[n:2 * n], u[2 * n:3 * n], float(u[3 * n]), float(u[3 * n + 1]),
+                float(u[3 * n + 2]))
+
+    def params(self, mu1: float, mu2: float) -> np.ndarray:
+        p = self.p.copy()
+        p[self.indices[0]], p[self.indices[1]] = mu1, mu2
+        return p
+
+    def start(self, x: np.ndarray, omega: float, q: np.ndarray, mu1: float,
+              mu2: float) -> np.ndarray:
+        """u at a Hopf point with eigenvector ``q`` (J q = iω q, any scaling)."""
+        q = np.asarray(q, dtype=complex)
+        a, b = q.real, q.imag
+        phi = 0.5 * np.arctan2(-2 * a @ b, a @ a - b @ b)  # makes Re q ⟂ Im q
+        q = q * np.exp(1j * phi)
+        if np.linalg.norm(q.real) < np.linalg.norm(q.imag):
+            q = q * 1j
+        self.c = q.real / (q.real @ q.real)
+        return np.concatenate([x, q.real, q.imag, [omega, mu1, mu2]])
+
+    # ------------------------------------------------------------------ Problem protocol
+    def residual(self, u: np.ndarray) -> np.ndarray:
+        x, vr, vi, om, m1, m2 = self.split(u)
+        p = self.params(m1, m2)
+        j = self.f_x(x, p)
+        return np.concatenate([self.f(x, p), j @ vr + om * vi, j @ vi - om * vr,
+                               [self.c @ vr - 1.0, self.c @ vi]])
+
+    def jacobian(self, u: np.ndarray) -> np.ndarray:
+        n = self.n
+        x, vr, vi, om, m1, m2 = self.split(u)
+        p = self.params(m1, m2)
+        j = self.f_x(x, p)
+        h = self.f_xx(x, p)  # h[i, j, k] = ∂²f_i/∂x_j∂x_k
+        fxp = self.f_xp(x, p)  # [i, j, k] = ∂²f_i/∂x_j∂p_k
+        fp = self.f_p(x, p)
+        i1, i2 = self.indices
+        eye = np.eye(n)
+        out = np.zeros((3 * n + 2, 3 * n + 3))
+        out[:n, :n] = j
+        out[:n, 3 * n + 1], out[:n, 3 * n + 2] = fp[:, i1], fp[:, i2]
+        r = slice(n, 2 * n)
+        out[r, :n] = np.einsum("ijk,k->ij", h, vr)
+        out[r, n:2 * n] = j
+        out[r, 2 * n:3 * n] = om * eye
+        out[r, 3 * n] = vi
+        out[r, 3 * n + 1], out[r, 3 * n + 2] = fxp[:, :, i1] @ vr, fxp[:, :, i2] @ vr
+        r = slice(2 * n, 3 * n)
+        out[r, :n] = np.einsum("ijk,k->ij", h, vi)
+        out[r, n:2 * n] = -om * eye
+        out[r, 2 * n:3 * n] = j
+        out[r, 3 * n] = -vr
+        out[r, 3 * n + 1], out[r, 3 * n + 2] = fxp[:, :, i1] @ vi, fxp[:, :, i2] @ vi
+        out[3 * n, n:2 * n] = self.c
+        out[3 * n + 1, 2 * n:3 * n] = self.c
+        return out
+
+    def weights(self) -> np.ndarray:
+        return self._w.copy()
+
+    def accept(self, u: np.ndarray, tangent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        _, vr, _, _, _, _ = self.split(u)
+        self.c = vr / (vr @ vr)
+        return u, tangent
+
+
+def remaining_tests(eigenvalues: np.ndarray, omega: float) -> dict[str, float]:
+    """Test functions of codimension-two points from the eigenvalues at a Hopf point:
+    ``hh`` Π_{i<j}(λ_i + λ_j) over the eigenvalues other than ±iω (a second imaginary pair:
+    double Hopf, or a real pair ±λ: discarded later), ``zh`` the product of the others (a
+    zero eigenvalue: zero-Hopf), ``bt`` ω itself (→ 0 at a Bogdanov–Takens point)."""
+    lam = list(eigenvalues)
+    for z in (1j * omega, -1j * omega):
+        lam.pop(int(np.argmin(np.abs(np.array(lam) - z))))
+    rest = np.array(lam)
+    i, j = np.triu_indices(rest.size, 1)
+    return {"hh": float(np.prod(rest[i] + rest[j]).real) if rest.size > 1 else 1.0,
+            "zh": float(np.prod(rest).real) if rest.size else 1.0,
+            "bt": float(omega)}

@@ -1,0 +1,70 @@
+"""Hopf curves of straight rolling in the (V, Fz) plane against the paper's Fig. 3."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shimmylab.analyses.one_param import equilibrium_branch
+from shimmylab.analyses.stability import linear_hopf_points, modes
+from shimmylab.analyses.two_param import hopf_curve
+
+
+@pytest.fixture(scope="module")
+def ht():
+    return hopf_curve(start=equilibrium_branch(Fz=150e3).special("Ht2"))
+
+
+@pytest.fixture(scope="module")
+def hl(thota, gear):
+    lateral = [h for h in linear_hopf_points(thota, gear, 300e3) if h.mode == "lateral"]
+    return hopf_curve(start=lateral[-1], bounds={"V": (0.5, 300.0), "Fz": (1e3, 1.2e6)})
+
+
+def test_ht_is_a_closed_torsional_isola_below_650kN(ht, thota, gear):
+    assert ht.attrs["closed"] and ht.attrs["mode"] == "torsional"
+    assert 500e3 < ht["Fz"].max() < 650e3
+    # every point is a Hopf point: the critical eigenvalue sits on the imaginary axis
+    for i in range(0, len(ht), 7):
+        m = modes(thota, thota.param_vector(gear, ht["V"][i], ht["Fz"][i]))
+        crit = np.abs(m.eigenvalues - 1j * ht["omega_rad_s"][i]).min()
+        assert crit < 1e-7 * ht["omega_rad_s"][i]
+
+
+def test_double_hopf_points_on_ht(ht):
+    hh = sorted(ht.of_kind("HH"), key=lambda s: s.values["V"])
+    assert len(hh) == 2
+    assert hh[0].values["V"] == pytest.approx(3.8, abs=0.2)
+    assert hh[0].values["Fz"] == pytest.approx(300.0e3, abs=3e3)
+    assert hh[1].values["V"] == pytest.approx(154.9, abs=0.2)
+    assert hh[1].values["Fz"] == pytest.approx(274.9e3, abs=3e3)
+    for h in hh:  # the second pair's frequency is the lateral one (≈ 16 Hz)
+        assert h.data["frequencies_Hz"][1] == pytest.approx(16.0, abs=0.3)
+
+
+def test_degenerate_hopf_points_change_the_criticality(ht):
+    dh = ht.of_kind("DH")
+    assert len(dh) == 2
+    for d in dh:
+        i = d.index
+        assert abs(d.data["l1"]) < 1e-12
+        assert ht["l1"][i - 1] * ht["l1"][i + 1] < 0  # l1 changes sign across it
+    # the subcritical part is the upper part of the isola
+    assert ht["Fz"][ht["l1"] > 0].min() > 350e3
+
+
+def test_extremes_of_the_isola_in_V(ht):
+    vmin = [s for s in ht.of_kind("EX") if s.label.startswith("Vmin")]
+    vmax = [s for s in ht.of_kind("EX") if s.label.startswith("Vmax")]
+    assert len(vmin) == 1 and len(vmax) == 1
+    assert vmin[0].values["V"] == pytest.approx(ht["V"].min(), abs=1e-3)
+    assert vmax[0].values["V"] == pytest.approx(ht["V"].max(), abs=1e-3)
+
+
+def test_hl_crosses_and_meets_ht_at_the_same_double_hopf_points(ht, hl):
+    assert hl.attrs["mode"] == "lateral" and not hl.attrs["closed"]
+    assert hl["V"].min() < 5.0 and hl["V"].max() > 200.0
+    for a in ht.of_kind("HH"):
+        b = min(hl.of_kind("HH"), key=lambda s: abs(s.values["V"] - a.values["V"]))
+        assert b.values["V"] == pytest.approx(a.values["V"], abs=1e-4)
+        assert b.values["Fz"] == pytest.approx(a.values["Fz"], rel=1e-6)
