@@ -145,3 +145,12 @@ def test_start_from_a_simulated_orbit(thota, gear):
     assert b["period_s"][0] == pytest.approx(1 / traj.summary().frequency_Hz["psi"], rel=2e-3)
     rest = nontrivial_multipliers(b["multipliers"][0])
     assert np.all(np.abs(rest) < 1)
+
+
+def test_a_start_that_is_no_periodic_orbit_is_refused(thota, gear):
+    """Straight rolling is stable at (100 m/s, 150 kN): a decaying oscillation is no orbit."""
+    from shimmylab.errors import InputError
+
+    traj = simulate(100.0, 150e3, t_end=1.0, x0={"psi": 0.05})
+    with pytest.raises(InputError, match="periodic orbit"):
+        orbit_branch(thota, gear, traj, "V", lower=90.0, upper=110.0)

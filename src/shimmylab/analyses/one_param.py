@@ -186,11 +186,7 @@ def equilibrium_branch(
 
     run = Continuation(problem, u0, direction,
                        _default_settings(parameter, start, stop, settings), observe)
-    points: list[Point] = []
-    for point in run:
-        points.append(point)
-        if progress is not None:
-            progress(point)
+    points = _run(run, progress, "x0")
 
     specials: list[SpecialPoint] = []
     counts = {} if counts is None else counts
@@ -393,13 +389,27 @@ def orbit_branch(
         return None
 
     run = Continuation(prob, u0, heading, run_settings, observe, until=until)
-    points: list[Point] = []
-    for point in run:
-        points.append(point)
-        if progress is not None:
-            progress(point)
+    points = _run(run, progress, "start")
     return _orbit_branch_result(model, gear, parameter, p, idx, points, run, mode, lg, ix,
                                 {} if counts is None else counts)
+
+
+def _run(run: Continuation, progress: Progress | None, name: str) -> list[Point]:
+    """All points of a run; a start that is no solution is bad input, not a crash."""
+    from shimmylab.numerics.continuation.core import NewtonFailure
+
+    points: list[Point] = []
+    try:
+        for point in run:
+            points.append(point)
+            if progress is not None:
+                progress(point)
+    except NewtonFailure as err:
+        if points:
+            raise
+        raise InputError(name, "the start point", f"must be (near) a solution of the "
+                         f"problem: the corrector did not converge there ({err})") from None
+    return points
 
 
 def _start_value(start: Any, model: Model, parameter: str, V: float, Fz: float,
@@ -439,8 +449,7 @@ def _orbit_start(model: Model, gear: Gear, c: Any, start: Any, idx: int, n: int,
         p = np.array(start.p, dtype=float)
         t, x = _last_period(start.t, start.x, model)
         prob = _periodic_problem(c, p, idx, n, ntst, ncol)
-        u0 = prob.from_orbit(t - t[0], x, t[-1] - t[0], p[idx])
-        u0 = prob.solve_fixed_parameter(u0)
+        u0 = _solved(prob, prob.from_orbit(t - t[0], x, t[-1] - t[0], p[idx]))
         direction = np.zeros(u0.size)
         direction[-1] = 1.0
         return p, u0, direction, prob, mode or _dominant_group(model, x, p)
@@ -457,13 +466,23 @@ def _orbit_start(model: Model, gear: Gear, c: Any, start: Any, idx: int, n: int,
         ok = np.isfinite(tau)
         T = float(branch["period_s"][i])
         prob = _periodic_problem(c, p, idx, n, ntst, ncol)
-        u0 = prob.from_orbit(tau[ok] * T, branch["profile_x"][i][ok], T, p[idx])
-        u0 = prob.solve_fixed_parameter(u0)
+        u0 = _solved(prob, prob.from_orbit(tau[ok] * T, branch["profile_x"][i][ok], T, p[idx]))
         direction = np.zeros(u0.size)
         direction[-1] = 1.0
         return p, u0, direction, prob, mode or branch.attrs.get("mode") or None
     raise InputError("start", type(start).__name__, "a Hopf SpecialPoint, a Trajectory or a "
                      "(Branch, label) pair")
+
+
+def _solved(prob: Any, u0: np.ndarray) -> np.ndarray:
+    """The periodic orbit near ``u0`` at its parameter, or bad input if there is none."""
+    from shimmylab.numerics.periodic.collocation import ConvergenceError
+
+    try:
+        return prob.solve_fixed_parameter(u0)
+    except ConvergenceError as err:
+        raise InputError("start", "the start orbit", "must be (near) a periodic orbit: "
+                         f"Newton did not converge from it ({err})") from None
 
 
 def _periodic_problem(c: Any, p: np.ndarray, idx: int, n: int, ntst: int, ncol: int) -> Any:
