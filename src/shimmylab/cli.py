@@ -73,7 +73,7 @@ def _grid(text: str, unit: str, name: str, default_num: int) -> Any:
 
 
 def _print_json(data: object) -> None:
-    typer.echo(json.dumps(data, indent=2, default=_json_default))
+    typer.echo(json.dumps(data, indent=2, default=_json_default, ensure_ascii=False))
 
 
 def _json_default(obj: object) -> object:
