@@ -115,7 +115,8 @@ def test_bad_gear_file_key(capsys, tmp_path):
 
 
 def test_help_on_every_command(capsys):
-    for cmd in ("simulate", "stability", "stability-map", "hopf", "continue", "demo"):
+    for cmd in ("simulate", "stability", "stability-map", "hopf", "continue", "diagram",
+                "demo"):
         code, out, _ = run(capsys, cmd, "--help")
         assert code == 0 and "--help" in out
 
@@ -189,3 +190,29 @@ def test_demo_writes_every_file(capsys, tmp_path):
     assert len(summary["double_hopf_points"]) == 2
     labels = [sp["label"] for sp in summary["continuation"]["fig2b"]]
     assert labels == ["Ht1", "Ht2", "SL1", "Tt1", "SL2", "Tt2"]
+
+
+def test_diagram_json(capsys, tmp_path):
+    code, text, _ = run(capsys, "diagram", "--json", "--out", str(tmp_path / "fig3.nc"),
+                        "--plot", str(tmp_path / "fig3.png"))
+    assert code == 0
+    data = json.loads(text)
+    kinds = sorted(d["type"] for d in data["codimension_two_points"])
+    assert kinds == ["DH", "DH", "HH", "HH"]
+    curves = {c["mode"]: c for c in data["curves"]}
+    assert curves["torsional"]["closed"] and not curves["lateral"]["closed"]
+    assert curves["torsional"]["Fz_extent"][1] < 650e3
+    assert {p["criticality"] for p in curves["torsional"]["parts"]} == {"subcritical",
+                                                                       "supercritical"}
+    assert (tmp_path / "fig3.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (("diagram", "--params", "V"), "--params"),
+    (("diagram", "--params", "V,phi"), "--params"),
+    (("diagram", "--V", "40"), "--V"),
+    (("diagram", "--Fz", "700kN:1kN"), "Fz"),
+])
+def test_diagram_bad_input(capsys, args, needle):
+    code, out, err = run(capsys, *args)
+    assert code == 2 and out == "" and needle in err and len(err.strip().splitlines()) == 1

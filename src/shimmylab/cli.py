@@ -405,6 +405,108 @@ def continue_(
         con.print(f"{b.kind} branch: {len(b)} points, ended: {b.message}")
 
 
+def _curve_summary(c: Any) -> dict[str, Any]:
+    import numpy as np
+
+    p1, p2 = c.attrs["params"]
+    sub = np.asarray(c["l1"]) > 0
+    parts = []
+    start = 0
+    for i in range(1, len(c) + 1):
+        if i == len(c) or sub[i] != sub[start]:
+            seg = slice(start, i)
+            parts.append({"criticality": "subcritical" if sub[start] else "supercritical",
+                          f"{p1}_range": [float(c[p1][seg].min()), float(c[p1][seg].max())],
+                          f"{p2}_range": [float(c[p2][seg].min()), float(c[p2][seg].max())]})
+            start = i
+    return {"type": "hopf", "mode": c.attrs["mode"], "closed": bool(c.attrs["closed"]),
+            "points": len(c), f"{p1}_extent": [float(c[p1].min()), float(c[p1].max())],
+            f"{p2}_extent": [float(c[p2].min()), float(c[p2].max())], "parts": parts,
+            "stop": c.message}
+
+
+@app.command()
+def diagram(
+    params: Annotated[str, typer.Option("--params", help="The two parameters, e.g. V,Fz.")]
+    = "V,Fz",
+    V: Annotated[str, typer.Option("--V", help="Window start:stop (m/s).")] = "0.5:200",
+    Fz: Annotated[str, typer.Option("--Fz", help="Window start:stop, e.g. 0kN:700kN.")]
+    = "1kN:700kN",
+    gear: GearOpt = None,
+    model: ModelOpt = "thota2009",
+    out: Annotated[Path | None, typer.Option("--out", help="Write the curves (netCDF).")]
+    = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Fig. 3-style plot.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Hopf curves of straight rolling in two parameters with their double-Hopf and
+    degenerate-Hopf points (the curves of Fig. 3; fold-of-cycles and torus curves and the
+    region map are not computed yet)."""
+    from shimmylab.analyses.two_param import codim2_points, hopf_curves
+    from shimmylab.results import save_branches
+
+    m = _model(model)
+    names = tuple(x.strip() for x in params.split(","))
+    if len(names) != 2 or names[0] == names[1]:
+        raise InputError("--params", params, "two different parameter names, e.g. V,Fz")
+    if names != ("V", "Fz"):
+        raise InputError("--params", params, "V,Fz (other pairs are available from Python "
+                         "through shimmylab.analyses.two_param.hopf_curves)")
+    v = _range_or_value(V, "m/s", "V")
+    fz = _range_or_value(Fz, "N", "Fz")
+    if not isinstance(v, tuple):
+        raise InputError("--V", V, "a window start:stop")
+    if not isinstance(fz, tuple):
+        raise InputError("--Fz", Fz, "a window start:stop")
+    if out is not None and out.suffix.lower() != ".nc":
+        raise InputError("--out", str(out), "a file name ending in .nc")
+    from rich.console import Console
+    from rich.progress import Progress, SpinnerColumn, TextColumn
+
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"),
+                  console=Console(stderr=True), transient=True, disable=as_json) as bar:
+        task = bar.add_task("Hopf curves")
+
+        def progress(point: Any) -> None:
+            bar.update(task, description=f"Hopf curves: V = {point.u[-2]:.4g} m/s, "
+                                         f"Fz = {point.u[-1] / 1e3:.4g} kN")
+
+        curves = hopf_curves(m, _gear(gear), ("V", "Fz"), bounds={"V": v, "Fz": fz},
+                             progress=progress)
+    points = codim2_points(curves)
+    if out is not None:
+        save_branches(out, curves)
+    if plot is not None:
+        from shimmylab import plot as plots
+
+        plots.save(plots.two_parameter_diagram(curves, points), plot)
+    data = {"model": m.name, "parameters": list(names),
+            "codimension_two_points": [
+                {"type": sp.kind, "label": sp.label, "V_m_s": sp.values["V"],
+                 "Fz_N": sp.values["Fz"],
+                 "coefficient": ({"l1_on_Hopf_curve": sp.data.get("l1"),
+                                  "frequencies_Hz": sp.data.get("frequencies_Hz")}
+                                 if sp.kind == "HH" else {"l1": sp.data.get("l1")}),
+                 "mode": sp.data.get("mode")} for sp in points],
+            "curves": [_curve_summary(c) for c in curves]}
+    if as_json:
+        _print_json(data)
+        return
+    from rich.table import Table
+
+    table = Table("type", "V (m/s)", "Fz (kN)", "detail", title="codimension-two points")
+    for d in data["codimension_two_points"]:
+        detail = (" and ".join(f"{f:.3f} Hz" for f in d["coefficient"]["frequencies_Hz"])
+                  if d["type"] == "HH" else f"on the {d['mode']} curve")
+        table.add_row(d["label"], f"{d['V_m_s']:.4f}", f"{d['Fz_N'] / 1e3:.3f}", detail)
+    con = _console()
+    con.print(table)
+    for c in data["curves"]:
+        con.print(f"Hopf curve ({c['mode']}): {'closed' if c['closed'] else 'open'}, "
+                  f"V {c['V_extent'][0]:.2f}–{c['V_extent'][1]:.2f} m/s, "
+                  f"Fz {c['Fz_extent'][0] / 1e3:.1f}–{c['Fz_extent'][1] / 1e3:.1f} kN")
+
+
 @app.command()
 def demo(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("shimmylab-demo"),

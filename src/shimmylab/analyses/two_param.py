@@ -243,3 +243,65 @@ def _default_model() -> Model:
     from shimmylab.model.thota2009 import Thota2009
 
     return Thota2009()
+
+
+def hopf_curves(
+    model: Model | None = None,
+    gear: Gear | None = None,
+    params: tuple[str, str] = ("V", "Fz"),
+    *,
+    bounds: dict[str, tuple[float, float]] | None = None,
+    levels: int = 8,
+    progress: Progress | None = None,
+    fixed: dict[str, float] | None = None,
+) -> list[Branch]:
+    """Every Hopf curve of straight rolling crossing the window of ``params``.
+
+    Seeds are the Hopf points of equilibrium branches in the first parameter at ``levels``
+    values of the second; each seed not already on a computed curve starts a new curve.
+    Labels of the codimension-two points are numbered across all curves.
+    """
+    from shimmylab.analyses.one_param import equilibrium_branch
+
+    model = model or _default_model()
+    gear = gear or preset("thota2009")
+    p1, p2 = params
+    window = {**DEFAULT_WINDOW, **(bounds or {})}
+    lo1, hi1 = window[p1]
+    lo2, hi2 = window[p2]
+    counts: dict[str, int] = {}
+    curves: list[Branch] = []
+    s1, s2 = mu_scale(p1), mu_scale(p2)
+    for level in np.linspace(lo2, hi2, levels + 2)[1:-1]:
+        fx = dict(fixed or {})
+        kw: dict[str, Any] = {}
+        if p2 in ("V", "Fz"):
+            kw[p2] = float(level)
+        else:
+            fx[p2] = float(level)
+        eq = equilibrium_branch(model, gear, p1, lo1, hi1, fixed=fx, **kw)
+        for h in eq.of_kind("H"):
+            a, b = h.values[p1] / s1, h.values[p2] / s2
+            on_curve = any(
+                np.min(np.hypot(c[p1] / s1 - a, c[p2] / s2 - b)) < 0.02 * (hi2 - lo2) / s2
+                for c in curves)
+            if on_curve:
+                continue
+            curves.append(hopf_curve(model, gear, h, params, bounds=window, counts=counts,
+                                     progress=progress, fixed=fixed))
+    return curves
+
+
+def codim2_points(curves: list[Branch], tol: float = 1e-3) -> list[SpecialPoint]:
+    """The codimension-two points of several curves, each double-Hopf point once (it lies
+    on two Hopf curves)."""
+    out: list[SpecialPoint] = []
+    for c in curves:
+        for sp in c.special_points:
+            if sp.kind == "EX":
+                continue
+            dup = any(o.kind == sp.kind and abs(o.values["V"] - sp.values["V"]) < tol
+                      and abs(o.values["Fz"] - sp.values["Fz"]) < tol * 1e3 for o in out)
+            if not dup:
+                out.append(sp)
+    return out

@@ -143,3 +143,34 @@ def bifurcation_diagram(branches: list[Any], measures: tuple[str, ...] | None = 
     if title:
         axes[0].set_title(title, fontsize=10)
     return fig
+
+
+def two_parameter_diagram(curves: list[Any], points: list[Any] | None = None,
+                          title: str | None = None) -> Figure:
+    """Fig. 3 style: Hopf curves in red (subcritical parts, l1 > 0, dashed), double-Hopf
+    (HH) and degenerate-Hopf (DH) points labelled; axes V (m/s) and Fz (kN)."""
+    fig, ax = _figure(figsize=(7.5, 5.5))
+    for c in curves:
+        p1, p2 = c.attrs.get("params", ["V", "Fz"])
+        x, y = c[p1], c[p2] * (1e-3 if p2 == "Fz" else 1.0)
+        sub = np.asarray(c["l1"]) > 0
+        for i0, i1, st in _stability_runs(~sub):
+            ax.plot(x[i0:i1], y[i0:i1], color="tab:red", lw=1.6, ls="-" if st else "--")
+        k = int(np.argmax(y))
+        name = "H" + (c.attrs.get("mode") or " ")[0]
+        ax.annotate(name, (x[k], y[k]), textcoords="offset points", xytext=(4, 4),
+                    color="tab:red")
+    for sp in points or []:
+        if sp.kind in ("HH", "DH", "BT", "ZH"):
+            ax.plot(sp.values["V"], sp.values["Fz"] / 1e3, "ko", ms=5)
+            ax.annotate(sp.kind, (sp.values["V"], sp.values["Fz"] / 1e3),
+                        textcoords="offset points", xytext=(5, -10), fontsize=9)
+    ax.set_xlabel("V (m/s)")
+    ax.set_ylabel("Fz (kN)")
+    ax.grid(alpha=0.3)
+    ax.plot([], [], color="tab:red", label="Hopf (supercritical)")
+    ax.plot([], [], color="tab:red", ls="--", label="Hopf (subcritical)")
+    ax.legend(loc="upper right", fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig
