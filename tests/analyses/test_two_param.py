@@ -68,3 +68,41 @@ def test_hl_crosses_and_meets_ht_at_the_same_double_hopf_points(ht, hl):
         b = min(hl.of_kind("HH"), key=lambda s: abs(s.values["V"] - a.values["V"]))
         assert b.values["V"] == pytest.approx(a.values["V"], abs=1e-4)
         assert b.values["Fz"] == pytest.approx(a.values["Fz"], rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def rake(ht):
+    from shimmylab.analyses.two_param import hopf_extremum_curve
+
+    return {lab: hopf_extremum_curve(curve=ht, label=lab) for lab in ("Vmin1", "Vmax1")}
+
+
+def test_rake_angle_study_fig6b(rake):
+    """Hmin_t and Hmax_t linear in φ on [0°, 10°]; Hmin_t nearly constant, Hmax_t falls."""
+    lo, hi = rake["Vmin1"], rake["Vmax1"]
+    for e in (lo, hi):
+        assert e["phi"].min() == pytest.approx(0.0, abs=1e-12)
+        assert e["phi"].max() == pytest.approx(np.radians(10.0), rel=1e-9)
+        assert np.corrcoef(e["phi"], e["V"])[0, 1] ** 2 > 0.99
+    slope_lo = np.polyfit(np.degrees(lo["phi"]), lo["V"], 1)[0]
+    slope_hi = np.polyfit(np.degrees(hi["phi"]), hi["V"], 1)[0]
+    assert slope_hi < 0 and abs(slope_lo) < 0.05 * abs(slope_hi)
+    # at the Table 1 rake angle the continued extremes are those of the curve itself
+    at9 = [float(np.interp(0.1571, e["phi"], e["V"])) for e in (lo, hi)]
+    assert at9[0] == pytest.approx(3.6943, abs=1e-3) and at9[1] == pytest.approx(169.492,
+                                                                                  abs=1e-2)
+
+
+def test_rake_extreme_at_zero_agrees_with_the_curve_at_zero(rake):
+    """Independent check: the Ht curve computed at φ = 0 has its rightmost point where the
+    continued extremum arrives."""
+    from shimmylab.analyses.two_param import hopf_curves
+
+    curves = hopf_curves(bounds={"V": (0.5, 320.0), "Fz": (1e3, 1000e3)},
+                         fixed={"phi": 0.0})
+    ht0 = [c for c in curves if c.attrs["mode"] == "torsional"][0]
+    vmax = [s for s in ht0.of_kind("EX") if s.label.startswith("Vmax")][0]
+    e = rake["Vmax1"]
+    i = int(np.argmin(e["phi"]))
+    assert vmax.values["V"] == pytest.approx(e["V"][i], abs=1e-3)
+    assert vmax.values["Fz"] == pytest.approx(e["Fz"][i], rel=1e-3)

@@ -305,3 +305,88 @@ def codim2_points(curves: list[Branch], tol: float = 1e-3) -> list[SpecialPoint]
             if not dup:
                 out.append(sp)
     return out
+
+
+def hopf_extremum_curve(
+    model: Model | None = None,
+    gear: Gear | None = None,
+    curve: Branch | None = None,
+    label: str = "Vmax1",
+    parameter: str = "phi",
+    start: float | None = None,
+    stop: float | None = None,
+    *,
+    progress: Progress | None = None,
+) -> Branch:
+    """Continue an extremal point of a Hopf curve (e.g. ``Vmin1``/``Vmax1`` of Ht, the
+    paper's Hmin_t and Hmax_t) in a third parameter, from ``start`` to ``stop`` (default
+    φ from 0° to 10°; the curve's own value must lie in the range).
+
+    Returns
+    -------
+    Branch
+        ``kind="hopf_extremum"``, columns ``<parameter>``, ``V``, ``Fz``, ``omega_rad_s``.
+    """
+    from dataclasses import replace
+
+    from shimmylab.numerics.continuation.hopf_extremum import HopfExtremumProblem
+
+    model = model or _default_model()
+    gear = gear or preset("thota2009")
+    if curve is None or curve.kind != "hopf":
+        from shimmylab.errors import InputError
+
+        raise InputError("curve", type(curve).__name__, "a Hopf curve from hopf_curve()")
+    _check_parameter(model, parameter)
+    sp = curve.special(label)
+    p1, p2 = curve.attrs["params"]
+    lo, hi = (0.0, np.radians(10.0)) if start is None or stop is None else (start, stop)
+    _check_range(parameter, lo, hi)
+    p = model.param_vector(gear, sp.values["V"], sp.values["Fz"])
+    here = float(p[model.param_index(parameter)])
+    c = model.compiled()
+    n = model.n_states
+    i1, i2, i3 = (model.param_index(x) for x in (p1, p2, parameter))
+    ab = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (i1, i2), n,
+                          (mu_scale(p1), mu_scale(p2)))
+    ac = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (i1, i3), n,
+                          (mu_scale(p1), mu_scale(parameter)))
+    w, vecs = np.linalg.eig(c.jac(np.zeros(n), p))
+    k = int(np.argmin(np.abs(w - 1j * sp.data["omega_rad_s"])))
+    u_curve = ab.start(np.zeros(n), float(w[k].imag), vecs[:, k], p[i1], p[i2])
+    prob = HopfExtremumProblem(ab, ac, i3, mu_scale(p2))
+    u0 = prob.from_curve(u_curve, here)
+    span = (hi - lo) / mu_scale(parameter)
+    settings = replace(Settings(ds=span / 20, ds_max=span / 2, ds_min=span * 1e-9,
+                                max_points=500, newton_tol=1e-9),
+                       mu_min=lo, mu_max=hi, mu_scale=mu_scale(parameter))
+    m = prob.m
+
+    def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
+        return {"V": float(u[m + 1]), "Fz": float(u[m]), "omega": float(u[3 * n]),
+                "mu": float(u[-1])}
+
+    runs = []
+    for sign in (1, -1):
+        direction = np.zeros(u0.size)
+        direction[-1] = sign
+        prob.from_curve(u_curve, here)
+        run = Continuation(prob, u0.copy(), direction, settings, observe)
+        pts = []
+        for point in run:
+            pts.append(point)
+            if progress is not None:
+                progress(point)
+        runs.append((run, pts))
+    back, fwd = runs[1][1], runs[0][1]
+    pts = back[::-1] + fwd[1:]
+    cols = {parameter: np.array([q.data["mu"] for q in pts]),
+            "V": np.array([q.data["V"] for q in pts]),
+            "Fz": np.array([q.data["Fz"] for q in pts]),
+            "omega_rad_s": np.array([q.data["omega"] for q in pts])}
+    cols["arclength"] = np.concatenate([[0.0], np.cumsum(np.hypot(
+        np.diff(cols[parameter]) / mu_scale(parameter), np.diff(cols["V"])))])
+    message = f"backward: {runs[1][0].stop.value}; forward: {runs[0][0].stop.value}"
+    return Branch("hopf_extremum", model.name, gear.name, parameter, cols, [],
+                  runs[0][0].stop.value if runs[0][0].stop else "", message,
+                  {"params": [p1, p2, parameter], "extremum": label})
