@@ -116,7 +116,7 @@ def test_bad_gear_file_key(capsys, tmp_path):
 
 def test_help_on_every_command(capsys):
     for cmd in ("simulate", "stability", "stability-map", "hopf", "continue", "diagram",
-                "demo"):
+                "rake", "demo"):
         code, out, _ = run(capsys, cmd, "--help")
         assert code == 0 and "--help" in out
 
@@ -216,3 +216,16 @@ def test_diagram_json(capsys, tmp_path):
 def test_diagram_bad_input(capsys, args, needle):
     code, out, err = run(capsys, *args)
     assert code == 2 and out == "" and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_rake_json(capsys, tmp_path):
+    code, text, _ = run(capsys, "rake", "--phi", "0deg:10deg", "--json", "--plot",
+                        str(tmp_path / "fig6b.png"))
+    assert code == 0
+    data = json.loads(text)
+    assert data["Hmax_t"]["slope_m_s_per_deg"] < 0
+    assert abs(data["Hmin_t"]["slope_m_s_per_deg"]) < 1.0
+    assert data["Hmax_t"]["r_squared"] > 0.99 and data["Hmin_t"]["r_squared"] > 0.99
+    assert (tmp_path / "fig6b.png").stat().st_size > 0
+    code, _, err = run(capsys, "rake", "--phi", "0deg:60deg")
+    assert code == 2 and "phi" in err

@@ -508,6 +508,57 @@ def diagram(
 
 
 @app.command()
+def rake(
+    phi: Annotated[str, typer.Option("--phi", help="Rake-angle range, e.g. 0deg:10deg.")]
+    = "0deg:10deg",
+    gear: GearOpt = None,
+    model: ModelOpt = "thota2009",
+    plot: Annotated[Path | None, typer.Option("--plot", help="Fig. 6b-style plot.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Hmin_t and Hmax_t, the leftmost and rightmost points of the torsional Hopf isola,
+    continued in the rake angle φ (Fig. 6b)."""
+    import numpy as np
+
+    from shimmylab.analyses.one_param import equilibrium_branch
+    from shimmylab.analyses.two_param import hopf_curve, hopf_extremum_curve
+    from shimmylab.units import parse_range
+
+    m = _model(model)
+    g = _gear(gear)
+    lo, hi, _ = parse_range(phi, "rad", "phi")
+    from shimmylab.model.params import PARAM_SPECS
+
+    PARAM_SPECS["phi"].check(lo)
+    PARAM_SPECS["phi"].check(hi)
+    eq = equilibrium_branch(m, g, "V", 0.5, 300.0, Fz=150e3)
+    tors = [h for h in eq.of_kind("H") if h.data.get("mode") == "torsional"]
+    if not tors:
+        raise InputError("gear", g.name, "a gear with a torsional Hopf point at 150 kN")
+    ht = hopf_curve(m, g, tors[-1])
+    out: dict[str, dict[str, Any]] = {}
+    for name, label in (("Hmin_t", "Vmin1"), ("Hmax_t", "Vmax1")):
+        e = hopf_extremum_curve(m, g, ht, label, "phi", lo, hi)
+        fit = np.polyfit(np.degrees(e["phi"]), e["V"], 1)
+        r2 = float(np.corrcoef(e["phi"], e["V"])[0, 1] ** 2)
+        out[name] = {"phi_rad": e["phi"], "V_m_s": e["V"], "Fz_N": e["Fz"],
+                     "slope_m_s_per_deg": float(fit[0]), "r_squared": r2}
+    if plot is not None:
+        from shimmylab import plot as plots
+
+        plots.save(plots.rake_study(out), plot)
+    if as_json:
+        _print_json(out)
+        return
+    for name, d in out.items():
+        _console().print(f"{name}: V = {d['V_m_s'][0]:.3f} m/s at φ = "
+                         f"{np.degrees(d['phi_rad'][0]):.2f}° to {d['V_m_s'][-1]:.3f} m/s at "
+                         f"{np.degrees(d['phi_rad'][-1]):.2f}°, slope "
+                         f"{d['slope_m_s_per_deg']:.3f} m/s per degree, R² "
+                         f"{d['r_squared']:.4f}")
+
+
+@app.command()
 def demo(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("shimmylab-demo"),
     gear: GearOpt = None,

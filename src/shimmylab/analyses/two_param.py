@@ -339,7 +339,7 @@ def hopf_extremum_curve(
         raise InputError("curve", type(curve).__name__, "a Hopf curve from hopf_curve()")
     _check_parameter(model, parameter)
     sp = curve.special(label)
-    p1, p2 = curve.attrs["params"]
+    p1, p2 = (str(x) for x in curve.attrs["params"])  # type: ignore[attr-defined]
     lo, hi = (0.0, np.radians(10.0)) if start is None or stop is None else (start, stop)
     _check_range(parameter, lo, hi)
     p = model.param_vector(gear, sp.values["V"], sp.values["Fz"])
@@ -386,7 +386,8 @@ def hopf_extremum_curve(
             "omega_rad_s": np.array([q.data["omega"] for q in pts])}
     cols["arclength"] = np.concatenate([[0.0], np.cumsum(np.hypot(
         np.diff(cols[parameter]) / mu_scale(parameter), np.diff(cols["V"])))])
-    message = f"backward: {runs[1][0].stop.value}; forward: {runs[0][0].stop.value}"
+    stops = [r.stop.value if r.stop is not None else "" for r, _ in runs]
+    message = f"backward: {stops[1]}; forward: {stops[0]}"
     return Branch("hopf_extremum", model.name, gear.name, parameter, cols, [],
-                  runs[0][0].stop.value if runs[0][0].stop else "", message,
+                  stops[0], message,
                   {"params": [p1, p2, parameter], "extremum": label})

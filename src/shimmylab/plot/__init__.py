@@ -174,3 +174,15 @@ def two_parameter_diagram(curves: list[Any], points: list[Any] | None = None,
     if title:
         ax.set_title(title, fontsize=10)
     return fig
+
+
+def rake_study(curves: dict[str, dict[str, Any]]) -> Figure:
+    """Fig. 6b style: the extremal speeds of the Ht isola against the rake angle."""
+    fig, ax = _figure(figsize=(6.0, 4.0))
+    for name, d in curves.items():
+        ax.plot(np.degrees(d["phi_rad"]), d["V_m_s"], lw=1.6, label=name)
+    ax.set_xlabel("φ (deg)")
+    ax.set_ylabel("V (m/s)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return fig
