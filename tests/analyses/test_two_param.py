@@ -106,3 +106,17 @@ def test_rake_extreme_at_zero_agrees_with_the_curve_at_zero(rake):
     i = int(np.argmin(e["phi"]))
     assert vmax.values["V"] == pytest.approx(e["V"][i], abs=1e-3)
     assert vmax.values["Fz"] == pytest.approx(e["Fz"][i], rel=1e-3)
+
+
+def test_torsion_only_model_has_a_single_open_torsional_curve(torsion, gear):
+    """Without lateral bending there is no lateral curve, no double Hopf point, and the
+    torsional Hopf curve does not close within the window: the lateral coupling closes
+    the isola of the 5-state model."""
+    from shimmylab.analyses.two_param import hopf_curves
+
+    curves = hopf_curves(torsion, gear, bounds={"V": (0.5, 200.0), "Fz": (1e3, 700e3)})
+    assert len(curves) == 1
+    c = curves[0]
+    assert c.attrs["mode"] == "torsional" and not c.attrs["closed"]
+    assert not c.of_kind("HH")
+    assert c["Fz"].max() == pytest.approx(700e3, rel=1e-6)  # it leaves through the top
