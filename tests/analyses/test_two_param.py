@@ -120,3 +120,24 @@ def test_torsion_only_model_has_a_single_open_torsional_curve(torsion, gear):
     assert c.attrs["mode"] == "torsional" and not c.attrs["closed"]
     assert not c.of_kind("HH")
     assert c["Fz"].max() == pytest.approx(700e3, rel=1e-6)  # it leaves through the top
+
+
+def test_fold_of_cycles_curve_reaches_the_isola_of_fig4(thota, gear):
+    """The SL point that ends stable torsional shimmy at 500 kN (SL2, ≈ 133 m/s), continued
+    in (V, Fz) up to 650 kN, lands on the right-hand SL of the 650 kN isola — computed
+    independently by orbit continuation in V at 650 kN."""
+    from shimmylab.analyses.one_param import diagram, isolated_branches
+    from shimmylab.analyses.two_param import fold_of_cycles_curve
+
+    ob = diagram(thota, gear, Fz=500e3, isolated=False)[1]
+    sl = fold_of_cycles_curve(thota, gear, ob, "SL2",
+                              bounds={"V": (0.5, 180.0), "Fz": (480e3, 650e3)})
+    end = int(np.argmax(sl["Fz"]))
+    assert sl["Fz"][end] == pytest.approx(650e3, rel=1e-12)
+    isola = isolated_branches(thota, gear, 650e3, "torsional")[0]
+    right = max(isola.of_kind("SL"), key=lambda s: s.values["V"])
+    assert sl["V"][end] == pytest.approx(right.values["V"], abs=1e-3)
+    # and it passes through the starting fold at 500 kN
+    o = np.argsort(sl["Fz"])
+    assert np.interp(500e3, sl["Fz"][o], sl["V"][o]) == pytest.approx(
+        ob.special("SL2").values["V"], abs=0.05)

@@ -391,3 +391,101 @@ def hopf_extremum_curve(
     return Branch("hopf_extremum", model.name, gear.name, parameter, cols, [],
                   stops[0], message,
                   {"params": [p1, p2, parameter], "extremum": label})
+
+
+def fold_of_cycles_curve(
+    model: Model | None = None,
+    gear: Gear | None = None,
+    branch: Branch | None = None,
+    label: str = "SL1",
+    params: tuple[str, str] = ("V", "Fz"),
+    *,
+    bounds: dict[str, tuple[float, float]] | None = None,
+    ntst: int = 40,
+    progress: Progress | None = None,
+) -> Branch:
+    """Continue a fold of cycles (an SL point of an orbit branch in ``params[0]``) in the
+    two parameters, both ways, within ``bounds``.
+
+    Returns
+    -------
+    Branch
+        ``kind="sl"``, columns of both parameters, ``period_s``, ``max_abs`` and (where the
+        model has them) ``max_psi_deg``, ``max_delta_star_mm``.
+    """
+    from dataclasses import replace
+
+    from shimmylab.analyses.one_param import _orbit_start, _run
+    from shimmylab.numerics.periodic.fold_curve import FoldOfCyclesProblem
+
+    model = model or _default_model()
+    gear = gear or preset("thota2009")
+    if branch is None or branch.kind != "periodic":
+        from shimmylab.errors import InputError
+
+        raise InputError("branch", type(branch).__name__, "an orbit branch with SL points")
+    p1, p2 = params
+    if branch.parameter != p1:
+        from shimmylab.errors import InputError
+
+        raise InputError("params", params, f"({branch.parameter}, ...): the branch's own "
+                         "parameter first")
+    window = {**DEFAULT_WINDOW, **(bounds or {})}
+    sp = branch.special(label)
+    c = model.compiled()
+    n = model.n_states
+    i1, i2 = model.param_index(p1), model.param_index(p2)
+    # an orbit a few points before the fold: at (and very near) the fold the orbit problem
+    # at fixed a is singular; the augmented system's first correction reaches the fold
+    near = max(sp.index - 3, 0)
+    p, u_per, _, per, mode = _orbit_start(model, gear, c, (branch, near), i1, n, p1, 40.0,
+                                          150e3, {}, None, ntst, 4, 1e-3)
+    prob = FoldOfCyclesProblem(per, i2, c.d2, c.jac_xp)
+    u0 = prob.start(u_per, float(p[i2]))
+    span = (window[p2][1] - window[p2][0]) / mu_scale(p2)
+    settings = replace(Settings(ds=span / 100, ds_max=span / 20, ds_min=span * 1e-9,
+                                max_points=400, newton_tol=1e-8),
+                       mu_min=window[p2][0], mu_max=window[p2][1], mu_scale=mu_scale(p2))
+    ix = {name: model.index(name) for name in model.state_names}
+
+    def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
+        inner = u[:-1]
+        _, _, T, a = per.orbit(inner)
+        return {"a": a, "b": float(u[-1]), "T": T, "max_abs": per.norm_max(inner)}
+
+    def until(point: Point) -> str | None:
+        lo, hi = window[p1]
+        return None if lo <= point.data["a"] <= hi else f"{p1} left its window"
+
+    runs = []
+    for sign in (1, -1):
+        direction = np.zeros(u0.size)
+        direction[-1] = sign
+        per_state = (per.mesh.copy(), per.p.copy())
+        run = Continuation(prob, u0.copy(), direction, settings, observe, until=until)
+        runs.append((run, _run(run, progress, "label")))
+        # back to the starting mesh and bordering for the other direction
+        per._set_mesh(per_state[0])
+        per.p[:] = per_state[1]
+        per.set_reference(u_per)
+        prob.start(u_per, float(p[i2]))
+    pts = runs[1][1][::-1] + runs[0][1][1:]
+    cols: dict[str, np.ndarray] = {
+        p1: np.array([q.data["a"] for q in pts]),
+        p2: np.array([q.data["b"] for q in pts]),
+        "period_s": np.array([q.data["T"] for q in pts]),
+        "max_abs": np.array([q.data["max_abs"] for q in pts]),
+    }
+    for name in ("V", "Fz"):
+        if name not in cols:
+            cols[name] = np.full(len(pts), p[model.param_index(name)])
+    if "psi" in ix:
+        cols["max_psi_deg"] = np.degrees(cols["max_abs"][:, ix["psi"]])
+    if "delta" in ix and "lg" in model.parameters:
+        lg = p[model.param_index("lg")]
+        cols["max_delta_star_mm"] = 1e3 * lg * np.sin(cols["max_abs"][:, ix["delta"]])
+    stops = [r.reason or (r.stop.value if r.stop else "") for r, _ in runs]
+    return Branch("sl", model.name, gear.name, p2, cols, [], stops[0],
+                  f"backward: {stops[1]}; forward: {stops[0]}",
+                  {"params": [p1, p2], "from": label, "mode": mode or "",
+                   "start": {"V_m_s": sp.values["V"], "Fz_N": sp.values["Fz"]}})

@@ -617,6 +617,57 @@ class PeriodicProblem:
             t_new *= norm_old / norm_new
         return u_new, t_new
 
+    # ------------------------------------------------------------------ second derivatives
+    def param_column(self, u: np.ndarray, index: int) -> np.ndarray:
+        """∂F/∂p_index, shape (N,), for any parameter index (not only the continued one)."""
+        x, period, mu = self._split(u)
+        xc, _ = self._at_gauss(x)
+        fp = np.asarray(self.f_p(xc.reshape(-1, self.n), self.params(mu)))[..., index]
+        coll = -(self._h * period)[:, None, None] * fp.reshape(xc.shape)
+        return np.concatenate([coll.ravel(), np.zeros(self.n + 1)])
+
+    def fold_gradient(self, u: np.ndarray, w: np.ndarray, v: np.ndarray,
+                      f_xx: VectorField, f_xp: VectorField,
+                      extra: int | None = None) -> tuple[np.ndarray, float]:
+        """Gradient of s(u) = vᵀ F_u(u) ŵ, ŵ = (w, 0): w on the node values and T, v on the
+        equations — the row of a fold-of-cycles defining system (its derivative with
+        respect to u = (X, T, μ), and to the parameter ``extra`` if given).
+
+        ``f_xx`` and ``f_xp`` are the vectorised ∂²f/∂x² (k, n, n, n) and ∂²f/∂x∂p
+        (k, n, n, m); only the collocation rows depend on u beyond linearly.
+        """
+        x, period, mu = self._split(u)
+        n, m, ntst = self.n, self.ncol, self.ntst
+        p = self.params(mu)
+        tab = self.tables
+        xc, _ = self._at_gauss(x)
+        pts = xc.reshape(-1, n)
+        n_x = self.n_nodes * n
+        wx = np.asarray(w[:n_x]).reshape(self.n_nodes, n)
+        wt = float(w[n_x])
+        wg = np.einsum("ki,jia->jka", tab.values, wx[self._int_idx])  # (ntst, m, n)
+        vc = np.asarray(v[:ntst * m * n]).reshape(ntst, m, n)
+        fx = np.asarray(self.f_x(pts, p)).reshape(ntst, m, n, n)
+        hxx = np.asarray(f_xx(pts, p)).reshape(ntst, m, n, n, n)
+        h = self._h
+        q = (period * np.einsum("jka,jkacb,jkc->jkb", vc, hxx, wg)
+             + wt * np.einsum("jka,jkab->jkb", vc, fx))
+        grad_g = -h[:, None, None] * q  # with respect to x at the Gauss points
+        grad_x = np.zeros((self.n_nodes, n))
+        np.add.at(grad_x, self._int_idx, np.einsum("ki,jkb->jib", tab.values, grad_g))
+        d_t = -float(np.einsum("j,jka,jkab,jkb->", h, vc, fx, wg))
+        fxp = np.asarray(f_xp(pts, p))
+        fp = np.asarray(self.f_p(pts, p))
+
+        def d_param(k: int) -> float:
+            jxp = fxp[..., k].reshape(ntst, m, n, n)
+            fpk = fp[..., k].reshape(ntst, m, n)
+            return -float(np.einsum("j,jka,jkac,jkc->", h * period, vc, jxp, wg)
+                          + wt * np.einsum("j,jka,jka->", h, vc, fpk))
+
+        grad = np.concatenate([grad_x.ravel(), [d_t, d_param(self.param_index)]])
+        return grad, (d_param(extra) if extra is not None else 0.0)
+
     def drift(self, u: np.ndarray) -> float:
         """Largest distance (in τ) from a crossing of the switching surfaces to the nearest
         mesh point; 0 without switching functions or crossings."""
