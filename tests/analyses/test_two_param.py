@@ -131,12 +131,21 @@ def test_fold_of_cycles_curve_reaches_the_isola_of_fig4(thota, gear):
 
     ob = diagram(thota, gear, Fz=500e3, isolated=False)[1]
     sl = fold_of_cycles_curve(thota, gear, ob, "SL2",
-                              bounds={"V": (0.5, 180.0), "Fz": (480e3, 650e3)})
+                              bounds={"V": (0.5, 180.0), "Fz": (450e3, 650e3)})
     end = int(np.argmax(sl["Fz"]))
     assert sl["Fz"][end] == pytest.approx(650e3, rel=1e-12)
     isola = isolated_branches(thota, gear, 650e3, "torsional")[0]
     right = max(isola.of_kind("SL"), key=lambda s: s.values["V"])
     assert sl["V"][end] == pytest.approx(right.values["V"], abs=1e-3)
+    # at the other end, 450 kN, it meets the SL of the orbit branch computed there
+    from shimmylab.analyses.one_param import equilibrium_branch, orbit_branch
+
+    low = int(np.argmin(sl["Fz"]))
+    assert sl["Fz"][low] == pytest.approx(450e3, rel=1e-12)
+    b450 = orbit_branch(thota, gear, equilibrium_branch(Fz=450e3).of_kind("H")[0],
+                        lower=0.5, upper=180.0, Fz=450e3)
+    sl450 = [s for s in b450.of_kind("SL") if s.values["V"] > 100]
+    assert len(sl450) == 1 and sl450[0].values["V"] == pytest.approx(sl["V"][low], abs=1e-3)
     # and it passes through the starting fold at 500 kN
     o = np.argsort(sl["Fz"])
     assert np.interp(500e3, sl["Fz"][o], sl["V"][o]) == pytest.approx(

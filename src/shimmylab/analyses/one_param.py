@@ -350,8 +350,20 @@ def orbit_branch(
     ix = {name: model.index(name) for name in model.state_names}
     lg = p[model.param_index("lg")] if "lg" in model.parameters else None
 
+    accepted: dict[str, float] = {}
+
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
+        from shimmylab.numerics.continuation.core import NewtonFailure
+
         fit, u = prob.polished(u, t)  # crossings of the kink on mesh points
+        shape = fit.evaluate(u, _GRID)
+        size = float(np.sqrt(np.mean(np.sum((shape - shape.mean(axis=0)) ** 2, axis=1))))
+        # x ≡ const solves the collocation equations for every T and μ: a long step near a
+        # fold can land there.  A collapse of a sizeable orbit in one step is refused, so
+        # the core retries with a shorter step.
+        if size < 0.3 * accepted.get("size", 0.0) and accepted["size"] > 0.1 * accepted[
+                "largest"]:
+            raise NewtonFailure("the orbit collapsed in one step (trivial solution)")
         mult = fit.multipliers(u)
         rest = nontrivial_multipliers(mult)
         max_abs = fit.norm_max(u)
@@ -359,7 +371,7 @@ def orbit_branch(
         return {"tests": _orbit_tests(rest, t[-1]), "multipliers": mult, "T": T, "mu": mu,
                 "max_abs": max_abs, "stable": bool(np.all(np.abs(rest) < 1.0)),
                 "n_unstable": int(np.sum(np.abs(rest) > 1.0)), "profile": (tau, x),
-                "shape": fit.evaluate(u, _GRID)}
+                "shape": shape, "size": size}
 
     last: dict[str, Any] = {}
 
@@ -376,13 +388,17 @@ def orbit_branch(
             a0, a1 = first["max_abs"], d["max_abs"]
             if np.all(np.abs(a1 - a0) <= 0.05 * np.maximum(a0, 1e-12)):
                 return "the branch closed on itself (an isola or a loop): complete"
-        # through zero amplitude the continuation would come back along the same family,
-        # mirrored by half a period: the deviation from the mean flips sign
-        shape = point.data["shape"]  # on a fixed grid: meshes differ between points
-        dev = shape - shape.mean(axis=0)
-        prev = last.get("dev")
-        last["dev"] = dev
-        if prev is not None and prev.shape == dev.shape and np.sum(prev * dev) < 0:
+        # through zero amplitude (a Hopf point) the continuation would come back along the
+        # same family.  The orbit's size, independent of its phase (symmetric orbits of the
+        # odd shimmy models may change phase by half a period), then has a minimum near 0.
+        size = point.data["size"]
+        accepted["size"] = size
+        accepted["largest"] = max(accepted.get("largest", 0.0), size)
+        sizes = last.setdefault("sizes", [])
+        sizes.append(size)
+        largest = max(sizes)
+        if (len(sizes) >= 3 and sizes[-2] < sizes[-3] and sizes[-1] > sizes[-2]
+                and sizes[-2] < 0.05 * largest):
             return "the orbits shrank onto an equilibrium (a Hopf point)"
         if "psi" in ix and point.data["max_abs"][ix["psi"]] > np.pi / 2:
             return "the torsion amplitude exceeded 90°, outside the model's validity"
