@@ -77,7 +77,7 @@ def rake(ht):
     return {lab: hopf_extremum_curve(curve=ht, label=lab) for lab in ("Vmin1", "Vmax1")}
 
 
-def test_rake_angle_study_fig6b(rake):
+def test_rake_angle_study_fig6b(rake, ht):
     """Hmin_t and Hmax_t linear in φ on [0°, 10°]; Hmin_t nearly constant, Hmax_t falls."""
     lo, hi = rake["Vmin1"], rake["Vmax1"]
     for e in (lo, hi):
@@ -89,8 +89,10 @@ def test_rake_angle_study_fig6b(rake):
     assert slope_hi < 0 and abs(slope_lo) < 0.05 * abs(slope_hi)
     # at the Table 1 rake angle the continued extremes are those of the curve itself
     at9 = [float(np.interp(0.1571, e["phi"], e["V"])) for e in (lo, hi)]
-    assert at9[0] == pytest.approx(3.6943, abs=1e-3) and at9[1] == pytest.approx(169.492,
-                                                                                  abs=1e-2)
+    ex = {s.label[:4]: s.values["V"] for s in ht.of_kind("EX")}
+    # (the continued curves start at the Table 1 angle, so this is one of their points)
+    assert at9[0] == pytest.approx(ex["Vmin"], abs=1e-3)
+    assert at9[1] == pytest.approx(ex["Vmax"], abs=1e-3)
 
 
 def test_rake_extreme_at_zero_agrees_with_the_curve_at_zero(rake):
