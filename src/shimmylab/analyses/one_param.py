@@ -10,6 +10,7 @@ point, or through any given orbit, by orthogonal collocation, and labels folds o
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -58,14 +59,12 @@ def mu_scale(name: str) -> float:
     return _DISPLAY_SCALE.get(getattr(spec, "display_unit", None) or "", 1.0)
 
 
-def _default_settings(name: str, start: float, stop: float, settings: Settings | None,
-                      **kw: Any) -> Settings:
-    from dataclasses import replace
-
+def _default_settings(name: str, start: float, stop: float,
+                      settings: Settings | None) -> Settings:
     span = abs(stop - start) / mu_scale(name)
     base = settings or Settings(ds=span / 100, ds_max=span / 25, ds_min=span * 1e-9)
     return replace(base, mu_min=min(start, stop), mu_max=max(start, stop),
-                   mu_scale=mu_scale(name), **kw)
+                   mu_scale=mu_scale(name))
 
 
 def _values(model: Model, p: np.ndarray) -> dict[str, float]:
@@ -344,8 +343,6 @@ def orbit_branch(
         heading = heading * (1 if direction >= 0 else -1)
     base = settings or Settings(ds=0.02, ds_max=2.0, ds_min=1e-8, max_points=2000,
                                 newton_tol=1e-8)
-    from dataclasses import replace
-
     run_settings = replace(base, mu_min=lo, mu_max=hi, mu_scale=mu_scale(parameter))
     ix = {name: model.index(name) for name in model.state_names}
     lg = p[model.param_index("lg")] if "lg" in model.parameters else None
@@ -753,17 +750,12 @@ def join_branches(backward: Branch, forward: Branch) -> Branch:
             pad = [(0, 0), (0, width - b.shape[1])] + [(0, 0)] * (b.ndim - 2)
             b = np.pad(b, pad, constant_values=np.nan)
         cols[name] = np.concatenate([a[::-1], b[1:]])
-    specials = [replace_index(sp, k - 1 - sp.index) for sp in reversed(backward.special_points)]
-    specials += [replace_index(sp, k - 1 + sp.index) for sp in forward.special_points]
+    specials = [replace(sp, index=k - 1 - sp.index)
+                for sp in reversed(backward.special_points)]
+    specials += [replace(sp, index=k - 1 + sp.index) for sp in forward.special_points]
     message = f"backward: {backward.message}; forward: {forward.message}"
     return Branch(forward.kind, forward.model_name, forward.gear_name, forward.parameter, cols,
                   specials, forward.stop, message, dict(forward.attrs))
-
-
-def replace_index(sp: SpecialPoint, index: int) -> SpecialPoint:
-    from dataclasses import replace
-
-    return replace(sp, index=index)
 
 
 def _duplicate(branch: Branch, known: list[Branch]) -> bool:

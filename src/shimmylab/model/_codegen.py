@@ -289,7 +289,7 @@ def generate_source(model: Model) -> str:
         "from numba import njit",
         "",
     ]
-    out.append(f"SMOOTH = {not switching_functions(list(arrays['rhs']))}")
+    out.append(f"SMOOTH = {all(g == 0 for g in arrays['switching'])}")
     out.append("")
     for name, arr in arrays.items():
         shape = tuple(arr.shape)

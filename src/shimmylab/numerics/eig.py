@@ -30,17 +30,15 @@ RESIDUAL_TOL = 1e-8
 
 
 def charpoly(a: np.ndarray) -> np.ndarray:
-    """Coefficients c (…, n+1) of det(λI − A) = Σ c_k λ^(n−k), c_0 = 1 (Faddeev–LeVerrier)."""
+    """Coefficients c (…, n+1) of det(λI − A) = Σ c_k λ^(n−k), c_0 = 1 (Faddeev–LeVerrier),
+    by the same compiled kernel the batched solver uses."""
     a = np.asarray(a, dtype=float)
     n = a.shape[-1]
-    c = np.empty(a.shape[:-2] + (n + 1,))
-    c[..., 0] = 1.0
-    m = np.zeros_like(a)
-    eye = np.eye(n)
-    for k in range(1, n + 1):
-        m = a @ m + c[..., k - 1, None, None] * eye
-        c[..., k] = -np.einsum("...ii->...", a @ m) / k
-    return c
+    flat = np.ascontiguousarray(a.reshape(-1, n, n))
+    c = np.empty((flat.shape[0], n + 1))
+    for b in range(flat.shape[0]):
+        _charpoly1(flat[b], c[b])
+    return c.reshape(a.shape[:-2] + (n + 1,))
 
 
 @nb.njit(cache=True, inline="always")

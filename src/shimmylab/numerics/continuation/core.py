@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -420,7 +420,7 @@ class Continuation:
                     and np.sum(w * new.tangent * first.tangent) > 0.9):
                 self.stop = Stop.CLOSED_LOOP
                 return
-            if its_ok(new.iterations, s):
+            if new.iterations <= s.fast_iter:
                 ds = min(ds * s.grow, s.ds_max)
             elif new.iterations >= s.newton_max_iter - 2:
                 ds = max(ds * s.shrink, s.ds_min)
@@ -430,13 +430,3 @@ class Continuation:
         for _ in self:
             pass
         return self.points
-
-
-def its_ok(iterations: int, settings: Settings) -> bool:
-    """True if the corrector converged fast enough to grow the step."""
-    return iterations <= settings.fast_iter
-
-
-def with_settings(settings: Settings, **changes: object) -> Settings:
-    """A copy of ``settings`` with some fields changed."""
-    return replace(settings, **changes)  # type: ignore[arg-type]
