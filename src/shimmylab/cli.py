@@ -869,6 +869,10 @@ def demo(
     run_demo(_gear(gear), out, _console())
 
 
+# --------------------------------------------------------------------------- more commands
+from shimmylab.commands import studies as _studies  # noqa: E402,F401  (registers commands)
+
+
 # --------------------------------------------------------------------------- entry point
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; bad input → one line on stderr and exit code 2."""

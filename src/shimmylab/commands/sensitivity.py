@@ -1,0 +1,1 @@
+"""The ``shimmylab sensitivity``command."""
