@@ -1,1 +1,158 @@
-"""The ``shimmylab sweep``command."""
+"""The ``shimmylab sweep`` and ``shimmylab basin`` commands."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from shimmylab.cli import JsonOpt, _console, _print_json, _quantity, app
+from shimmylab.errors import InputError
+
+SchedulerOpt = Annotated[str | None, typer.Option(
+    "--scheduler", help="Address of a dask scheduler, e.g. tcp://HOST:8786 (default: "
+    "DASK_SCHEDULER_ADDRESS, else a local cluster on all cores).")]
+WorkersOpt = Annotated[int | None, typer.Option(
+    "--workers", help="Worker processes of the local cluster (default: one per core).")]
+ResumeOpt = Annotated[bool, typer.Option(
+    "--resume", help="Continue an interrupted run from its checkpoint folder <out>.parts.")]
+
+
+def _run(spec: Any, out: Path, scheduler: str | None, workers: int | None, resume: bool,
+         quiet: bool) -> Any:
+    """Run with a progress bar (local) or the dashboard link (cluster); Ctrl-C keeps work."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    from shimmylab.sweep import run_sweep
+    from shimmylab.sweep.run import SweepInterrupted
+
+    con = _console()
+    bar = Progress("[progress.description]{task.description}", BarColumn(),
+                   MofNCompleteColumn(), TimeRemainingColumn(), console=con, transient=True,
+                   disable=quiet)
+    task = bar.add_task(f"{spec.analysis} sweep", total=spec.n_points)
+
+    def progress(done: int, total: int) -> None:
+        bar.update(task, completed=done, total=total)
+
+    def started(n: int, address: str | None, dashboard: str | None) -> None:
+        if quiet:
+            return
+        where = f"scheduler {address}" if address else "local cluster"
+        con.print(f"{spec.n_points} points in {len(spec.chunks())} chunks on {where}, "
+                  f"{n} workers" + (f"; dashboard {dashboard}" if dashboard else ""))
+
+    try:
+        with bar:
+            return run_sweep(spec, out, scheduler=scheduler, workers=workers, resume=resume,
+                             progress=progress, on_start=started)
+    except SweepInterrupted as err:
+        typer.echo(str(err), err=True)
+        raise typer.Exit(130) from None
+
+
+def _report(outcome: Any, as_json: bool, extra: dict[str, Any] | None = None) -> None:
+    data = {**outcome.as_dict(), **(extra or {})}
+    if as_json:
+        _print_json(data)
+        return
+    _console().print(
+        f"wrote {outcome.path}: {outcome.n_points} points ({outcome.computed} computed, "
+        f"{outcome.reused} from the checkpoint, {outcome.failed} failed) in "
+        f"{outcome.seconds:.1f} s on {outcome.workers} workers")
+
+
+@app.command()
+def sweep(
+    spec_file: Annotated[Path, typer.Argument(metavar="SPEC.toml", help="Sweep definition.")],
+    out: Annotated[Path, typer.Option("--out", help="Result: .nc (netCDF) or .zarr.")],
+    scheduler: SchedulerOpt = None,
+    workers: WorkersOpt = None,
+    resume: ResumeOpt = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Run an analysis over a grid or Monte Carlo sample of any parameters (a TOML file:
+    [sweep] analysis, model, gear, chunk, seed; [fixed]; [grid]; [sample]; [options]),
+    locally or on a dask cluster, with checkpoints."""
+    from shimmylab.sweep import load_spec
+
+    spec = load_spec(spec_file)
+    outcome = _run(spec, out, scheduler, workers, resume, as_json)
+    _report(outcome, as_json)
+
+
+def _axis_text(text: str, unit: str, name: str, default_num: int) -> str:
+    from shimmylab.units import parse_range
+
+    start, stop, num = parse_range(text, unit, name, default_num=default_num)
+    return f"{start!r}:{stop!r}:{num}"
+
+
+@app.command()
+def basin(
+    V: Annotated[str, typer.Option("--V", help="Forward speed, e.g. 100.")] = "100",
+    Fz: Annotated[str, typer.Option("--Fz", help="Vertical force, e.g. 420kN.")] = "420kN",
+    amplitude: Annotated[str, typer.Option("--amplitude", help="Disturbance sizes, "
+                                           "start:stop:num in units of the scales.")
+                         ] = "0.5:20:16",
+    direction: Annotated[str, typer.Option("--direction", help="Directions, e.g. "
+                                           "0deg:360deg:24 (0: the first state).")
+                         ] = "0deg:345deg:24",
+    states: Annotated[str, typer.Option("--states", help="The two disturbed states.")
+                      ] = "psi,delta",
+    scales: Annotated[str, typer.Option("--scales", help="One unit of amplitude in each "
+                                        "state, e.g. '1deg,0.1deg'.")] = "1deg,0.1deg",
+    out: Annotated[Path, typer.Option("--out", help="Result .nc file.")] = Path("basin.nc"),
+    plot: Annotated[Path | None, typer.Option("--plot", help="Map of the outcomes "
+                                              "(.png, .svg, .pdf).")] = None,
+    scheduler: SchedulerOpt = None,
+    workers: WorkersOpt = None,
+    resume: ResumeOpt = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Basin map at one operating point: which motion (none, torsional or lateral shimmy)
+    a disturbance of each size and direction leads to.  A sweep of the basin analysis."""
+    import json
+
+    from shimmylab.model import get_model
+    from shimmylab.sweep import parse_spec
+    from shimmylab.units import parse_quantity
+
+    v = _quantity(V, "m/s", "V")
+    fz = _quantity(Fz, "N", "Fz")
+    names = [s.strip() for s in states.split(",")]
+    model = get_model("thota2009")
+    if len(names) != 2 or any(n not in model.state_names for n in names) or \
+            names[0] == names[1]:
+        raise InputError("--states", states, "two different states of thota2009: "
+                         f"{', '.join(model.state_names)}")
+    units = {s.name: s.unit for s in model.states}
+    parts = [s.strip() for s in scales.split(",")]
+    if len(parts) != 2:
+        raise InputError("--scales", scales, "two values, e.g. '1deg,0.1deg'")
+    scale = [parse_quantity(p, units[n], "--scales") for p, n in zip(parts, names, strict=True)]
+    if not all(s > 0 and math.isfinite(s) for s in scale):
+        raise InputError("--scales", scales, "values > 0")
+    text = "\n".join([
+        "# basin map written by the shimmylab basin command",
+        "[sweep]", 'analysis = "basin"', "chunk = 8",
+        "[fixed]", f"V = {v!r}", f"Fz = {fz!r}",
+        "[grid]", f'amplitude = "{_axis_text(amplitude, "", "--amplitude", 16)}"',
+        f'direction = "{_axis_text(direction, "rad", "--direction", 24)}"',
+        "[options]", f"states = {json.dumps(names)}", f"scales = {scale!r}", ""])
+    spec = parse_spec(text, name="basin")
+    outcome = _run(spec, out, scheduler, workers, resume, as_json)
+    ds = outcome.dataset
+    shares = {k: float((ds["outcome"].values == k).mean())
+              for k in ("none", "torsional", "lateral", "unsettled")}
+    if plot is not None:
+        from shimmylab import plot as plots
+        from shimmylab.plot.sweep import basin_map
+
+        plots.save(basin_map(ds), plot)
+    _report(outcome, as_json, {"V_m_s": v, "Fz_N": fz, "outcome_shares": shares})
+    if not as_json:
+        _console().print("outcomes: " + ", ".join(f"{k} {100 * s:.0f} %"
+                                                 for k, s in shares.items() if s > 0))
