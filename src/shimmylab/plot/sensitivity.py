@@ -1,0 +1,46 @@
+"""Tornado plot of the elasticities of the Hopf boundaries (one panel per boundary)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from shimmylab.plot import MODE_COLOURS, _figure
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from shimmylab.analyses.sensitivity import SensitivityResult
+
+
+def tornado(result: SensitivityResult, top: int | None = None) -> Figure:
+    """Horizontal bars of (p/V_c) dV_c/dp, largest |elasticity| on top.
+
+    Parameters
+    ----------
+    result
+        From :func:`shimmylab.analyses.sensitivity.hopf_sensitivity`.
+    top
+        Number of gear parameters shown per boundary; default all ranked ones.
+    """
+    nb = max(len(result.boundaries), 1)
+    fig, axes = _figure(1, nb, figsize=(4.2 * nb, 5.0), squeeze=False)
+    for ax, b in zip(axes[0], result.boundaries, strict=False):
+        rows = [s for s in b.ranked() if s.rank is not None][:top]
+        rows = rows[::-1]
+        values = np.array([s.elasticity for s in rows])
+        colour = MODE_COLOURS.get(b.mode, "tab:grey")
+        ax.barh(np.arange(len(rows)), values, color=np.where(values >= 0, colour, "0.55"))
+        ax.set_yticks(np.arange(len(rows)), [s.symbol for s in rows])
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.set_xlabel("elasticity (p/V_c) dV_c/dp")
+        ax.set_title(f"{b.mode} at V_c = {b.V:.2f} m/s "
+                     f"({'destab.' if b.crossing > 0 else 'stab.'})", fontsize=9)
+        ax.grid(axis="x", alpha=0.3)
+    if not result.boundaries:
+        axes[0][0].text(0.5, 0.5, "no Hopf boundary in the window", ha="center",
+                        va="center", transform=axes[0][0].transAxes)
+    fig.suptitle(f"sensitivity of the Hopf boundaries at Fz = {result.Fz / 1e3:g} kN",
+                 fontsize=10)
+    return fig
