@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from shimmylab.plot import MODE_COLOURS, _figure
+from shimmylab.plot import MODE_COLOURS
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -17,29 +17,52 @@ OUTCOME_COLOURS = {"none": "0.85", "torsional": MODE_COLOURS["torsional"],
                    "lateral": MODE_COLOURS["lateral"], "unsettled": "gold"}
 
 
+def _edges(values: np.ndarray, low: float | None = None) -> np.ndarray:
+    """Cell edges around sorted centres (midpoints; the ends extended by half a step)."""
+    if values.size == 1:
+        return np.array([values[0] * 0.5, values[0] * 1.5])
+    mid = 0.5 * (values[1:] + values[:-1])
+    first = values[0] - (mid[0] - values[0])
+    edges = np.concatenate([[first if low is None else max(first, low)], mid,
+                            [values[-1] + (values[-1] - mid[-1])]])
+    return edges
+
+
 def basin_map(ds: xr.Dataset) -> Figure:
-    """Outcome of each disturbance, drawn at (a cos θ, a sin θ) in units of the scales."""
+    """Polar map of the outcome of each disturbance: angle θ, radius its size (in units of
+    the scales), one coloured cell per computed point."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.patches import Patch
 
     options = json.loads(ds.attrs["options_SI"])
     fixed = json.loads(ds.attrs["fixed_SI"])
     a_name, b_name = options["states"]
-    amp = ds["amplitude"].values
-    theta = ds["direction"].values
-    A, T = np.meshgrid(amp, theta, indexing="ij")
-    outcome = ds["outcome"].transpose("amplitude", "direction").values
-    fig, ax = _figure(figsize=(6.0, 5.6))
-    for name, colour in OUTCOME_COLOURS.items():
-        hit = outcome == name
-        if hit.any():
-            ax.scatter((A * np.cos(T))[hit], (A * np.sin(T))[hit], s=28, c=colour,
-                       edgecolors="k", linewidths=0.3, label=name)
+    names = list(OUTCOME_COLOURS)
+    grid = ds["outcome"].transpose("amplitude", "direction")
+    amp = grid["amplitude"].values
+    theta = grid["direction"].values
+    codes = np.vectorize(lambda s: names.index(s) if s in names else names.index("unsettled"),
+                         otypes=[int])(grid.values)
+    step = np.diff(theta).mean() if theta.size > 1 else 2 * np.pi
+    t_edges = np.concatenate([theta - step / 2, [theta[-1] + step / 2]])
+    fig = plt.figure(figsize=(6.4, 6.0))
+    ax = fig.add_subplot(projection="polar")
+    cmap = ListedColormap([OUTCOME_COLOURS[n] for n in names])
+    ax.pcolormesh(t_edges, _edges(amp, 0.0), codes, cmap=cmap,
+                  norm=BoundaryNorm(np.arange(len(names) + 1) - 0.5, len(names)),
+                  edgecolors="w", linewidth=0.3)
     sa, sb = options["scales"]
-    ax.set_xlabel(f"{a_name}(0) / {sa:.3g}")
-    ax.set_ylabel(f"{b_name}(0) / {sb:.3g}")
-    ax.set_aspect("equal")
-    ax.set_title(f"Basin map at V = {fixed['V']:g} m/s, Fz = {fixed['Fz'] / 1e3:g} kN")
-    handles = [Patch(facecolor=c, edgecolor="k", label=n) for n, c in OUTCOME_COLOURS.items()
-               if (outcome == n).any()]
-    ax.legend(handles=handles, loc="upper right", fontsize=8, title="leads to")
+    ax.set_title(f"Basin map at V = {fixed['V']:g} m/s, Fz = {fixed['Fz'] / 1e3:g} kN\n"
+                 f"disturbance a·(cos θ · {sa:.3g} {a_name}, sin θ · {sb:.3g} {b_name}), SI",
+                 fontsize=10)
+    ax.set_xlabel(f"θ (0°: {a_name}, 90°: {b_name}); radius: a")
+    present = set(codes.ravel())
+    handles = [Patch(facecolor=OUTCOME_COLOURS[n], edgecolor="k", label=n)
+               for i, n in enumerate(names) if i in present]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8,
+              title="leads to")
     return fig
