@@ -1,1 +1,128 @@
-"""The ``shimmylab damper``command."""
+"""The ``shimmylab damper`` command: the torsional damping that keeps straight rolling
+stable over an operating envelope (:mod:`shimmylab.analyses.damper`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from shimmylab.cli import (
+    GearOpt,
+    JsonOpt,
+    ModelOpt,
+    _console,
+    _gear,
+    _model,
+    _print_json,
+    app,
+)
+from shimmylab.errors import InputError
+
+_C_UNIT = "N*m*s/rad"
+
+
+def _envelope(text: str, unit: str, name: str) -> tuple[float, float]:
+    from shimmylab.model.params import OPERATING_SPECS
+    from shimmylab.units import parse_range
+
+    lo, hi, num = parse_range(text, unit, f"--{name}")
+    if num is not None:
+        raise InputError(f"--{name}", text, "an envelope start:stop (no number of points)")
+    spec = OPERATING_SPECS[name]
+    for value in (lo, hi):
+        spec.check(value)
+    return lo, hi
+
+
+def _c_range(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    from shimmylab.model.params import PARAM_SPECS
+    from shimmylab.units import parse_range
+
+    lo, hi, num = parse_range(text, _C_UNIT, "--c-psi")
+    if num is not None:
+        raise InputError("--c-psi", text, "a search range start:stop (no number of points)")
+    for value in (lo, hi):
+        PARAM_SPECS["c_psi"].check(value)
+    return lo, hi
+
+
+def _end(point: Any) -> str:
+    if point is None:
+        return "end of the search range"
+    return (f"{point.mode} Hopf point at V = {point.V:.4f} m/s, Fz = {point.Fz / 1e3:.4f} kN "
+            f"({point.source}, {point.omega / 6.283185307179586:.3f} Hz)")
+
+
+@app.command()
+def damper(
+    V: Annotated[str, typer.Option("--V", help="Velocity envelope start:stop (m/s), e.g. "
+                                   "5:150.")] = "5:150",
+    Fz: Annotated[str, typer.Option("--Fz", help="Vertical-force envelope start:stop, e.g. "
+                                    "30kN:700kN.")] = "30kN:700kN",
+    c_psi: Annotated[str | None, typer.Option("--c-psi", help="Search range of the torsional "
+                                              "damping start:stop (N m s/rad); default 0 to "
+                                              "20 times the gear's.")] = None,
+    gear: GearOpt = None,
+    model: ModelOpt = "thota2009",
+    plot: Annotated[Path | None, typer.Option("--plot", help="Write a plot: largest Re λ "
+                                              "against c_psi and the envelope map "
+                                              "(.png, .svg, .pdf).")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Range of torsional damping c_psi keeping straight rolling stable over an envelope
+    V × Fz: its minimum and maximum, from the Hopf boundaries continued in c_psi."""
+    from rich.console import Console
+
+    from shimmylab.analyses.damper import damper_study
+
+    m = _model(model)
+    g = _gear(gear)
+    v = _envelope(V, "m/s", "V")
+    fz = _envelope(Fz, "N", "Fz")
+    rng = _c_range(c_psi)
+    if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise InputError("--plot", str(plot), "a file name ending in .png, .svg or .pdf")
+    status = Console(stderr=True)
+    with status.status("damper study", spinner="dots") as spin:
+        def progress(stage: str) -> None:
+            if not as_json:
+                spin.update(f"damper study: {stage}")
+
+        result = damper_study(m, g, v, fz, rng, progress=progress)
+    if plot is not None:
+        from shimmylab import plot as plots
+        from shimmylab.plot.damper import damper_study as figure
+
+        plots.save(figure(result), plot)
+    if as_json:
+        _print_json(result.as_dict())
+        return
+    con = _console()
+    lo, hi = result.c_range
+    con.print(f"damper study ({m.name}, gear {g.name}): V {v[0]:g}–{v[1]:g} m/s, Fz "
+              f"{fz[0] / 1e3:g}–{fz[1] / 1e3:g} kN, c_psi searched in [{lo:g}, {hi:g}] "
+              "N m s/rad")
+    if not result.intervals:
+        con.print("[bold red]no c_psi in the range keeps the whole envelope stable[/]")
+        for region in result.unstable:
+            con.print("  " + region.describe(result.c_range, result.Fz_range))
+    for k, iv in enumerate(result.intervals):
+        head = "stable" if k == 0 else "stable again"
+        con.print(f"[bold green]{head}[/] for c_psi in [{iv.lower:.6g}, {iv.upper:.6g}] "
+                  "N m s/rad")
+        con.print(f"  lower end: {_end(iv.lower_point)}")
+        con.print(f"  upper end: {_end(iv.upper_point)}")
+    if result.intervals:
+        cmax = result.c_max
+        con.print(f"c_min = {result.c_min:.6g} N m s/rad; c_max = "
+                  + (f"{cmax:.6g} N m s/rad" if cmax is not None else
+                     f"none up to {hi:g} N m s/rad"))
+    kinds = [b.kind for b in result.boundaries]
+    con.print(f"{len(result.candidates)} candidate values from {kinds.count('edge')} edge, "
+              f"{kinds.count('level')} level and {kinds.count('extremum')} extremum Hopf "
+              f"curves; {len(result.tests)} intervals tested; {result.seconds:.1f} s"
+              + (f"; plot written to {plot}" if plot else ""))
