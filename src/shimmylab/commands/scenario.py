@@ -1,1 +1,206 @@
-"""The ``shimmylab scenario``command."""
+"""The ``shimmylab scenario`` command."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from shimmylab.cli import (
+    GearOpt,
+    JsonOpt,
+    ModelOpt,
+    _console,
+    _gear,
+    _model,
+    _print_json,
+    app,
+)
+from shimmylab.errors import InputError
+
+# units of the settings of the built-in profiles (see shimmylab.analyses.scenario)
+_SETTING_UNITS = {
+    "taxi": {"V": "m/s", "Fz": "N", "duration": "s"},
+    "takeoff": {"V0": "m/s", "V_R": "m/s", "accel": "m/s**2", "Fz_static": "N", "Fz_R": "N"},
+    "landing": {"V_td": "m/s", "V_taxi": "m/s", "decel": "m/s**2", "Fz_static": "N",
+                "Fz_brake": "N", "Fz_td": "N", "t_derotation": "s", "t_release": "s",
+                "t_taxi": "s"},
+}
+
+
+def _settings(profile: str, items: list[str]) -> dict[str, float]:
+    from shimmylab.units import parse_assignments, parse_quantity
+
+    units = _SETTING_UNITS[profile]
+    out: dict[str, float] = {}
+    for item in items:
+        for name, text in parse_assignments(item, "--set").items():
+            if name not in units:
+                raise InputError("--set", name, f"a setting of the {profile} profile: "
+                                 f"{', '.join(units)}")
+            out[name] = parse_quantity(text, units[name], f"--set {name}")
+    return out
+
+
+def _write_folder(out: Path, write: Any) -> None:
+    """Call ``write(tmp_dir)`` on a temporary sibling of ``out``, then move it onto ``out``
+    (an existing folder is replaced only after the new one is complete)."""
+    out = out.absolute()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    try:
+        os.chmod(tmp, 0o777 & ~umask)
+        write(tmp)
+        if out.exists():
+            if not out.is_dir():
+                raise InputError("--out", str(out), "a folder (a file of that name exists)")
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+            os.replace(out, old / out.name)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _diagram(m: Any, gear: Any, regions: bool) -> tuple[list[Any], list[Any], Any]:
+    """Curves, codimension-two points and (with ``regions``) the region map of (V, Fz)."""
+    from shimmylab.analyses import two_param
+
+    if not regions:
+        curves = two_param.hopf_curves(m, gear, ("V", "Fz"))
+        return curves, two_param.codim2_points(curves), None
+    from shimmylab.analyses.bifurcation_set import bifurcation_set
+    from shimmylab.analyses.regions import region_map
+
+    result = bifurcation_set(m, gear, ("V", "Fz"))
+    fz = result.window["Fz"]
+    levels = [fz[0] + f * (fz[1] - fz[0]) for f in (0.2, 0.45, 0.64)]
+    ds = region_map(m, gear, result.curves, levels, window=result.window)
+    return result.curves, result.points, ds
+
+
+@app.command()
+def scenario(
+    profile: Annotated[str, typer.Argument(help="taxi, takeoff, landing or table "
+                                           "(with --table).")],
+    table: Annotated[Path | None, typer.Option("--table", help="CSV (header t [s],V [m/s],"
+                                               "Fz [N]) or TOML ([scenario] t, V, Fz) "
+                                               "file.")] = None,
+    settings: Annotated[list[str] | None, typer.Option(
+        "--set", help="Profile setting, e.g. accel=2 or 'V_R=75 m/s' (repeatable).")] = None,
+    kick: Annotated[list[str] | None, typer.Option(
+        "--kick", help="Disturbance, e.g. 't=2s,torsion_impulse=5' (N m s), "
+        "bending_impulse (N m s), lam (m), psi_dot, delta_dot (rad/s); repeatable.")] = None,
+    t_end: Annotated[str | None, typer.Option("--t-end", help="End time (s); default the "
+                                              "profile's end.")] = None,
+    x0: Annotated[str, typer.Option("--x0", help="Initial state, e.g. psi=0.001 (others "
+                                    "zero).")] = "psi=1e-3",
+    psi_threshold: Annotated[str, typer.Option("--psi-threshold", help="Onset threshold of "
+                                               "the torsional amplitude.")] = "0.1 deg",
+    gear: GearOpt = None,
+    model: ModelOpt = "thota2009",
+    out: Annotated[Path | None, typer.Option("--out", help="Folder for history.nc, "
+                                             "scenario.json and the plots.")] = None,
+    regions: Annotated[bool, typer.Option("--regions/--no-regions", help="Draw the path "
+                                          "over the region map and the full bifurcation "
+                                          "set (slow the first time) or over the Hopf "
+                                          "curves only.")] = True,
+    as_json: JsonOpt = False,
+) -> None:
+    """Simulate an operating scenario with V(t), Fz(t) and kicks; report shimmy onsets and
+    stops, peak loads and fatigue damage."""
+    from shimmylab.analyses import scenario as sc
+    from shimmylab.units import parse_assignments, parse_quantity
+
+    m = _model(model)
+    g = _gear(gear)
+    kicks = [sc.parse_kick(k) for k in kick or []]
+    if profile == "table":
+        if table is None:
+            raise InputError("--table", None, "a CSV or TOML file for the profile 'table'")
+        if settings:
+            raise InputError("--set", settings, "settings of a built-in profile, not a table")
+        prof, listed = sc.read_table(table)
+        kicks = listed + kicks
+    elif profile in sc.PROFILES:
+        if table is not None:
+            raise InputError("--table", str(table), "only with the profile 'table'")
+        prof = sc.make_profile(profile, **_settings(profile, settings or []))
+    else:
+        raise InputError("profile", profile, "taxi, takeoff, landing or table")
+    units = {s.name: s.unit for s in m.states}
+    init = {}
+    for name, text in parse_assignments(x0, "--x0").items():
+        if name not in units:
+            raise InputError("--x0", name, f"a state of {m.name}: {', '.join(units)}")
+        init[name] = parse_quantity(text, units[name], f"x0.{name}")
+    result = sc.run_scenario(
+        prof, gear=g, model=m, x0=init, kicks=kicks,
+        t_end=None if t_end is None else parse_quantity(t_end, "s", "--t-end"),
+        psi_threshold=parse_quantity(psi_threshold, "rad", "--psi-threshold"))
+    summary = result.summary()
+    if out is not None:
+        from shimmylab import plot as plots
+        from shimmylab.plot import scenario as scplot
+
+        curves, points, ds = _diagram(m, g, regions)
+
+        def write(folder: Path) -> None:
+            result.to_netcdf(folder / "history.nc")
+            doc = {**summary, "table": {"t_s": prof.t.tolist(), "V_m_s": prof.V.tolist(),
+                                        "Fz_N": prof.Fz.tolist()}}
+            (folder / "scenario.json").write_text(json.dumps(doc, indent=2, default=float,
+                                                             ensure_ascii=False))
+            for ext in ("png", "svg"):
+                plots.save(scplot.history(result), folder / f"history.{ext}")
+                plots.save(scplot.path(result, curves, points, ds), folder / f"path.{ext}")
+
+        _write_folder(out, write)
+    if as_json:
+        _print_json(summary)
+        return
+    _print_summary(result, out)
+
+
+def _print_summary(result: Any, out: Path | None) -> None:
+    import math
+
+    from rich.table import Table
+
+    con = _console()
+    con.print(f"[bold]scenario {result.profile.name}[/] ({result.model.name}, gear "
+              f"{result.gear.name}): t = {result.t[0]:g}…{result.t[-1]:g} s, "
+              f"V {result.V.min():.1f}–{result.V.max():.1f} m/s, "
+              f"Fz {result.Fz.min() / 1e3:.1f}–{result.Fz.max() / 1e3:.1f} kN, "
+              f"{len(result.kicks_applied)} kicks, {result.nfev} evaluations, "
+              f"{result.runtime_s:.2f} s: {result.status}")
+    if result.events:
+        table = Table("event", "mode", "t (s)", "V (m/s)", "Fz (kN)", "straight rolling")
+        for e in result.events:
+            table.add_row(e.kind, e.mode, f"{e.t:.3f}", f"{e.V:.2f}", f"{e.Fz / 1e3:.1f}",
+                          "unstable" if e.linearly_unstable else "stable")
+        con.print(table)
+    else:
+        th = ", ".join(f"{m} {math.degrees(v):.3g}°" for m, v in result.thresholds.items())
+        con.print(f"no shimmy: no mode amplitude reached its threshold ({th})")
+    pk = result.peak_loads
+    con.print(f"peak loads: M_t {pk['M_t'] / 1e3:.2f} kN m, M_x {pk['M_x'] / 1e3:.2f} kN m, "
+              f"F_link {pk['F_link'] / 1e3:.1f} kN, F_Kλ {pk['F_K_lambda'] / 1e3:.2f} kN, "
+              f"N {pk['N_axial'] / 1e3:.1f} kN")
+    con.print(f"von Mises max {result.von_mises_max_Pa / 1e6:.1f} MPa at t = "
+              f"{result.critical_time_s:.3f} s; fatigue damage {result.damage:.3g} "
+              f"({result.section}, {result.material})")
+    if not result.success:
+        con.print(f"note: {result.message}")
+    if out is not None:
+        con.print(f"written: {out}/history.nc, scenario.json, history.png/svg, path.png/svg")
