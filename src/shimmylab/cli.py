@@ -539,16 +539,13 @@ def diagram(
     if regions:
         import numpy as np
 
-        from shimmylab.analyses.regions import REGION_LABELS, region_map
+        from shimmylab.analyses.bifurcation_set import stored_region_map
+        from shimmylab.analyses.regions import REGION_LABELS
 
-        # rows at about 150, 320 and 450 kN of the Fig. 3 window; faces no row crosses get
-        # a row of their own
         if names != ("V", "Fz"):
             raise InputError("--regions", True, "--params V,Fz (the region map is drawn "
                              "in the (V, Fz) plane)")
-        fz = window["Fz"]
-        levels = [fz[0] + f * (fz[1] - fz[0]) for f in (0.2, 0.45, 0.64)]
-        ds = region_map(m, _gear(gear), curves, levels, window=window, workers=workers)
+        ds = stored_region_map(m, _gear(gear), curves, window, workers=workers, reuse=reuse)
         codes, counts = np.unique(ds["region"].values, return_counts=True)
         region_summary = {REGION_LABELS[int(c)]: float(k / counts.sum())
                           for c, k in zip(codes, counts, strict=True)}
@@ -895,4 +892,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # run as a module: the study commands register on the imported shimmylab.cli, not on
+    # this __main__ copy
+    from shimmylab.cli import main as _main
+
+    sys.exit(_main())

@@ -265,3 +265,41 @@ def _torus_from_rows(model: Model, gear: Gear, rows: list[list[Branch]],
                 found.append(curve)
                 new.append(curve)
     return new
+
+
+def region_rows(window: Window) -> list[float]:
+    """The forces (N) of the one-parameter rows that classify a region map of ``window``:
+    at 20, 45 and 64 % of its Fz range (about 150, 320 and 450 kN of the Fig. 3 window,
+    below the top of Ht where the mode labels swap); faces no row crosses get their own."""
+    lo, hi = window["Fz"]
+    return [lo + f * (hi - lo) for f in (0.2, 0.45, 0.64)]
+
+
+def stored_region_map(model: Model, gear: Gear, curves: list[Branch], window: Window, *,
+                      workers: int = 1, reuse: bool = True) -> Any:
+    """:func:`~shimmylab.analyses.regions.region_map` of ``curves`` with the rows of
+    :func:`region_rows`, stored in the cache beside the curves and taken from there while
+    the model, gear, window and every curve are unchanged."""
+    import xarray as xr
+
+    from shimmylab.analyses.regions import region_map
+    from shimmylab.results import atomic_write
+
+    digest = hashlib.sha256()
+    for c in curves:
+        for q in ("V", "Fz"):
+            digest.update(np.ascontiguousarray(c[q], dtype=float).tobytes())
+    text = json.dumps({"set": _key(model, gear, ("V", "Fz"), {}), "curves": digest.hexdigest(),
+                       "window": {k: list(map(float, v)) for k, v in sorted(window.items())},
+                       "rows": region_rows(window), "version": 1}, sort_keys=True)
+    key = hashlib.sha256(text.encode()).hexdigest()[:16]
+    path = store_path(model, gear, ("V", "Fz")).with_name(f"regions-{key}.nc")
+    if reuse and path.exists():
+        try:
+            with xr.open_dataset(path) as ds:
+                return ds.load()
+        except (OSError, ValueError):
+            path.unlink(missing_ok=True)
+    ds = region_map(model, gear, curves, region_rows(window), window=window, workers=workers)
+    atomic_write(path, lambda tmp: ds.to_netcdf(tmp))
+    return ds

@@ -79,13 +79,13 @@ def _diagram(m: Any, gear: Any, regions: bool) -> tuple[list[Any], list[Any], An
     if not regions:
         curves = two_param.hopf_curves(m, gear, ("V", "Fz"))
         return curves, two_param.codim2_points(curves), None
-    from shimmylab.analyses.bifurcation_set import bifurcation_set
-    from shimmylab.analyses.regions import region_map
+    from shimmylab.analyses.bifurcation_set import bifurcation_set, stored_region_map
 
-    result = bifurcation_set(m, gear, ("V", "Fz"))
-    fz = result.window["Fz"]
-    levels = [fz[0] + f * (fz[1] - fz[0]) for f in (0.2, 0.45, 0.64)]
-    ds = region_map(m, gear, result.curves, levels, window=result.window)
+    import os
+
+    workers = os.cpu_count() or 1
+    result = bifurcation_set(m, gear, ("V", "Fz"), workers=workers)
+    ds = stored_region_map(m, gear, result.curves, result.window, workers=workers)
     return result.curves, result.points, ds
 
 
