@@ -709,7 +709,12 @@ def stress(
         con.print(f"margins: yield at limit {report.margins['MS_yield']:+.3f}, ultimate at "
                   f"1.5 × limit {report.margins['MS_ultimate']:+.3f}")
     life = report.seconds_to_failure
-    con.print(f"fatigue ({report.route}): damage {report.damage_per_s:.3g} per s, safe life "
+    where = ""
+    if report.fatigue_angle_rad is not None and report.fatigue_plane_rad is not None:
+        where = (f" at θc = {np.degrees(report.fatigue_angle_rad):.0f}°, plane "
+                 f"β = {np.degrees(report.fatigue_plane_rad):.0f}° to the axis")
+    con.print(f"fatigue ({report.route}, critical plane{where}): damage "
+              f"{report.damage_per_s:.3g} per s, safe life "
               + ("unlimited" if life is None or not np.isfinite(life)
                  else f"{life:.3g} s ({life / 3600:.3g} h)"))
     for w in report.warnings:

@@ -81,6 +81,36 @@ def test_takeoff_onset_lies_beyond_the_hopf_boundary(takeoff_run, thota, gear):
     assert res.peak_loads["M_t"] > 1e4
 
 
+def test_torsion_only_shimmy_does_fatigue_damage_as_torsion_on_compression(torsion):
+    """The torsion-only model has no bending: σ = −N/A is constant and compressive, and the
+    torque alternates.  The critical-plane damage is positive (the signed von Mises stress
+    stayed negative and gave 0) and, in the settled shimmy, its growth over 20 s is the
+    hand value: f / N of the cycle τ_a |sin 2β| on the mean σ_0 cos²β, worst of the 36
+    planes (45° or 135°), to 2 %."""
+    from shimmylab.structures import default_section
+    from shimmylab.structures.fatigue import damage_rate_harmonic
+    from shimmylab.structures.sections import plane_angles
+
+    prof = sc.taxi(40.0, 150e3, 40.0)
+    r40 = sc.run_scenario(prof, model=torsion, x0={"psi": 0.01})
+    r20 = sc.run_scenario(prof, model=torsion, x0={"psi": 0.01}, t_end=20.0)
+    assert r20.damage > 0 and r40.damage > r20.damage
+    assert round(math.degrees(r40.damage_plane_rad)) in (45, 135)
+    sec = default_section()
+    last = r40.t >= 35.0
+    m_t = r40.loads.M_t[last]
+    psi = r40["psi"][last]
+    up = np.flatnonzero((psi[:-1] < 0) & (psi[1:] >= 0))
+    f = (up.size - 1) / (r40.t[last][up[-1]] - r40.t[last][up[0]])
+    tau_a = np.ptp(m_t) / 2 * (sec.D_m / 2) / sec.J
+    sigma_0 = -r40.loads.N_axial[-1] / sec.A
+    sigma_f, b = sec.material.require_fatigue()
+    by_hand = max(damage_rate_harmonic(tau_a * abs(math.sin(2 * x)),
+                                       sigma_0 * math.cos(x) ** 2, f, sigma_f, b)
+                  for x in plane_angles())
+    assert (r40.damage - r20.damage) / 20.0 == pytest.approx(by_hand, rel=0.02)
+
+
 def test_stable_taxi_has_no_events_and_no_damage():
     res = sc.run_scenario(sc.taxi(10.0, 50e3, 5.0))
     assert res.events == []
@@ -140,6 +170,7 @@ def test_cli_summary_json_and_out_folder(tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["events"][0]["kind"] == "onset"
     assert math.isclose(data["thresholds_rad"]["torsional"], math.radians(0.1))
+    assert 0.0 <= data["damage_plane_rad"] < math.pi and data["damage"] >= 0.0
 
 
 @pytest.mark.parametrize("argv", [

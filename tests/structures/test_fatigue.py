@@ -19,6 +19,13 @@ from shimmylab.structures.fatigue import (
     equivalent_amplitude,
     time_to_failure_s,
 )
+from shimmylab.structures.materials import material
+from shimmylab.structures.sections import (
+    TubeSection,
+    plane_angles,
+    plane_normal_stress,
+    stresses,
+)
 
 # A high-strength steel-like material (Pa); the numbers only need to be plausible.
 SIGMA_F = 1.5e9
@@ -260,3 +267,115 @@ def test_bad_rates_and_durations(call, parameter):
         call()
     assert err.value.parameter == parameter
     _one_line(err)
+
+
+# ---------------------------------------------------------------------------- critical plane
+
+
+def _critical_plane_rates(result, f, method="swt", **kw):
+    """f · Σ n/N of σ_n on every (fibre angle, plane), shape (n_angles, n_planes)."""
+    sn = plane_normal_stress(result, plane_angles())
+    return np.array([[damage_rate_periodic(sn[:, k, j], f, SIGMA_F, B, method, **kw)
+                      for j in range(sn.shape[2])] for k in range(sn.shape[1])])
+
+
+def _tube():
+    return TubeSection("test", 0.1, 0.01, material("AISI 4340"))
+
+
+def test_critical_plane_of_pure_alternating_torsion_is_45_degrees():
+    # τ = τ_a sin ωt alone: σ_n = τ_a sin ωt sin 2β, largest amplitude τ_a on β = 45° (and
+    # on 135°, −τ_a sin ωt) with mean 0, so the SWT rate is f/N(τ_a) by Basquin directly
+    f, tau_a = 10.0, 2.0e8
+    tube = _tube()
+    m_t = tau_a * tube.J / (tube.D_m / 2)
+    w = np.sin(2 * np.pi * np.arange(400) / 400)
+    res = stresses(tube, 0.0, 0.0, m_t * w, kind="fatigue")
+    assert np.max(np.abs(res.tau)) == pytest.approx(tau_a, rel=1e-12)
+    rates = _critical_plane_rates(res, f)
+    k, j = np.unravel_index(int(np.argmax(rates)), rates.shape)
+    assert math.degrees(plane_angles()[j]) == pytest.approx(45.0)
+    assert rates[k, 27] == pytest.approx(rates[k, j], rel=1e-12)  # 135°: the same
+    exact = f / (0.5 * (tau_a / SIGMA_F) ** (1.0 / B))
+    assert rates.max() == pytest.approx(exact, rel=1e-10)
+    assert rates[:, 0].max() == 0.0  # the cross-section carries no normal stress
+
+
+def test_critical_plane_of_torsion_on_compression_by_hand():
+    # σ_0 = −N/A constant, τ = τ_a sin ωt: the plane β has amplitude τ_a |sin 2β| on the mean
+    # σ_0 cos²β.  At 45° that is τ_a on σ_0/2; the SWT worst plane maximises
+    # (σ_0 cos²β + τ_a |sin 2β|) τ_a |sin 2β| and lies beyond 45° (a smaller compressive
+    # mean).  The counted rates equal f/N of those cycles on every plane.
+    f, tau_a = 10.0, 2.0e8
+    tube = _tube()
+    N = 1.0e5
+    sigma_0 = -N / tube.A
+    m_t = tau_a * tube.J / (tube.D_m / 2)
+    w = np.sin(2 * np.pi * np.arange(400) / 400)
+    res = stresses(tube, N, 0.0, m_t * w, kind="fatigue")
+    rates = _critical_plane_rates(res, f)
+    beta = plane_angles()
+    sa, sm = tau_a * np.abs(np.sin(2 * beta)), sigma_0 * np.cos(beta) ** 2
+    by_hand = np.array([damage_rate_harmonic(a, m, f, SIGMA_F, B) for a, m in zip(sa, sm,
+                                                                                strict=True)])
+    np.testing.assert_allclose(rates[0], by_hand, rtol=1e-10, atol=1e-300)
+    assert rates[0, 9] == pytest.approx(damage_rate_harmonic(tau_a, sigma_0 / 2, f, SIGMA_F, B),
+                                        rel=1e-10)
+    # β and 180° − β carry the same cycles here: on the 5° grid 45° and 135° are the worst
+    assert rates[0, 27] == pytest.approx(rates[0, 9], rel=1e-12)
+    assert rates[0].max() == pytest.approx(rates[0, 9], rel=1e-12)
+    # on a 0.1° grid the counted optimum is the analytic one, just beyond 45°
+    fine = np.radians(np.arange(400, 601) / 10)
+    sn = plane_normal_stress(res, fine)[:, 0, :]
+    counted = [damage_rate_periodic(sn[:, j], f, SIGMA_F, B) for j in range(fine.size)]
+    swt = (sigma_0 * np.cos(fine) ** 2 + tau_a * np.sin(2 * fine)) * tau_a * np.sin(2 * fine)
+    assert int(np.argmax(counted)) == int(np.argmax(swt))
+    assert 45.0 < math.degrees(fine[int(np.argmax(swt))]) < 50.0
+    assert np.allclose(rates, rates[:1])  # no bending: every fibre angle alike
+    # walker and goodman act on the same amplitude and mean
+    for method, kw in (("walker", {"gamma": 0.6}), ("goodman", {"sigma_u": SIGMA_U})):
+        got = _critical_plane_rates(res, f, method, **kw)[0]
+        exp = [damage_rate_harmonic(a, m, f, SIGMA_F, B, method, **kw)
+               for a, m in zip(sa, sm, strict=True)]
+        np.testing.assert_allclose(got, exp, rtol=1e-10, atol=1e-300)
+
+
+@pytest.mark.parametrize(("method", "kw"), [("swt", {}), ("walker", {"gamma": 0.7}),
+                                            ("goodman", {"sigma_u": SIGMA_U})])
+def test_critical_plane_of_pure_axial_loading_is_the_uniaxial_result(method, kw):
+    # no torsion: σ_n = σ cos²β, the cross-section β = 0 is σ itself and critical, and its
+    # damage is that of counting σ directly (rainflow and the periodic route)
+    tube = _tube()
+    t = np.arange(2001) / 400
+    axial = -3.0e5 * np.sin(2 * np.pi * t) - 1.0e5 * np.sin(6 * np.pi * t + 0.3)
+    res = stresses(tube, axial, 2.0e3 * np.cos(2 * np.pi * t), 0.0, kind="fatigue")
+    sn = plane_normal_stress(res)
+    for k in (0, 4, 8):
+        np.testing.assert_array_equal(sn[:, k, 0], res.sigma[:, k])
+    damages = np.array([[damage(sn[:, k, j], SIGMA_F, B, method, **kw)
+                         for j in range(sn.shape[2])] for k in range(sn.shape[1])])
+    k, j = np.unravel_index(int(np.argmax(damages)), damages.shape)
+    assert j == 0
+    assert damages[k, 0] == damage(res.sigma[:, k], SIGMA_F, B, method, **kw)
+    assert damages[k, 0] > 0.0
+    one = slice(0, 400)
+    assert damage_rate_periodic(sn[one, k, 0], 1.0, SIGMA_F, B, method, **kw) == \
+        damage_rate_periodic(res.sigma[one, k], 1.0, SIGMA_F, B, method, **kw)
+
+
+def test_counting_on_the_reversals_equals_the_package_on_the_full_history():
+    # count_cycles hands rainflow only the turning points (vectorised); the cycles must be
+    # those of rainflow.extract_cycles on the whole history, plateaus and ends included
+    import rainflow
+
+    rng = np.random.default_rng(7)
+    for trial in range(400):
+        n = int(rng.integers(2, 80))
+        s = (rng.integers(-3, 4, size=n).astype(float) if trial % 2
+             else rng.normal(size=n))
+        full = np.append(s, s[-1]) if s.size == 2 else s
+        ref = np.array([(r, m, c) for r, m, c, _i, _j in rainflow.extract_cycles(full)
+                        if r > 0.0]).reshape(-1, 3)
+        cycles = count_cycles(s)
+        got = np.column_stack([2.0 * cycles.amplitude, cycles.mean, cycles.count])
+        np.testing.assert_array_equal(got, ref)

@@ -27,23 +27,54 @@ def test_torsional_shimmy_loads_and_life(at_40_150):
 
 
 def test_periodic_route_agrees_with_rainflow_over_a_long_history(at_40_150, thota, gear):
-    """f · Σ n/N over one period of the orbit against rainflow + Miner over 60 s of the
-    simulated settled shimmy, at the same fibre angle: within 2 %."""
+    """SWT critical plane: f · Σ n/N over one period of the orbit against rainflow + Miner
+    over 60 s of the simulated settled shimmy, on the same fibre angle and plane: within 2 %.
+    Over all angles and planes the long history finds the same critical angle and plane,
+    and one cycle per period of σ_n there (f / N of its amplitude and mean, no counting)
+    gives the same rate."""
     from shimmylab.analyses.simulation import simulate
     from shimmylab.structures import default_section, internal_loads, stresses
-    from shimmylab.structures.fatigue import damage_rate
+    from shimmylab.structures.fatigue import damage_rate, damage_rate_harmonic
+    from shimmylab.structures.sections import plane_angles, plane_normal_stress
 
+    r = at_40_150
     section = default_section()
     traj = simulate(40.0, 150e3, x0={"delta": 1e-3}, t_end=100.0, dt_out=2e-4)
     keep = traj.t >= 40.0
     loads = internal_loads(thota, (traj.t[keep] - 40.0, traj.x[keep], traj.p),
                            r_link_m=0.15)
     s = stresses(section, loads.N_axial, loads.M_x, loads.M_t, 16, kind="fatigue")
-    k = int(np.argmin(np.abs(s.theta - at_40_150.fatigue_angle_rad)))
+    beta = plane_angles()
+    k = int(np.argmin(np.abs(s.theta - r.fatigue_angle_rad)))
+    j = int(np.argmin(np.abs(beta - r.fatigue_plane_rad)))
     sigma_f, b = section.material.require_fatigue()
-    rate = damage_rate(s.signed_von_mises[:, k], 60.0, sigma_f, b, "swt", None,
-                       section.material.sigma_u_Pa)
-    assert rate == pytest.approx(at_40_150.damage_per_s, rel=0.02)
+    sn = plane_normal_stress(s, beta)
+    rate = damage_rate(sn[:, k, j], 60.0, sigma_f, b, "swt", None, section.material.sigma_u_Pa)
+    assert rate == pytest.approx(r.damage_per_s, rel=0.02)
+    hi, lo = sn.max(axis=0), sn.min(axis=0)
+    f = r.frequency_Hz
+    harmonic = np.array([[damage_rate_harmonic((hi[a, p] - lo[a, p]) / 2,
+                                               (hi[a, p] + lo[a, p]) / 2, f, sigma_f, b)
+                          for p in range(beta.size)] for a in range(s.theta.size)])
+    assert np.unravel_index(int(np.argmax(harmonic)), harmonic.shape) == (k, j)
+    assert harmonic[k, j] == pytest.approx(r.damage_per_s, rel=0.02)
+
+
+def test_critical_plane_at_40_m_s_150_kN(at_40_150):
+    """The SWT critical plane of the torsional shimmy: at θc = 180° (bending compression
+    adds to the axial one) the plane β = 135° carries the torsional shear as normal stress,
+    amplitude 99.4 MPa on a mean of −9.7 MPa (≈ σ/2 of the compressive σ), so
+    σ_ar = √(σ_max σ_a) = √(89.7 × 99.4) MPa = 94.4 MPa and, with AISI 4340 (σ'_f 1758 MPa,
+    b −0.0977), f / N = 10.58 / (½ (94.4/1758)^(1/−0.0977)) = 2.13e-12 per s.  The
+    rainflow check above confirms this rate to 2 %.  (The signed von Mises stress used
+    before counted a spurious range of 315 MPa where σ just touched zero: 3.74e-10 per s.)"""
+    r = at_40_150
+    assert np.degrees(r.fatigue_angle_rad) == pytest.approx(180.0)
+    assert np.degrees(r.fatigue_plane_rad) == pytest.approx(135.0)
+    sar = np.sqrt((99.40e6 - 9.685e6) * 99.40e6)
+    by_hand = r.frequency_Hz / (0.5 * (sar / 1758e6) ** (1 / -0.0977))
+    assert r.damage_per_s == pytest.approx(by_hand, rel=2e-3)
+    assert r.damage_per_s == pytest.approx(2.127e-12, rel=0.01)
 
 
 def test_straight_rolling_carries_no_fatigue():
@@ -74,7 +105,7 @@ def test_stress_cli_json(capsys):
     assert data["loads"]["M_t"]["amplitude"] == pytest.approx(51.4e3, rel=0.01)
     assert data["material"] == "AISI 4340" and "Dowling" in data["material_source"]
     for key in ("von_mises_max_Pa", "critical_angle_rad", "damage_per_s",
-                "seconds_to_failure"):
+                "seconds_to_failure", "fatigue_angle_rad", "fatigue_plane_rad"):
         assert key in data
     # the torsional shimmy peak exceeds the 40 kN m limit: flagged, with a warning
     assert data["margins"]["exceeds_limit"]["M_t"] and data["warnings"]

@@ -22,6 +22,7 @@ from shimmylab.structures import (
     materials,
     stresses,
 )
+from shimmylab.structures.sections import DEFAULT_N_PLANES, plane_angles, plane_normal_stress
 
 STEEL = material("AISI 4340")
 
@@ -76,17 +77,27 @@ def test_pure_torsion():
     res = stresses(_tube(), 0.0, 0.0, 5e3)
     assert res.tau[0] == pytest.approx(43.13142e6, rel=1e-6)
     assert res.von_mises_max == pytest.approx(math.sqrt(3) * 43.13142e6, rel=1e-6)
-    assert np.all(res.signed_von_mises > 0)
+    # normal stress on the planes β: σ_n = τ sin 2β, +τ at 45°, −τ at 135°, 0 at 0° and 90°
+    beta = plane_angles()
+    sn = plane_normal_stress(res, beta)
+    assert sn.shape == (1, 16, 36)
+    np.testing.assert_allclose(sn[0, 3], 43.13142e6 * np.sin(2 * beta), rtol=1e-6, atol=1e-3)
+    assert sn[0, 3, 9] == pytest.approx(43.13142e6, rel=1e-6)  # β = 45°
+    assert sn[0, 3, 27] == pytest.approx(-43.13142e6, rel=1e-6)  # β = 135°
 
 
 def test_combined_von_mises_by_hand():
     # N = 100 kN compression: −N/A = −1e5 / 2.827433e-3 = −35.36777 MPa
     # at θc = π: σ = −35.36777 − 172.5257 = −207.8934 MPa; τ = 43.13142 MPa
-    # von Mises = √(207.8934² + 3 × 43.13142²) = 220.9087 MPa, signed: negative
+    # von Mises = √(207.8934² + 3 × 43.13142²) = 220.9087 MPa
     res = stresses(_tube(), 1e5, 1e4, 5e3)
     assert res.theta_crit == pytest.approx(math.pi)
     assert res.von_mises_max == pytest.approx(220.9087e6, rel=1e-6)
-    assert res.signed_von_mises[0, 8] == pytest.approx(-220.9087e6, rel=1e-6)
+    # on the plane β = 30° there: σ cos²30° + τ sin 60° = −207.8934 × 0.75 + 43.13142 × 0.8660254
+    # = −155.9201 + 37.35290 = −118.5672 MPa; β = 0 is σ itself
+    sn = plane_normal_stress(res, [0.0, math.radians(30.0)])
+    assert sn[0, 8, 0] == res.sigma[0, 8]
+    assert sn[0, 8, 1] == pytest.approx(-118.5672e6, rel=1e-6)
     assert res.sigma[0, 0] == pytest.approx(-35.36777e6 + 172.5257e6, rel=1e-6)
 
 
@@ -107,6 +118,27 @@ def test_stress_factors_and_time_arrays():
         stresses(s, 0.0, Mx, 0.0, kind="ultimate")
     with pytest.raises(InputError):
         stresses(s, 0.0, Mx, 0.0, n_angles=0)
+
+
+def test_plane_angles_and_bad_plane_input():
+    beta = plane_angles()
+    assert beta.size == DEFAULT_N_PLANES == 36
+    np.testing.assert_allclose(np.degrees(beta), 5.0 * np.arange(36))  # 0°, 5°, …, 175°
+    assert plane_angles(4).tolist() == pytest.approx([0.0, math.pi / 4, math.pi / 2,
+                                                      3 * math.pi / 4])
+    res = stresses(_tube(), 1e5, np.array([0.0, 1e4]), 5e3)
+    assert plane_normal_stress(res).shape == (2, 16, 36)
+    assert plane_normal_stress(res, 0.3).shape == (2, 16, 1)
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(InputError) as info:
+            plane_angles(bad)  # type: ignore[arg-type]
+        assert info.value.parameter == "n_planes"
+    for bad_beta in ([math.nan], [[0.0, 1.0]], []):
+        with pytest.raises(InputError) as info:
+            plane_normal_stress(res, bad_beta)
+        assert info.value.parameter == "beta"
+    with pytest.raises(InputError):
+        plane_normal_stress(res.sigma, beta)  # type: ignore[arg-type]
 
 
 def test_default_section_is_derived_from_k_delta():

@@ -9,7 +9,9 @@ applies the :class:`Kick` disturbances as jumps of the state, and reports
 * the **shimmy events**: where the amplitude of the torsional or the lateral mode crosses a
   threshold (:func:`mode_amplitudes`, :func:`shimmy_events`);
 * the peak **internal loads** and the largest von Mises stress of the strut section;
-* the **fatigue damage** of the whole history (rainflow, Miner) at the worst fibre angle.
+* the **fatigue damage** of the whole history (rainflow, Miner) at the worst fibre angle and
+  material plane (Smith–Watson–Topper critical plane on the normal stress
+  σ_n = σ cos²β + τ sin 2β).
 
 **Integration.**  The kernel ``rhs_scenario_k`` of the generated scenario module
 (:func:`shimmylab.model._codegen.scenario_module`) reads the extended parameter vector of
@@ -528,9 +530,12 @@ class ScenarioResult:
         Component → max |·| over the history (N, N m).
     von_mises_max_Pa, critical_time_s
         Largest static von Mises stress (Kt) of the section and when.
-    damage, damage_angle_rad
-        Miner damage of the whole history (rainflow, signed von Mises with Kf) at the worst
-        fibre angle, and that angle.
+    damage, damage_angle_rad, damage_plane_rad
+        Miner damage of the whole history at the worst fibre angle and material plane, that
+        angle θc and the plane's normal angle β to the strut axis, rad: rainflow of the
+        normal stress σ_n = σ cos²β + τ sin 2β on each plane (with Kf), the
+        Smith–Watson–Topper critical-plane approach
+        (:func:`~shimmylab.structures.sections.plane_normal_stress`).
     """
 
     model: Model
@@ -558,6 +563,7 @@ class ScenarioResult:
     critical_time_s: float
     damage: float
     damage_angle_rad: float
+    damage_plane_rad: float
     section: str
     material: str
 
@@ -596,7 +602,8 @@ class ScenarioResult:
                 "section": self.section, "material": self.material,
                 "von_mises_max_Pa": self.von_mises_max_Pa,
                 "critical_time_s": self.critical_time_s,
-                "damage": self.damage, "damage_angle_rad": self.damage_angle_rad}
+                "damage": self.damage, "damage_angle_rad": self.damage_angle_rad,
+                "damage_plane_rad": self.damage_plane_rad}
 
     def to_dataset(self) -> xr.Dataset:
         """xarray Dataset on ``t``: V, Fz, states, outputs, mode amplitudes, loads."""
@@ -752,6 +759,7 @@ def run_scenario(
     method: str = "swt",
     gamma: float | None = None,
     n_angles: int = 16,
+    n_planes: int = 36,
 ) -> ScenarioResult:
     """Simulate the gear along a scenario and measure shimmy, loads and fatigue.
 
@@ -783,15 +791,17 @@ def run_scenario(
     section, r_link_m
         Strut section (default :func:`~shimmylab.structures.default_section`) and torque-link
         lever arm, m.
-    method, gamma, n_angles
+    method, gamma, n_angles, n_planes
         Mean-stress correction of the fatigue damage (``"swt"``, ``"walker"`` with γ,
-        ``"goodman"``) and fibre angles of the section (≥ 1).
+        ``"goodman"``), fibre angles of the section (≥ 1) and material planes of the
+        critical-plane evaluation (≥ 1; default 36, every 5°).
     """
     from shimmylab.analyses.simulation import default_model, initial_state
     from shimmylab.numerics.integrate import integrate
     from shimmylab.structures import default_section, stresses
     from shimmylab.structures import fatigue as fat
     from shimmylab.structures.loads import InternalLoads
+    from shimmylab.structures.sections import plane_angles, plane_normal_stress
 
     start = time.perf_counter()
     model = model or default_model()
@@ -895,16 +905,24 @@ def run_scenario(
     static = stresses(section, loads.N_axial, loads.M_x, loads.M_t, n_angles, kind="static")
     fatigue = stresses(section, loads.N_axial, loads.M_x, loads.M_t, n_angles, kind="fatigue")
     sigma_f, b = section.material.require_fatigue()
-    damages = [fat.damage(fatigue.signed_von_mises[:, k], sigma_f, b, method, gamma,
-                          section.material.sigma_u_Pa) for k in range(fatigue.theta.size)]
-    kd = int(np.argmax(damages))
+    # rainflow of σ_n(t, θc, β), one history per fibre angle and plane; one plane at a time
+    # (the history may be long)
+    beta = plane_angles(n_planes)
+    damages = np.zeros((fatigue.theta.size, beta.size))
+    for j in range(beta.size):
+        s_n = plane_normal_stress(fatigue, beta[j])[:, :, 0]
+        for i in range(fatigue.theta.size):
+            damages[i, j] = fat.damage(s_n[:, i], sigma_f, b, method, gamma,
+                                       section.material.sigma_u_Pa)
+    kd, jd = np.unravel_index(int(np.argmax(damages)), damages.shape)
     return ScenarioResult(
         model=model, gear=gear, profile=profile, kicks=kicks, t=t_out, x=y, V=V_t, Fz=F_t,
         status=status, message=message, nfev=nfev, n_accept=n_acc, n_reject=n_rej,
         rtol=float(rtol), runtime_s=time.perf_counter() - start, amplitude=amp,
         thresholds=ths, events=events, kicks_applied=applied, loads=loads, peak_loads=peaks,
         von_mises_max_Pa=static.von_mises_max, critical_time_s=float(t_out[static.i_crit]),
-        damage=float(damages[kd]), damage_angle_rad=float(fatigue.theta[kd]),
+        damage=float(np.max(damages)), damage_angle_rad=float(fatigue.theta[kd]),
+        damage_plane_rad=float(beta[jd]),
         section=section.name, material=section.material.name)
 
 

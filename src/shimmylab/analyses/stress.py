@@ -9,8 +9,13 @@ the fatigue damage rate is f · Σ n/N of its cycles (no counting over time need
 that does not settle to one frequency (quasiperiodic shimmy, Fig. 5c) is treated as a
 transient: rainflow over the simulated stress history after the first quarter.
 
-Fatigue is evaluated at every fibre angle of the station, on the signed von Mises stress
-with the fatigue notch factor, and the worst angle is reported.
+Fatigue is evaluated by the Smith–Watson–Topper critical-plane approach (Socie & Marquis,
+*Multiaxial Fatigue*, SAE 2000, ch. 5): at every fibre angle θc of the station and on every
+material plane β of its surface (:func:`~shimmylab.structures.sections.plane_normal_stress`,
+σ_n = σ cos²β + τ sin 2β with the fatigue notch factor), the history of the plane's normal
+stress is counted and corrected for its mean like a uniaxial stress; the worst angle and
+plane are reported.  In torsional shimmy the alternating stress is the shear τ, which
+loads the planes near β = 45° in tension and compression.
 """
 
 from __future__ import annotations
@@ -47,6 +52,8 @@ class StressReport:
     damage_per_s: float | None
     seconds_to_failure: float | None
     fatigue_angle_rad: float | None
+    fatigue_plane_rad: float | None
+    """Normal angle β of the critical plane to the strut axis, rad (None without shimmy)."""
     route: str
     margins: dict[str, Any] | None = None
     warnings: list[str] = field(default_factory=list)
@@ -76,6 +83,7 @@ def shimmy_stress(
     scatter: float = 3.0,
     t_settle: float = 40.0,
     n_angles: int = 16,
+    n_planes: int = 36,
     x0: dict[str, float] | None = None,
 ) -> StressReport:
     """Stress analysis of the motion the gear settles to at (V m/s, Fz N).
@@ -97,8 +105,12 @@ def shimmy_stress(
         Simulated time, s, before the motion is classified.
     n_angles
         Fibre angles round the circumference (≥ 16).
+    n_planes
+        Material planes of the critical-plane fatigue evaluation, β = π j / n_planes
+        (default 36, every 5°, as
+        :data:`~shimmylab.structures.sections.DEFAULT_N_PLANES`).
     x0
-        Initial disturbance (default δ = 1e-3 rad).
+        Initial disturbance (default δ = 1e-3 rad, ψ = 1e-3 rad for a model without δ).
     """
     from shimmylab.analyses.one_param import _last_period
     from shimmylab.analyses.simulation import default_model, simulate, summarize
@@ -109,6 +121,7 @@ def shimmy_stress(
     )
     from shimmylab.structures import default_section, internal_loads, margins, stresses
     from shimmylab.structures import fatigue as fat
+    from shimmylab.structures.sections import plane_angles, plane_normal_stress
 
     model = model or default_model()
     gear = gear or preset("thota2009")
@@ -116,7 +129,8 @@ def shimmy_stress(
     if n_angles < 16:
         raise InputError("n_angles", n_angles, "at least 16 fibre angles")
     traj = simulate(V, Fz, gear=gear, model=model, t_end=t_settle,
-                    x0=x0 or {"delta": 1e-3}, dt_out=1e-3)
+                    x0=x0 or {"delta" if "delta" in model.state_names else "psi": 1e-3},
+                    dt_out=1e-3)
     summary = summarize(traj)
     motion = summary.motion
     warnings: list[str] = []
@@ -149,20 +163,26 @@ def shimmy_stress(
     rate: float | None = None
     life: float | None = None
     angle: float | None = None
+    plane: float | None = None
     if route != "none":
         sigma_f, b = section.material.require_fatigue()
-        rates = []
-        for k in range(fatigue.theta.size):
-            s = fatigue.signed_von_mises[:, k]
-            if route.startswith("f"):
-                rates.append(fat.damage_rate_periodic(s[:-1], freq, sigma_f, b, method,
-                                                      gamma, section.material.sigma_u_Pa))
-            else:
-                duration = float(loads.t[-1] - loads.t[0])
-                rates.append(fat.damage_rate(s, duration, sigma_f, b, method, gamma,
-                                             section.material.sigma_u_Pa))
-        k = int(np.argmax(rates))
-        rate, angle = float(rates[k]), float(fatigue.theta[k])
+        sigma_u = section.material.sigma_u_Pa
+        # σ_n(t, θc, β): one history per fibre angle and plane, one plane at a time (the
+        # quasiperiodic history is long)
+        beta = plane_angles(n_planes)
+        duration = float(loads.t[-1] - loads.t[0])
+        rates = np.zeros((fatigue.theta.size, beta.size))
+        for j in range(beta.size):
+            s_n = plane_normal_stress(fatigue, beta[j])[:, :, 0]
+            for k in range(fatigue.theta.size):
+                rates[k, j] = (
+                    fat.damage_rate_periodic(s_n[:-1, k], freq, sigma_f, b, method, gamma,
+                                             sigma_u)
+                    if route.startswith("f") else
+                    fat.damage_rate(s_n[:, k], duration, sigma_f, b, method, gamma, sigma_u))
+        ka, ja = np.unravel_index(int(np.argmax(rates)), rates.shape)
+        rate = float(rates[ka, ja])
+        angle, plane = float(fatigue.theta[ka]), float(beta[ja])
         life = fat.time_to_failure_s(rate, scatter)
     else:
         rate, life = 0.0, float("inf")
@@ -181,7 +201,8 @@ def shimmy_stress(
         tau_max_Pa=float(np.max(np.abs(static.tau))),
         critical_angle_rad=float(static.theta_crit),
         critical_time_s=float(loads.t[static.i_crit]), damage_per_s=rate,
-        seconds_to_failure=life, fatigue_angle_rad=angle, route=route, margins=mg,
+        seconds_to_failure=life, fatigue_angle_rad=angle, fatigue_plane_rad=plane,
+        route=route, margins=mg,
         warnings=warnings,
         history={"t_s": loads.t, "sigma_Pa": static.sigma[:, k_crit],
                  "tau_Pa": static.tau, "von_mises_Pa": static.von_mises[:, k_crit]})

@@ -8,15 +8,20 @@ settles to something else, the next one starts from the disturbance again (and i
 ``first_settle_s`` to settle instead of ``settle_s``).  At every point the last
 ``window_s`` seconds are analysed: the motion is named by its dominant frequency against
 the frequency bands of the two shimmy families, and its loads and the stresses at the
-station are evaluated vectorised over time and fibre angle.  Fatigue uses the periodic
-route with one cycle per period (damage rate f / N of the amplitude and mean at each fibre
-angle, SWT by default; the worst angle), which is exact for a single-frequency shimmy.
+station are evaluated vectorised over time and fibre angle.  Fatigue is the
+Smith–Watson–Topper critical-plane measure (Socie & Marquis, *Multiaxial Fatigue*, SAE 2000,
+ch. 5) on the normal stress σ_n = σ cos²β + τ sin 2β of every material plane β
+(:func:`~shimmylab.structures.sections.plane_normal_stress`), with the periodic route and
+one cycle per period: damage rate f / N of the amplitude and mean of σ_n at each fibre
+angle and plane, SWT; the worst angle and plane.  One cycle per period is exact for a
+single-frequency shimmy whose σ_n has one maximum and one minimum per period.
 Where both sweeps reach the same motion the point has one attractor; in the bistable
 region it has two, and both are kept.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -68,10 +73,10 @@ def stress_map(
     xarray.Dataset
         Dimensions ``family`` (the sweep), ``Fz``, ``V``; variables ``motion`` (0 straight
         rolling, 1 torsional, 2 lateral shimmy), ``frequency_Hz``, ``M_t_amplitude_Nm``,
-        ``M_x_amplitude_Nm``, ``von_mises_max_Pa``, ``stress_amplitude_Pa`` (fatigue
-        stress, Kf, at the worst angle), ``damage_per_s``, ``seconds_to_failure`` (safe
-        life), and with ``limit_loads`` ``MS_yield``; ``bistable`` (Fz, V) where the two
-        sweeps settle to different shimmy.
+        ``M_x_amplitude_Nm``, ``von_mises_max_Pa``, ``stress_amplitude_Pa`` (amplitude of
+        the critical plane's normal stress, Kf, at the worst angle and plane),
+        ``damage_per_s``, ``seconds_to_failure`` (safe life), and with ``limit_loads``
+        ``MS_yield``; ``bistable`` (Fz, V) where the two sweeps settle to different shimmy.
     """
     import xarray as xr
 
@@ -119,7 +124,8 @@ def stress_map(
     ds.attrs.update({"model": model.name, "gear": gear.name, "station": section.name,
                      "material": section.material.name,
                      "material_source": section.material.source, "scatter": scatter,
-                     "fatigue": "one cycle per period, SWT, Basquin; worst fibre angle"})
+                     "fatigue": "SWT critical plane (normal stress on 36 planes), one cycle "
+                                "per period, Basquin; worst fibre angle and plane"})
     return ds
 
 
@@ -133,6 +139,7 @@ def _row(model_name: str, gear: Gear, section: TubeSection, family: str, fz: flo
     from shimmylab.numerics.integrate import build_solver, integrate
     from shimmylab.structures import margins, stresses
     from shimmylab.structures.fatigue import cycles_to_failure, equivalent_amplitude
+    from shimmylab.structures.sections import plane_normal_stress
 
     model = get_model(model_name)
     sigma_f, b = section.material.require_fatigue()
@@ -181,9 +188,14 @@ def _row(model_name: str, gear: Gear, section: TubeSection, family: str, fz: flo
         n_ax = fz * np.cos(p[model.param_index("phi")])
         axial = np.full(m_t.shape, n_ax)
         vm_max = stresses(section, axial, m_x, m_t, 16, kind="static").von_mises_max
-        signed = stresses(section, axial, m_x, m_t, 16, kind="fatigue").signed_von_mises
-        s_a = (signed.max(axis=0) - signed.min(axis=0)) / 2
-        s_m = (signed.max(axis=0) + signed.min(axis=0)) / 2
+        # σ_n(t, θc, β) on the critical planes: amplitude and mean per (angle, plane).  σ
+        # depends on θc through cos θc only, so the fibres θc and 2π − θc are alike and the
+        # 9 angles 0 … π of the 16 cover them all
+        fat = stresses(section, axial, m_x, m_t, 16, kind="fatigue")
+        s_n = plane_normal_stress(replace(fat, theta=fat.theta[:9], sigma=fat.sigma[:, :9],
+                                          von_mises=fat.von_mises[:, :9]))
+        hi, lo = s_n.max(axis=0).ravel(), s_n.min(axis=0).ravel()
+        s_a, s_m = (hi - lo) / 2, (hi + lo) / 2
         if code:
             rate = freq / cycles_to_failure(equivalent_amplitude(s_a, s_m, "swt"), sigma_f, b)
             worst = int(np.argmax(rate))

@@ -143,7 +143,7 @@ def count_cycles(stress: ArrayLike) -> Cycles:
     reports a constant history as one half cycle of range 0) are dropped, so a constant
     history has no cycles (empty arrays).
     """
-    s = _stress_history(stress)
+    s = _reversals(_stress_history(stress))
     if s.size == 2:
         # rainflow 3.x reports no cycle for a two-point series but a half cycle for the same
         # series with its last point repeated; ASTM E1049 counts the one range as a half cycle.
@@ -155,6 +155,28 @@ def count_cycles(stress: ArrayLike) -> Cycles:
     amplitude = 0.5 * table[:, 0]
     mean = table[:, 1]
     return Cycles(amplitude, mean, table[:, 2], mean + amplitude)
+
+
+def _reversals(s: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The first point, the turning points and the last point of a history, vectorised.
+
+    The values ``rainflow.reversals`` yields (a plateau counts once, the first and last
+    points always), so that the package's Python loop only sees the reversals; a history
+    reduced this way is counted exactly as the full one.
+    """
+    if s.size <= 2:
+        return s
+    keep = np.empty(s.size, dtype=bool)
+    keep[0] = True
+    np.not_equal(s[1:], s[:-1], out=keep[1:])
+    v = s[keep]  # consecutive repeats removed
+    if v.size <= 2:
+        return np.array([s[0], s[-1]]) if v.size == 1 else v
+    d = np.diff(v)
+    turn = np.empty(v.size, dtype=bool)
+    turn[0] = turn[-1] = True
+    np.less(d[:-1] * d[1:], 0.0, out=turn[1:-1])
+    return v[turn]
 
 
 def _closed_period(stress_one_period: ArrayLike) -> NDArray[np.float64]:
@@ -225,14 +247,19 @@ def equivalent_amplitude(
 
 
 def cycles_to_failure(sigma_ar: ArrayLike, sigma_f: float, b: float) -> NDArray[np.float64]:
-    """Basquin life N = ½ (σ_ar/σ'_f)^(1/b) in cycles; σ_ar ≤ 0 gives N = ∞."""
+    """Basquin life N = ½ (σ_ar/σ'_f)^(1/b) in cycles; σ_ar ≤ 0 gives N = ∞.
+
+    An amplitude so small that N exceeds the floating-point range (e.g. the rounding-level
+    normal stress of a plane at 90° to a purely axial stress) also gives N = ∞.
+    """
     sf, bb = _material(sigma_f, b)
     s = np.atleast_1d(np.asarray(sigma_ar, dtype=float))
     if not np.all(np.isfinite(s)):
         raise InputError("sigma_ar", sigma_ar, "finite equivalent amplitudes in Pa")
     life = np.full(s.shape, np.inf)
     pos = s > 0.0
-    life[pos] = 0.5 * (s[pos] / sf) ** (1.0 / bb)
+    with np.errstate(over="ignore"):
+        life[pos] = 0.5 * (s[pos] / sf) ** (1.0 / bb)
     return life
 
 

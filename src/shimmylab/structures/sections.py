@@ -35,12 +35,18 @@ import numpy as np
 from shimmylab.errors import InputError
 from shimmylab.structures.materials import Material, material
 
-__all__ = ["DEFAULT_D_M", "DEFAULT_T_M", "StressResult", "TubeSection", "default_section",
-           "stresses"]
+__all__ = ["DEFAULT_D_M", "DEFAULT_N_PLANES", "DEFAULT_T_M", "StressResult", "TubeSection",
+           "default_section", "plane_angles", "plane_normal_stress", "stresses"]
 
 #: Outer diameter and wall of :func:`default_section`, m (derived, see the module text).
 DEFAULT_D_M = 0.1773
 DEFAULT_T_M = 0.015
+
+#: Material planes of the critical-plane fatigue evaluation: β every 5° in [0°, 180°).  A
+#: plane off the true critical one by Δβ sees the amplitude cos 2Δβ times smaller; with
+#: Basquin's b ≈ −0.1 a 5° grid (Δβ ≤ 2.5°) loses at most about 4 % of the damage, a 10°
+#: grid up to 15 % (and misses 45°, the plane of pure torsion).
+DEFAULT_N_PLANES = 36
 
 
 def _positive(name: str, value: object) -> float:
@@ -147,8 +153,6 @@ class StressResult:
         Torsional shear stress, shape (m,), factor applied.
     von_mises
         √(σ² + 3τ²), shape (m, n).
-    signed_von_mises
-        sign(σ) √(σ² + 3τ²) (positive where σ = 0), shape (m, n); for fatigue counting.
     factor, kind
         The stress concentration factor applied and which one (``"static"``: Kt,
         ``"fatigue"``: Kf_effective).
@@ -160,7 +164,6 @@ class StressResult:
     sigma: np.ndarray
     tau: np.ndarray
     von_mises: np.ndarray
-    signed_von_mises: np.ndarray
     factor: float
     kind: str
     i_crit: int
@@ -217,7 +220,57 @@ def stresses(section: TubeSection, N_axial: object, M_x: object, M_t: object,
                       + Mx[:, None] * r * np.cos(theta)[None, :] / section.I)
     tau = factor * Mt * r / section.J
     vm = np.sqrt(sigma ** 2 + 3 * tau[:, None] ** 2)
-    signed = np.where(sigma >= 0, 1.0, -1.0) * vm
     i, k = np.unravel_index(int(np.argmax(vm)), vm.shape)
-    return StressResult(theta, sigma, tau, vm, signed, float(factor), kind, int(i),
+    return StressResult(theta, sigma, tau, vm, float(factor), kind, int(i),
                         float(theta[k]), float(vm[i, k]))
+
+
+def _n_planes(n_planes: object) -> int:
+    if isinstance(n_planes, bool) or not isinstance(n_planes, int | np.integer) or n_planes < 1:
+        raise InputError("n_planes", n_planes, "must be an integer >= 1")
+    return int(n_planes)
+
+
+def plane_angles(n_planes: int = DEFAULT_N_PLANES) -> np.ndarray:
+    """Normal angles β_j = π j / n_planes, j = 0 … n_planes − 1, of the material planes, rad.
+
+    β is the angle between a plane's normal and the strut axis, in the tangent plane of the
+    outer surface; β and β + π are the same plane, so [0, π) covers them all.  β = 0 is the
+    cross-section (normal stress σ), β = π/4 the plane of largest normal stress in pure
+    torsion.  The default, 36 planes every 5°, contains 0°, 45°, 90° and 135°.
+    """
+    return np.pi * np.arange(_n_planes(n_planes)) / n_planes
+
+
+def plane_normal_stress(result: StressResult, beta: object = None) -> np.ndarray:
+    """Normal stress on material planes of the outer fibre, Pa, shape (m, n, p).
+
+    ``beta`` holds the p normal angles of the planes to the strut axis, rad (a scalar or a
+    1-D array; default :func:`plane_angles` (), 36 planes every 5°).  Pass a slice of the
+    angles to bound the memory of a long history (m × n × p values).
+
+    The free surface of the tube is in plane stress with σ_x = σ (axial), σ_θ = 0 and
+    τ_xθ = τ.  On the plane whose normal makes the angle β with the axis, the stress
+    transformation gives
+
+        σ_n(t, θc, β) = σ cos²β + τ sin 2β  (= σ/2 + (σ/2) cos 2β + τ sin 2β),
+
+    Mohr's circle (Dowling, *Mechanical Behavior of Materials*, 4th ed., Ch. 6).  The
+    stress concentration factor of ``result`` is already in σ and τ.  For fatigue this is
+    the critical-plane approach of Smith, Watson & Topper (J. Materials 5 (1970) 767–778)
+    as set out by Socie & Marquis (*Multiaxial Fatigue*, SAE 2000, ch. 5): each plane's
+    σ_n history is counted and corrected for its mean like a uniaxial stress, and the plane
+    with the most damage is critical.  For pure axial stress β = 0 gives σ itself; for
+    alternating torsion τ_a sin ωt on a constant σ_0, the plane β carries the amplitude
+    τ_a |sin 2β| on the mean σ_0 cos²β: β = π/4 has τ_a on σ_0/2, and is the critical
+    plane when σ_0 = 0 (with a compressive σ_0 the SWT critical plane turns beyond π/4,
+    towards the axis's normal, where the compressive mean is smaller).
+    """
+    if not isinstance(result, StressResult):
+        raise InputError("result", type(result).__name__, "must be a StressResult")
+    angles = plane_angles() if beta is None else np.atleast_1d(np.asarray(beta, dtype=float))
+    if angles.ndim != 1 or angles.size == 0 or not np.all(np.isfinite(angles)):
+        raise InputError("beta", beta, "must be a finite angle or a 1-D array of angles, rad")
+    out = np.multiply.outer(result.sigma, np.cos(angles) ** 2)
+    out += np.multiply.outer(result.tau, np.sin(2 * angles))[:, None, :]
+    return out
