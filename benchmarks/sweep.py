@@ -7,14 +7,14 @@ Timed, each in the same run:
 
 * the per-point cost: the summary analysis evaluated in this process (no dask);
 * the sweep through ``run_sweep`` on a LocalCluster of 1 worker (the baseline) and of one
-  worker per core, from cluster start to the written netCDF file; each sweep is
-  also timed without the cluster start-up, from the first submitted chunk to the last
-  stored one (the part that scales);
+  worker per core, end to end (cluster start, worker warm-up, chunks, assembling and
+  writing the netCDF file), and in steady state: points per second from the first stored
+  chunk to the last;
 * the scheduler's cost per task: 2 000 empty tasks through the same kind of cluster.
 
-Projection: with t_p the per-point cost, c points per chunk and o the per-task overhead of
-the client (submit, result transfer, checkpoint write), n workers process
-n / (t_p + o / c) points per second until the client's own rate c / o is reached.
+Projection: with t_p the per-point cost in a worker (steady state, 1 worker), c points per
+chunk and o the per-task overhead of the scheduler, n workers process n / t_p points per
+second until the scheduler's own rate c / o is reached, plus the fixed cost per run.
 """
 
 from __future__ import annotations
@@ -42,23 +42,24 @@ Fz = "50kN:450kN:{nf}"
 
 
 def _sweep(spec, workers: int, folder: Path) -> tuple[float, float]:
-    """(total seconds, seconds from the first to the last chunk)."""
+    """(total seconds, steady-state points per second from the first to the last chunk)."""
     marks: list[float] = []
 
     def progress(done: int, total: int) -> None:
-        marks.append(time.perf_counter())
+        marks.append((time.perf_counter(), done))
 
     t0 = time.perf_counter()
     run_sweep(spec, folder / f"w{workers}.nc", workers=workers, progress=progress)
     total = time.perf_counter() - t0
-    return total, marks[-1] - marks[0]
+    (t1, n1), (t2, n2) = marks[1], marks[-1]  # marks[0]: before the cluster starts
+    return total, (n2 - n1) / (t2 - t1)
 
 
 def _task_overhead(n_tasks: int = 2000) -> float:
     from dask.distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
         client.gather(client.map(abs, range(50)))
         t0 = time.perf_counter()
@@ -85,25 +86,27 @@ def main() -> None:
     t_point = (time.perf_counter() - t0) / n_probe
     print(f"per point (in process, mean of {n_probe}): {1e3 * t_point:.1f} ms")
     with tempfile.TemporaryDirectory() as tmp:
-        one, one_run = _sweep(spec, 1, Path(tmp))
-        many, many_run = _sweep(spec, cores, Path(tmp))
+        one, one_rate = _sweep(spec, 1, Path(tmp))
+        many, many_rate = _sweep(spec, cores, Path(tmp))
     n = spec.n_points
     print(f"{n} points, chunks of {args.chunk}:")
-    print(f"  1 worker:      {one:6.1f} s total ({n / one:6.1f} points/s), "
-          f"{one_run:6.1f} s chunks ({n / one_run:6.1f} points/s)")
-    print(f"  {cores} workers:     {many:6.1f} s total ({n / many:6.1f} points/s), "
-          f"{many_run:6.1f} s chunks ({n / many_run:6.1f} points/s)")
-    print(f"  speed-up on {cores} cores: {one / many:.2f}x total, {one_run / many_run:.2f}x "
-          f"chunks (target >= 1.7x); parallel efficiency {one / many / cores:.0%} total")
+    print(f"  1 worker:  {one:6.1f} s end to end ({n / one:6.1f} points/s), steady state "
+          f"{one_rate:6.1f} points/s ({1e3 / one_rate:.1f} ms per point)")
+    print(f"  {cores} workers: {many:6.1f} s end to end ({n / many:6.1f} points/s), steady state "
+          f"{many_rate:6.1f} points/s")
+    print(f"  speed-up on {cores} cores: {many_rate / one_rate:.2f}x steady state, "
+          f"{one / many:.2f}x end to end (target >= 1.7x); parallel efficiency "
+          f"{many_rate / one_rate / cores:.0%} steady, {one / many / cores:.0%} end to end")
+    fixed = one - n / one_rate
+    print(f"  fixed cost per run (cluster start, warm-up, assembling, writing): about "
+          f"{fixed:.1f} s")
     o = _task_overhead()
-    start_up = one - one_run
-    print(f"scheduler overhead per task (2000 empty tasks): {1e3 * o:.2f} ms; "
-          f"cluster start-up and write about {start_up:.1f} s")
-    per_point = t_point + o / args.chunk
-    for workers in (1, 2, 4, 8, 16, 32, 64):
+    print(f"scheduler overhead per task (2000 empty tasks): {1e3 * o:.2f} ms")
+    per_point = 1.0 / one_rate
+    for workers in (1, 2, 4, 8, 16, 32, 64, 128):
         rate = min(workers / per_point, args.chunk / o)
-        print(f"  projected {workers:3d} workers: {rate:7.0f} points/s "
-              f"({n * 1000 / rate / 1000:.1f} s for {n} points + start-up)")
+        print(f"  projected {workers:3d} workers: {rate:7.0f} points/s, "
+              f"{fixed + n / rate:5.1f} s for {n} points")
 
 
 if __name__ == "__main__":

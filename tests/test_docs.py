@@ -24,3 +24,21 @@ def test_readme_quick_start_has_two_commands_and_ci_runs_the_second():
     assert len(lines) == 2
     assert "shimmylab demo" in lines[0]
     assert lines[1] in (ROOT / ".ci" / "run").read_text()
+
+
+def test_guide_has_a_section_for_every_command():
+    from shimmylab.cli import app
+
+    guide = (ROOT / "docs" / "guide.md").read_text()
+    names = [c.name or c.callback.__name__.replace("_", "-") for c in app.registered_commands]
+    assert len(names) >= 15
+    for name in names:
+        assert f"### `shimmylab {name}`" in guide, name
+
+
+def test_example_sweeps_are_valid():
+    from shimmylab.sweep import load_spec
+
+    for path in sorted((ROOT / "examples").glob("*.toml")):
+        spec = load_spec(path)
+        assert spec.n_points > 0, path.name

@@ -149,7 +149,7 @@ def local_address():
     from dask.distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster:
         yield cluster.scheduler_address
 
 
@@ -378,4 +378,8 @@ def test_continuation_and_stress_points(gear, thota):
     result, status = evaluate_point("stress", "thota2009", gear, spec.point(0), spec.options)
     assert status == "ok" and result["motion"] == "torsional shimmy"
     assert result["M_t_amplitude"] == pytest.approx(51.38e3, rel=2e-3)
-    assert result["damage_rate"] == pytest.approx(3.74e-10, rel=0.01)
+    # SWT critical-plane rate of shimmy_stress at this point (θc = 180°, plane β = 135°:
+    # σ_n amplitude 99.4 MPa on mean −9.7 MPa, f / N = 2.13e-12 per s); worked by hand and
+    # checked against rainflow over 60 s of simulated shimmy in
+    # tests/structures/test_shimmy_stress.py (was 3.74e-10 with the signed von Mises stress)
+    assert result["damage_rate"] == pytest.approx(2.127e-12, rel=0.01)

@@ -102,6 +102,18 @@ def run_chunk(spec: SweepSpec, indices: np.ndarray) -> dict[str, np.ndarray]:
     return arrays
 
 
+def warm_up(spec: SweepSpec) -> None:
+    """Compute the sweep's first point once, in the calling worker's main thread.
+
+    Run on every worker (``client.run``) before the chunks are submitted.  Measured on a
+    two-core machine: when the first evaluation of a worker happened in its task thread
+    instead, every later chunk of a summary sweep ran about 1.5 times slower (15.8 s
+    against 10.4 s for 1 000 points on two workers); a worker that joins later runs
+    unwarmed, only slower.
+    """
+    run_chunk(spec, np.arange(1))
+
+
 def _check_out(out: Path) -> None:
     if out.suffix.lower() not in SUFFIXES:
         raise InputError("--out", str(out), "a file name ending in .nc (netCDF) or .zarr")
@@ -126,7 +138,7 @@ def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any, str |
                              f"e.g. tcp://HOST:8786 ({type(err).__name__})") from None
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address=":0", silence_logs=logging.ERROR)
     return Client(cluster, set_as_default=False), cluster, None
 
 
@@ -215,6 +227,7 @@ def _compute(client: Any, spec: SweepSpec, chunks: list[np.ndarray], todo: list[
     from distributed.scheduler import KilledWorker
 
     token = uuid.uuid4().hex[:8]
+    client.run(warm_up, spec)
     spec_future = client.scatter(spec, broadcast=True, hash=False)
     queue = list(todo)
     number: dict[str, int] = {}

@@ -49,6 +49,8 @@ class Checkpoint:
     def open(self, resume: bool) -> set[int]:
         """Create the folder, or check it belongs to ``spec``; the finished chunk numbers."""
         manifest = self.folder / "sweep.json"
+        if self.folder.exists() and not self.finished():
+            shutil.rmtree(self.folder)  # an earlier run that stored nothing: start afresh
         if self.folder.exists():
             done = self.finished()
             if not resume:
