@@ -79,9 +79,9 @@ def _diagram(m: Any, gear: Any, regions: bool) -> tuple[list[Any], list[Any], An
     if not regions:
         curves = two_param.hopf_curves(m, gear, ("V", "Fz"))
         return curves, two_param.codim2_points(curves), None
-    from shimmylab.analyses.bifurcation_set import bifurcation_set, stored_region_map
-
     import os
+
+    from shimmylab.analyses.bifurcation_set import bifurcation_set, stored_region_map
 
     workers = os.cpu_count() or 1
     result = bifurcation_set(m, gear, ("V", "Fz"), workers=workers)
