@@ -329,9 +329,10 @@ def test_cluster_run_equals_local_run_with_a_worker_killed(slow_reference, clust
     spec, reference = slow_reference
     address, workers = cluster
     out = tmp_path / "cluster.nc"
-    proc = subprocess.Popen(_cli("sweep", str(spec), "--out", str(out), "--scheduler", address,
-                                 "--json"), env=_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    # the scheduler named by the environment (the basin test passes --scheduler)
+    proc = subprocess.Popen(_cli("sweep", str(spec), "--out", str(out), "--json"),
+                            env={**_env(), "DASK_SCHEDULER_ADDRESS": address},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _wait_for_chunks(parts_folder(out), 3, proc)
     workers[0].send_signal(signal.SIGKILL)  # a lost worker: its chunk runs again elsewhere
     stdout, stderr = proc.communicate(timeout=300)
