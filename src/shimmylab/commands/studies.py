@@ -4,4 +4,4 @@ Each command's body lives in a module of its own under :mod:`shimmylab.commands`
 module only imports them so that they register on the CLI.
 """
 
-from shimmylab.commands import damper, scenario, sensitivity, sweep  # noqa: F401
+from shimmylab.commands import damper, paper, report, scenario, sensitivity, sweep  # noqa: F401

@@ -1,0 +1,1 @@
+"""The ``shimmylab report`` command."""
