@@ -195,7 +195,9 @@ def test_demo_writes_every_file(capsys, tmp_path):
 
 
 def test_diagram_json(capsys, tmp_path):
-    code, text, _ = run(capsys, "diagram", "--json", "--no-reuse", "--regions", "--out",
+    # takes the curves and regions stored by tests/analyses/test_bifurcation_set.py (which
+    # computes them afresh) when run after it; computes them when run alone
+    code, text, _ = run(capsys, "diagram", "--json", "--regions", "--out",
                         str(tmp_path / "fig3.nc"), "--plot", str(tmp_path / "fig3.png"))
     assert code == 0
     data = json.loads(text)

@@ -11,8 +11,12 @@ from shimmylab.analyses.two_param import END_RADIUS, cycle_curve, fold_curve_fro
 
 
 @pytest.fixture(scope="module")
-def fig3(thota, gear, tmp_path_factory):
-    store = tmp_path_factory.mktemp("curves") / "fig3.nc"
+def fig3(thota, gear):
+    """The Fig. 3 set computed afresh into the default store, where the commands tested
+    later (diagram, paper, report) find it."""
+    from shimmylab.analyses.bifurcation_set import store_path
+
+    store = store_path(thota, gear, ("V", "Fz"))
     return bifurcation_set(thota, gear, workers=2, reuse=False, store=store), store
 
 
@@ -104,14 +108,12 @@ def test_rerun_with_a_wider_window_reuses_the_closed_curves(fig3, thota, gear):
     assert again.window["V"] == (0.5, 220.0)
 
 
-def test_fig6a_zero_rake_has_the_same_bifurcations_on_a_larger_scale(thota, gear, fig3,
-                                                                     tmp_path):
+def test_fig6a_zero_rake_has_the_same_bifurcations_on_a_larger_scale(thota, gear, fig3):
     """φ = 0 (Fig. 6a, V to 300 m/s, Fz to 1000 kN): the same set of curves — a closed Ht
     isola, an open Hl, two SL curves from two DH points, Tt and Tl between two HH points —
     with the isola reaching higher loads and speeds than at φ = 9°."""
     wide = bifurcation_set(thota, gear, bounds={"V": (0.5, 300.0), "Fz": (10e3, 1000e3)},
-                           fixed={"phi": 0.0}, workers=2, reuse=False,
-                           store=tmp_path / "fig6a.nc", criticality=False)
+                           fixed={"phi": 0.0}, workers=2, reuse=False, criticality=False)
     assert sorted(p.kind for p in wide.points) == ["DH", "DH", "HH", "HH"]
     assert sorted((c.kind, c.attrs["mode"]) for c in wide.curves) == sorted(
         (c.kind, c.attrs["mode"]) for c in fig3[0].curves)
@@ -128,10 +130,12 @@ def test_region_map_of_fig3_agrees_with_simulation(fig3, thota, gear):
     one-parameter diagrams (one more per face no row crosses) agree with direct simulation
     (four initial conditions per point, settled) at ≥ 95 % of 100 random points of the
     Fig. 3 window; each disagreement is listed with its distance to the nearest curve."""
-    from shimmylab.analyses.regions import REGION_LABELS, check_by_simulation, region_map
+    from shimmylab.analyses.bifurcation_set import stored_region_map
+    from shimmylab.analyses.regions import REGION_LABELS, check_by_simulation
 
     result = fig3[0]
-    ds = region_map(thota, gear, result.curves, [150e3, 320e3, 450e3], workers=2)
+    # rows at 150.8, 320.5 and 448.6 kN; stored for the commands tested later
+    ds = stored_region_map(thota, gear, result.curves, result.window, workers=2, reuse=False)
     codes = set(int(c) for c in np.unique(ds["region"].values))
     labels = {REGION_LABELS[c] for c in codes}
     # the four kinds of region of the paper, and nothing unresolved over a visible area
