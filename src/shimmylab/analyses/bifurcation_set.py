@@ -76,11 +76,18 @@ def store_path(model: Model, gear: Gear, params: tuple[str, str],
 
 
 def _inside(curve: Branch, window: Window) -> bool:
-    """The curve ended inside ``window`` (not at a boundary of the window it was computed in)
-    and lies wholly in it."""
+    """The stored curve holds for ``window``: it was computed in this very window, or it
+    ended inside (not at a boundary of the window it was computed in) and lies wholly in
+    ``window``."""
+    p1, p2 = (str(x) for x in curve.attrs["params"])  # type: ignore[attr-defined]
+    computed_in = curve.attrs.get("window")
+    if isinstance(computed_in, str):
+        old = json.loads(computed_in)
+        if all(q in old and q in window and tuple(old[q]) == tuple(map(float, window[q]))
+               for q in (p1, p2)):
+            return True
     if "boundary" in curve.message or "left its window" in curve.message:
         return False
-    p1, p2 = (str(x) for x in curve.attrs["params"])  # type: ignore[attr-defined]
     return all(window[q][0] <= float(np.min(curve[q])) and float(np.max(curve[q]))
                <= window[q][1] for q in (p1, p2))
 
@@ -203,6 +210,9 @@ def bifurcation_set(
         torus[k] = curve
     say(f"{len(sl)} fold-of-cycles and {len(torus)} torus curves")
     result = BifurcationSet(params, window, hopf, sl, torus, points, reused)
+    computed_in = json.dumps({q: [float(v) for v in window[q]] for q in params})
+    for curve in result.curves:
+        curve.attrs.setdefault("window", computed_in)  # type: ignore[union-attr]
     path.parent.mkdir(parents=True, exist_ok=True)
     save_branches(path, result.curves)
     return result
