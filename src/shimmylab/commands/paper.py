@@ -1,1 +1,85 @@
-"""The ``shimmylab paper`` command."""
+"""The ``shimmylab paper`` command: recompute the figures of Thota, Krauskopf & Lowenberg
+(2009) and validate every number the paper states (:mod:`shimmylab.paper`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from shimmylab.cli import (
+    GearOpt,
+    JsonOpt,
+    ModelOpt,
+    _console,
+    _gear,
+    _model,
+    _print_json,
+    app,
+)
+from shimmylab.errors import InputError
+
+
+@app.command()
+def paper(
+    out: Annotated[Path, typer.Option("--out", help="Output folder (replaced when the run "
+                                      "is complete).")] = Path("shimmylab-paper"),
+    reuse: Annotated[bool, typer.Option("--reuse/--no-reuse", help="Take curves and region "
+                                        "maps stored by earlier runs (default: recompute "
+                                        "every curve).")] = False,
+    workers: Annotated[int | None, typer.Option("--workers", help="Processes; default the "
+                                                "number of CPU cores.")] = None,
+    gear: GearOpt = None,
+    model: ModelOpt = "thota2009",
+    as_json: JsonOpt = False,
+) -> None:
+    """Recompute Figs. 2(a), 2(b), 3, 4, 5(a)-(c), 6(a) and 6(b) of the paper (PNG, SVG and
+    netCDF each) and write validation.md / validation.json: every number the paper states
+    against ours.  Exit code 0 when every check passes or is a documented deviation, 1
+    otherwise."""
+    from shimmylab.paper import run_paper
+
+    if workers is not None and workers < 1:
+        raise InputError("--workers", workers, "an integer >= 1")
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", str(out), "a folder (the path exists and is a file)")
+    console = _console()
+    summary = run_paper(out, model=_model(model), gear=_gear(gear), workers=workers,
+                        reuse=reuse, console=None if as_json else console)
+    if as_json:
+        _print_json({k: v for k, v in summary.items() if k != "results"})
+    else:
+        _print_table(summary, console)
+    if summary["status"] == "fail":
+        raise typer.Exit(1)
+
+
+def _print_table(summary: dict[str, Any], console: Any) -> None:
+    from rich.table import Table
+
+    from shimmylab.paper.validation import DEVIATION, FAIL, PASS
+
+    table = Table(title="shimmylab paper: validation against Thota, Krauskopf & Lowenberg "
+                  "(2009); details in validation.md")
+    table.add_column("figure", no_wrap=True, min_width=9)
+    table.add_column("status", no_wrap=True, min_width=9)
+    table.add_column("claim", overflow="ellipsis", no_wrap=True, max_width=40)
+    table.add_column("paper", overflow="ellipsis", no_wrap=True, max_width=14)
+    table.add_column("ours", overflow="ellipsis", no_wrap=True, max_width=44)
+    style = {PASS: "green", DEVIATION: "yellow", FAIL: "bold red"}
+    for r in summary["rows"]:
+        s = r["status"]
+        ours = (f"{r['ours_value']:.5g} {r['unit']} ({r['difference']:+.3g})"
+                if r["difference"] is not None else r["ours"])
+        table.add_row(r["figure"],
+                      f"[{style.get(s, 'dim')}]{'deviation' if s == DEVIATION else s}[/]",
+                      r["claim"], r["paper"], ours)
+    print_ = console.print
+    print_(table)
+    times = ", ".join(f"{k} {v:.1f} s" for k, v in summary["stage_seconds"].items())
+    print_(f"stages: {times}")
+    for name, error in summary["errors"].items():
+        print_(f"[bold red]stage {name} failed:[/] {error}")
+    print_(f"[bold]{summary['status']}[/] — total {summary['total_seconds']:.1f} s; "
+           f"written to {summary['out']}/")

@@ -1,0 +1,267 @@
+"""Reproduce the figures of Thota, Krauskopf & Lowenberg (2009) and validate them.
+
+:func:`run_paper` runs every stage of :mod:`shimmylab.paper.figures` (Figs. 2(a), 2(b), 3,
+4, 5(a)-(c), 6(a), 6(b)), in ``workers`` processes, into a temporary folder beside the
+output folder; writes ``validation.md`` and ``validation.json`` (the rows of
+:func:`shimmylab.paper.validation.validation_rows`); and only then moves the folder into
+place, replacing an earlier one.  An interrupted run leaves no partial folder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from shimmylab.paper.figures import STAGES, Context
+from shimmylab.paper.validation import overall, validation_rows
+
+if TYPE_CHECKING:
+    from shimmylab.model.base import Model
+    from shimmylab.model.params import Gear
+
+__all__ = ["run_paper", "STAGES"]
+
+_QUEUE: Any = None
+
+
+def _init_worker(queue: Any) -> None:
+    global _QUEUE
+    _QUEUE = queue
+    if hasattr(os, "setpgid"):  # its own process group, with the pools it starts: on
+        os.setpgid(0, 0)  # Ctrl-C the main process stops the group as a whole
+
+
+def _send(message: tuple[Any, ...]) -> None:
+    if _QUEUE is not None:
+        _QUEUE.put(message)
+
+
+def run_stage(name: str, model_name: str, gear: Gear, out: Path, workers: int,
+              reuse: bool) -> tuple[str, dict[str, Any], float, str]:
+    """Run stage ``name`` into folder ``out``; returns (name, measured values, seconds,
+    error text or "").  Progress goes to the queue of the worker (if any)."""
+    from shimmylab.model import get_model
+
+    _send(("start", name))
+    t0 = time.perf_counter()
+    ctx = Context(get_model(model_name), gear, Path(out), workers, reuse)
+    func = STAGES[name][1]
+    try:
+        if name in ("fig3", "fig6a"):
+            result = func(ctx, report=lambda line: _send(("info", name, line)))
+        else:
+            result = func(ctx)
+        error = ""
+    except Exception as err:  # the stage fails, the others go on; its rows fail
+        result, error = {}, f"{type(err).__name__}: {err}"
+    seconds = time.perf_counter() - t0
+    _send(("done", name, seconds, error))
+    return name, result, seconds, error
+
+
+def _json_default(obj: object) -> object:
+    import numpy as np
+
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, tuple):
+        return list(obj)
+    return str(obj)
+
+
+def run_paper(out: str | os.PathLike[str], *, model: Model | None = None,
+              gear: Gear | None = None, workers: int | None = None, reuse: bool = False,
+              console: Any = None, stages: list[str] | None = None) -> dict[str, Any]:
+    """Compute the paper's figures into folder ``out`` and validate them.
+
+    Parameters
+    ----------
+    out
+        Output folder; built beside it under a temporary name and renamed when complete
+        (an existing folder is replaced only then).
+    model, gear
+        Default the paper's model and Table 1.
+    workers
+        Processes (default ``os.cpu_count()``): the stages run side by side, and the
+        bifurcation sets and region map use as many for their independent curves.
+    reuse
+        Take curves and region maps stored by earlier runs (default: recompute all).
+    console
+        A ``rich`` console for the progress display (None: no display).
+    stages
+        Names of the stages to run (default all of :data:`STAGES`); rows of the others fail.
+
+    Returns
+    -------
+    dict
+        ``status``, ``rows``, ``stage_seconds``, ``total_seconds``, ``errors`` and the
+        folder written (``out``), as written to ``validation.json`` (plus ``results``, the
+        measured values of each stage).
+    """
+    from shimmylab.model.params import preset
+    from shimmylab.model.thota2009 import Thota2009
+    from shimmylab.paper.validation import markdown
+
+    t_start = time.perf_counter()
+    model = model or Thota2009()
+    gear = gear or preset("thota2009")
+    n = max(1, int(workers or os.cpu_count() or 1))
+    names = list(stages or STAGES)
+    target = Path(out).absolute()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
+    try:
+        done = _run_all(names, model, gear, work, n, reuse, console)
+        results = {k: v[0] for k, v in done.items()}
+        seconds = {k: v[1] for k, v in done.items()}
+        errors = {k: v[2] for k, v in done.items() if v[2]}
+        rows = validation_rows(results)
+        status = overall(rows)
+        total = time.perf_counter() - t_start
+        summary: dict[str, Any] = {
+            "status": status, "paper": "Thota, Krauskopf & Lowenberg, Nonlinear Dyn. 57 "
+            "(2009) 455-467", "model": model.name, "gear": gear.name, "workers": n,
+            "reuse": reuse, "stage_seconds": seconds, "total_seconds": total,
+            "errors": errors, "rows": rows}
+        text = json.dumps({**summary, "results": results}, indent=2,
+                          default=_json_default, ensure_ascii=False)
+        (work / "validation.json").write_text(text, encoding="utf-8")
+        header = (f"Model `{model.name}`, gear `{gear.name}`; computed "
+                  f"{'with stored curves where available' if reuse else 'from scratch'} "
+                  f"on {n} worker processes in {total:.0f} s.  Regenerate with "
+                  f"`shimmylab paper --out DIR`.")
+        (work / "validation.md").write_text(markdown(rows, status, header), encoding="utf-8")
+        _permissions(work)
+        _replace(work, target)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    summary["out"] = str(target)
+    summary["results"] = results
+    return summary
+
+
+def _permissions(folder: Path) -> None:
+    """The modes an ordinary ``mkdir`` and ``open`` would have given (the temporary
+    folder and files are created private)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    folder.chmod(0o777 & ~mask)
+    for f in folder.iterdir():
+        f.chmod(0o666 & ~mask)
+
+
+def _replace(work: Path, target: Path) -> None:
+    """Move the finished folder ``work`` onto ``target`` (an old ``target`` goes only
+    after the new one is in place)."""
+    old = None
+    if target.exists():
+        old = target.parent / f".{target.name}.old-{os.getpid()}"
+        os.replace(target, old)
+    try:
+        os.replace(work, target)
+    except BaseException:
+        if old is not None:
+            os.replace(old, target)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _run_all(names: list[str], model: Model, gear: Gear, work: Path, workers: int,
+             reuse: bool, console: Any) -> dict[str, tuple[dict[str, Any], float, str]]:
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        SpinnerColumn,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
+    done: dict[str, tuple[dict[str, Any], float, str]] = {}
+    columns = (SpinnerColumn(finished_text="✓"), TextColumn("{task.description:<46}"),
+               BarColumn(bar_width=12), TimeElapsedColumn(), TextColumn("{task.fields[note]}"))
+    with Progress(*columns, console=console, disable=console is None,
+                  transient=False) as progress:
+        tasks = {k: progress.add_task(STAGES[k][0], total=1, start=False, note="waiting")
+                 for k in names}
+
+        def handle(message: tuple[Any, ...]) -> None:
+            kind, name = message[0], message[1]
+            task = tasks[name]
+            if kind == "start":
+                progress.start_task(task)
+                progress.update(task, note="running")
+            elif kind == "info":
+                progress.update(task, note=str(message[2]))
+            else:
+                error = message[3]
+                progress.update(task, completed=1,
+                                note=f"[red]failed: {error}[/]" if error else "done")
+
+        if workers <= 1:
+            global _QUEUE
+
+            class _Direct:
+                def put(self, message: tuple[Any, ...]) -> None:
+                    handle(message)
+
+            _QUEUE = _Direct()
+            try:
+                for k in names:
+                    name, result, seconds, error = run_stage(k, model.name, gear, work, 1,
+                                                             reuse)
+                    done[name] = (result, seconds, error)
+            finally:
+                _QUEUE = None
+            return done
+        _run_pool(names, model, gear, work, workers, reuse, handle, done)
+    return done
+
+
+def _run_pool(names: list[str], model: Model, gear: Gear, work: Path, workers: int,
+              reuse: bool, handle: Any,
+              done: dict[str, tuple[dict[str, Any], float, str]]) -> None:
+    import multiprocessing
+    import queue as queue_module
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = multiprocessing.get_context("spawn")
+    messages = ctx.Queue()
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(names)), mp_context=ctx,
+                               initializer=_init_worker, initargs=(messages,))
+    try:
+        pending = {pool.submit(run_stage, k, model.name, gear, work, workers, reuse)
+                   for k in names}
+        while pending:
+            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            while True:
+                try:
+                    handle(messages.get_nowait())
+                except queue_module.Empty:
+                    break
+            for fut in finished:
+                name, result, seconds, error = fut.result()
+                done[name] = (result, seconds, error)
+        pool.shutdown(wait=True)
+    except BaseException:
+        # Ctrl-C or a broken pool: stop each stage process and the processes it started
+        # (its process group) now, not after their stage
+        import signal
+
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            try:
+                os.killpg(proc.pid, signal.SIGTERM)  # its group (POSIX)
+            except (AttributeError, OSError):  # no group yet, or not POSIX
+                proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    finally:
+        messages.close()
