@@ -22,7 +22,7 @@ def test_readme_quick_start_has_two_commands_and_ci_runs_the_second():
     assert block is not None
     lines = [ln for ln in block.group(1).splitlines() if ln.strip()]
     assert len(lines) == 2
-    assert "shimmylab demo" in lines[0]
+    assert "shimmylab paper" in lines[0]
     assert lines[1] in (ROOT / ".ci" / "run").read_text()
 
 
@@ -42,3 +42,11 @@ def test_example_sweeps_are_valid():
     for path in sorted((ROOT / "examples").glob("*.toml")):
         spec = load_spec(path)
         assert spec.n_points > 0, path.name
+
+
+def test_site_index_repeats_the_readme_quick_start_and_commands():
+    readme = (ROOT / "README.md").read_text()
+    index = (ROOT / "docs" / "index.md").read_text()
+    for title in ("Quick start", "Commands"):
+        block = re.search(rf"## {title}\n.*?(?=\n## )", readme, re.S)
+        assert block is not None and block.group(0) in index, title
