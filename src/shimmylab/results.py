@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -36,6 +38,48 @@ def atomic_write(path: str | os.PathLike[str], write: object) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return target
+
+
+@contextmanager
+def atomic_folder(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A temporary sibling folder of ``path`` to write into; when the block ends without an
+    error it is moved onto ``path`` (an existing folder is replaced only then, and put back
+    if the move fails), otherwise it is removed.  Readers never see a partial folder.
+
+    Raises
+    ------
+    InputError
+        If ``path`` is an existing file.
+    """
+    import shutil
+
+    from shimmylab.errors import InputError
+
+    target = Path(path).absolute()
+    if target.exists() and not target.is_dir():
+        raise InputError("--out", str(path), "a folder (a file of that name exists)")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    mask = os.umask(0)
+    os.umask(mask)
+    try:
+        tmp.chmod(0o777 & ~mask)  # as an ordinary mkdir would (mkdtemp's is private)
+        yield tmp
+        old = None
+        if target.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
+            os.replace(target, old / target.name)
+        try:
+            os.replace(tmp, target)
+        except BaseException:
+            if old is not None:
+                os.replace(old / target.name, target)
+            raise
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 @dataclass(frozen=True, eq=False)

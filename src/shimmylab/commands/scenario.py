@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -50,26 +48,10 @@ def _settings(profile: str, items: list[str]) -> dict[str, float]:
 def _write_folder(out: Path, write: Any) -> None:
     """Call ``write(tmp_dir)`` on a temporary sibling of ``out``, then move it onto ``out``
     (an existing folder is replaced only after the new one is complete)."""
-    out = out.absolute()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        os.chmod(tmp, 0o777 & ~umask)
+    from shimmylab.results import atomic_folder
+
+    with atomic_folder(out) as tmp:
         write(tmp)
-        if out.exists():
-            if not out.is_dir():
-                raise InputError("--out", str(out), "a folder (a file of that name exists)")
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-            os.replace(out, old / out.name)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
 
 
 def _diagram(m: Any, gear: Any, regions: bool) -> tuple[list[Any], list[Any], Any]:
@@ -79,7 +61,6 @@ def _diagram(m: Any, gear: Any, regions: bool) -> tuple[list[Any], list[Any], An
     if not regions:
         curves = two_param.hopf_curves(m, gear, ("V", "Fz"))
         return curves, two_param.codim2_points(curves), None
-    import os
 
     from shimmylab.analyses.bifurcation_set import bifurcation_set, stored_region_map
 

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import tempfile
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -108,6 +106,7 @@ def run_paper(out: str | os.PathLike[str], *, model: Model | None = None,
     from shimmylab.model.params import preset
     from shimmylab.model.thota2009 import Thota2009
     from shimmylab.paper.validation import markdown
+    from shimmylab.results import atomic_folder
 
     t_start = time.perf_counter()
     model = model or Thota2009()
@@ -115,9 +114,7 @@ def run_paper(out: str | os.PathLike[str], *, model: Model | None = None,
     n = max(1, int(workers or os.cpu_count() or 1))
     names = list(stages or STAGES)
     target = Path(out).absolute()
-    target.parent.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
-    try:
+    with atomic_folder(target) as work:
         done = _run_all(names, model, gear, work, n, reuse, console)
         results = {k: v[0] for k, v in done.items()}
         seconds = {k: v[1] for k, v in done.items()}
@@ -139,10 +136,6 @@ def run_paper(out: str | os.PathLike[str], *, model: Model | None = None,
                   f"`shimmylab paper --out DIR`.")
         (work / "validation.md").write_text(markdown(rows, status, header), encoding="utf-8")
         _permissions(work)
-        _replace(work, target)
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
     summary["out"] = str(target)
     summary["results"] = results
     return summary
@@ -156,23 +149,6 @@ def _permissions(folder: Path) -> None:
     folder.chmod(0o777 & ~mask)
     for f in folder.iterdir():
         f.chmod(0o666 & ~mask)
-
-
-def _replace(work: Path, target: Path) -> None:
-    """Move the finished folder ``work`` onto ``target`` (an old ``target`` goes only
-    after the new one is in place)."""
-    old = None
-    if target.exists():
-        old = target.parent / f".{target.name}.old-{os.getpid()}"
-        os.replace(target, old)
-    try:
-        os.replace(work, target)
-    except BaseException:
-        if old is not None:
-            os.replace(old, target)
-        raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def _run_all(names: list[str], model: Model, gear: Gear, work: Path, workers: int,

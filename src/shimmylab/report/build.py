@@ -15,8 +15,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -769,18 +767,6 @@ SECTIONS: tuple[tuple[str, str, Callable[[_Context], Section]], ...] = (
 
 
 # --------------------------------------------------------------------------- building
-def _replace_folder(tmp: Path, out: Path) -> None:
-    if out.exists():
-        if not out.is_dir():
-            raise InputError("--out", str(out), "a folder (a file of that name exists)")
-        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-        os.replace(out, old / out.name)
-        os.replace(tmp, out)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(tmp, out)
-
-
 def check_inputs(gear: str | os.PathLike[str], out: str | os.PathLike[str],
                  options: ReportOptions) -> tuple[Gear, list[TubeSection],
                                                   dict[str, Material], str, bool]:
@@ -840,19 +826,15 @@ def build_report(gear: str | os.PathLike[str], out: str | os.PathLike[str],
     import shimmylab
     from shimmylab.model import get_model
     from shimmylab.report.html import render
+    from shimmylab.results import atomic_folder
 
     options = options or ReportOptions()
     g, stations, materials, source, from_file = check_inputs(gear, out, options)
     model = get_model(options.model)
     target = Path(out).absolute()
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-    umask = os.umask(0)
-    os.umask(umask)
     say = progress or (lambda event, title: None)
     started = time.perf_counter()
-    try:
-        os.chmod(tmp, 0o777 & ~umask)
+    with atomic_folder(target) as tmp:
         (tmp / "img").mkdir()
         ctx = _Context(model, g, source, stations, from_file, materials, options,
                        tmp / "img")
@@ -881,8 +863,4 @@ def build_report(gear: str | os.PathLike[str], out: str | os.PathLike[str],
                          if isinstance(f, Figure)]} for s in sections]}
         (tmp / "report.json").write_text(json.dumps(doc, indent=2, ensure_ascii=False),
                                          encoding="utf-8")
-        _replace_folder(tmp, target)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return target
