@@ -478,8 +478,9 @@ def damper_study(
                        tests, scan, unstable, time.perf_counter() - start)
 
 
-def _check_envelope(name: str, rng: tuple[float, float]) -> tuple[float, float]:
-    spec = OPERATING_SPECS[name]
+def _checked_range(name: str, rng: tuple[float, float], what: str) -> tuple[float, float]:
+    """Both ends of a range of the parameter ``name`` valid (its spec), start below stop."""
+    spec = OPERATING_SPECS.get(name) or PARAM_SPECS[name]
     try:
         lo, hi = (float(x) for x in rng)
     except (TypeError, ValueError):
@@ -487,21 +488,16 @@ def _check_envelope(name: str, rng: tuple[float, float]) -> tuple[float, float]:
     spec.check(lo)
     spec.check(hi)
     if not lo < hi:
-        raise InputError(name, rng, "an envelope with start below stop")
+        raise InputError(name, rng, f"{what} with start below stop")
     return lo, hi
+
+
+def _check_envelope(name: str, rng: tuple[float, float]) -> tuple[float, float]:
+    return _checked_range(name, rng, "an envelope")
 
 
 def _check_c_range(rng: tuple[float, float]) -> tuple[float, float]:
-    spec = PARAM_SPECS[C]
-    try:
-        lo, hi = (float(x) for x in rng)
-    except (TypeError, ValueError):
-        raise InputError(C, rng, "a range (start, stop)") from None
-    spec.check(lo)
-    spec.check(hi)
-    if not lo < hi:
-        raise InputError(C, rng, "a search range with start below stop")
-    return lo, hi
+    return _checked_range(C, rng, "a search range")
 
 
 def _unique(cands: list[Candidate]) -> list[Candidate]:
