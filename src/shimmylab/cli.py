@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import sys
+from importlib import import_module
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -872,7 +873,9 @@ def demo(
 
 
 # --------------------------------------------------------------------------- more commands
-from shimmylab.commands import studies as _studies  # noqa: E402,F401  (registers commands)
+# each module registers its commands on app when imported
+for _module in ("damper", "paper", "report", "scenario", "sensitivity", "sweep"):
+    import_module(f"shimmylab.commands.{_module}")
 
 
 # --------------------------------------------------------------------------- entry point

@@ -82,8 +82,36 @@ def atomic_folder(path: str | os.PathLike[str]) -> Iterator[Path]:
         raise
 
 
+class StateHistory:
+    """What a simulated history offers besides its fields: the outcome, the derived
+    outputs and lookup by name.  Subclasses have ``model``, ``x`` (N, n), ``p`` (the
+    parameters, one vector or one per sample) and ``status``."""
+
+    model: Model
+    x: np.ndarray
+    p: np.ndarray
+    status: str
+
+    @property
+    def success(self) -> bool:
+        return self.status == "success"
+
+    @cached_property
+    def outputs(self) -> dict[str, np.ndarray]:
+        """Derived outputs of the model (δ*, α, θ, F_Kλ, M_Kα, strut moments, …), SI."""
+        return self.model.compiled().outputs(self.x, self.p)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """A state or output time series by name."""
+        if name in self.model.state_names:
+            return self.x[:, self.model.index(name)]
+        if name in self.outputs:
+            return self.outputs[name]
+        raise KeyError(f"{name!r} is neither a state nor an output of {self.model.name}")
+
+
 @dataclass(frozen=True, eq=False)
-class Trajectory:
+class Trajectory(StateHistory):
     """A simulated time history at a fixed operating point.
 
     Attributes
@@ -117,22 +145,6 @@ class Trajectory:
     rtol: float = float("nan")
     attrs: dict[str, object] = field(default_factory=dict)
 
-    @property
-    def success(self) -> bool:
-        return self.status == "success"
-
-    @cached_property
-    def outputs(self) -> dict[str, np.ndarray]:
-        """Derived outputs of the model (δ*, α, θ, F_Kλ, M_Kα, strut moments, …), SI."""
-        return self.model.compiled().outputs(self.x, self.p)
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        """A state or output time series by name."""
-        if name in self.model.state_names:
-            return self.x[:, self.model.index(name)]
-        if name in self.outputs:
-            return self.outputs[name]
-        raise KeyError(f"{name!r} is neither a state nor an output of {self.model.name}")
 
     def summary(self, settle_fraction: float = 0.5) -> Summary:
         """Frequencies, amplitudes and classification of the settled motion."""

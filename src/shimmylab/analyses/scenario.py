@@ -29,7 +29,6 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -37,6 +36,7 @@ import numpy as np
 
 from shimmylab.errors import InputError
 from shimmylab.model.params import Gear, preset
+from shimmylab.results import StateHistory
 
 if TYPE_CHECKING:
     import os
@@ -506,7 +506,7 @@ class ShimmyEvent:
 
 
 @dataclass(frozen=True, eq=False)
-class ScenarioResult:
+class ScenarioResult(StateHistory):
     """A simulated scenario: history, shimmy events, loads and fatigue (SI).
 
     Attributes
@@ -568,24 +568,9 @@ class ScenarioResult:
     material: str
 
     @property
-    def success(self) -> bool:
-        return self.status == "success"
-
-    @property
-    def p(self) -> np.ndarray:
+    def p(self) -> np.ndarray:  # type: ignore[override]
         """Parameter vector at each output time, shape (N, n_params)."""
         return self.model.param_vector(self.gear, self.V, self.Fz)
-
-    @cached_property
-    def outputs(self) -> dict[str, np.ndarray]:
-        """Derived outputs with the parameters of each instant, SI."""
-        return self.model.compiled().outputs(self.x, self.p)
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        """A state or output time series by name."""
-        if name in self.model.state_names:
-            return self.x[:, self.model.index(name)]
-        return self.outputs[name]
 
     def summary(self) -> dict[str, Any]:
         """Events, peaks, damage and integrator statistics (JSON-ready, SI)."""
