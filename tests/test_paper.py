@@ -7,6 +7,7 @@ import json
 
 import pytest
 
+from shimmylab._files import MARKER
 from shimmylab.cli import main
 from shimmylab.paper import STAGES, run_paper
 from shimmylab.paper.validation import CLAIMS, DEVIATION, PASS, REPORTED
@@ -71,6 +72,7 @@ def test_the_folder_is_replaced_only_when_complete(tmp_path, monkeypatch):
     out = tmp_path / "p"
     out.mkdir()
     (out / "old.txt").write_text("earlier run")
+    (out / MARKER).write_text("{}")  # as an earlier run of shimmylab left it
 
     def interrupted(ctx):
         (ctx.out / "half.png").write_text("")

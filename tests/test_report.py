@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 import browser  # tests/browser.py (pytest puts tests/ on the path)
+from shimmylab._files import MARKER
 from shimmylab.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -168,6 +169,7 @@ def test_late_error_leaves_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPat
     assert sorted(p.name for p in tmp_path.iterdir()) == []
     out.mkdir()
     (out / "index.html").write_text("old", encoding="utf-8")
+    (out / MARKER).write_text("{}", encoding="utf-8")  # an earlier report of shimmylab
     assert main(["report", "thota2009", "--out", str(out), "--quick"]) == 2
     assert (out / "index.html").read_text(encoding="utf-8") == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]

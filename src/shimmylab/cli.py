@@ -7,7 +7,6 @@ code 2.  ``--json`` prints machine-readable results in SI units with unit-suffix
 
 from __future__ import annotations
 
-import json
 import sys
 from importlib import import_module
 from pathlib import Path
@@ -74,23 +73,41 @@ def _grid(text: str, unit: str, name: str, default_num: int) -> Any:
 
 
 def _print_json(data: object) -> None:
-    typer.echo(json.dumps(data, indent=2, default=_json_default, ensure_ascii=False))
+    """Print standard JSON (non-finite numbers as null; see shimmylab._json)."""
+    from shimmylab._json import dumps
+
+    typer.echo(dumps(data))
 
 
-def _json_default(obj: object) -> object:
-    import numpy as np
-
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
-
-
-def _console() -> Any:
+def _console(stderr: bool = False) -> Any:
+    """A rich console that prints every string literally: no markup, emoji codes or
+    highlighting are interpreted, so user strings (gear names, paths) are shown as given."""
     from rich.console import Console
 
-    return Console()
+    return Console(stderr=stderr, markup=False, emoji=False, highlight=False)
+
+
+def _out_file(path: Path | None, option: str, suffixes: tuple[str, ...] | None = None
+              ) -> Path | None:
+    """Check a result file option before computing (writable, allowed suffix)."""
+    if path is None:
+        return None
+    from shimmylab._files import check_file_target
+
+    return check_file_target(path, option, suffixes)
+
+
+def _out_folder(path: Path | None, option: str = "--out") -> Path | None:
+    """Check an output folder option before computing (see shimmylab._files)."""
+    if path is None:
+        return None
+    from shimmylab._files import check_folder_target
+
+    check_folder_target(path, option)
+    return path
+
+
+PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
 
 # --------------------------------------------------------------------------- commands
@@ -123,26 +140,27 @@ def simulate(
         if name not in units:
             raise InputError("x0", name, f"a state of {m.name}: {', '.join(units)}")
         init[name] = parse_quantity(text, units[name], f"x0.{name}")
-    if out is not None and out.suffix.lower() not in (".nc", ".csv"):
-        raise InputError("--out", str(out), "a file name ending in .nc or .csv")
+    _out_file(out, "--out", (".nc", ".csv"))
+    _out_file(plot, "--plot", PLOT_SUFFIXES)
     traj = run(_quantity(V, "m/s", "V"), _quantity(Fz, "N", "Fz"), gear=_gear(gear), model=m,
                x0=init, t_end=parse_quantity(t_end, "s", "t_end"), rtol=rtol,
                dt_out=parse_quantity(dt_out, "s", "dt_out"))
     summary = traj.summary()
     if out is not None:
-        traj.save(out)
+        traj.save(out, "--out")
     if plot is not None:
         from shimmylab import plot as plots
 
-        plots.save(plots.time_series(traj), plot)
+        plots.save(plots.time_series(traj), plot, parameter="--plot")
     if as_json:
         _print_json({"V_m_s": traj.V, "Fz_N": traj.Fz, "t_end_s": float(traj.t[-1]),
                      "model": m.name, "gear": traj.gear.name, "status": traj.status,
                      "nfev": traj.nfev, **summary.as_dict()})
         return
     con = _console()
-    con.print(f"[bold]{m.name}[/] at V = {traj.V:g} m/s, Fz = {traj.Fz / 1e3:g} kN, "
-              f"t = 0…{traj.t[-1]:g} s ({traj.nfev} evaluations): [bold]{summary.motion}[/]")
+    con.print(f"{m.name} at V = {traj.V:g} m/s, Fz = {traj.Fz / 1e3:g} kN, "
+              f"t = 0…{traj.t[-1]:g} s ({traj.nfev} evaluations): {summary.motion}",
+              style="bold")
     from rich.table import Table
 
     table = Table("coordinate", "frequency (Hz)", "amplitude")
@@ -222,17 +240,17 @@ def stability_map(
 
     m = _model(model)
     g = _gear(gear)
-    if out is not None and out.suffix.lower() != ".nc":
-        raise InputError("--out", str(out), "a file name ending in .nc")
+    _out_file(out, "--out", (".nc",))
+    _out_file(plot, "--plot", PLOT_SUFFIXES)
     ds = run(m, g, _grid(V, "m/s", "V", 400), _grid(Fz, "N", "Fz", 400))
     if out is not None:
         from shimmylab.results import atomic_write
 
-        atomic_write(out, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+        atomic_write(out, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"), "--out")
     if plot is not None:
         from shimmylab import plot as plots
 
-        plots.save(plots.stability_map(ds), plot)
+        plots.save(plots.stability_map(ds), plot, parameter="--plot")
     stable = ds["stable"].values
     info = {"model": m.name, "n_V": ds.sizes["V"], "n_Fz": ds.sizes["Fz"],
             "stable_fraction": float(stable.mean()),
@@ -318,8 +336,8 @@ def continue_(
     g = _gear(gear)
     if param not in m.parameters:
         raise InputError("--param", param, f"a parameter of {m.name}: {', '.join(m.parameters)}")
-    if out is not None and out.suffix.lower() != ".nc":
-        raise InputError("--out", str(out), "a file name ending in .nc")
+    _out_file(out, "--out", (".nc",))
+    _out_file(plot, "--plot", PLOT_SUFFIXES)
     v = _range_or_value(V, "m/s", "V")
     fz = _range_or_value(Fz, "N", "Fz")
     if param == "V":
@@ -351,10 +369,9 @@ def continue_(
         if not Path(path).exists():
             raise InputError("--from", start_from, f"an existing file ({path} not found)")
         stored = find_special(load_branches(path), label)
-    from rich.console import Console
 
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[n]}"
-                  " points, {task.fields[where]}"), console=Console(stderr=True),
+                  " points, {task.fields[where]}"), console=_console(stderr=True),
                   transient=True, disable=as_json) as bar:
         task = bar.add_task(f"continuing in {param}", total=None, n=0, where="")
 
@@ -374,15 +391,16 @@ def continue_(
     specials = [sp.as_dict() | {"branch": i} for i, b in enumerate(branches)
                 for sp in b.special_points]
     if out is not None:  # the branches, and their special points as JSON beside them
+        from shimmylab._json import dumps
         from shimmylab.results import atomic_write
 
-        save_branches(out, branches)
-        text = json.dumps(specials, indent=2, default=_json_default)
-        atomic_write(out.with_suffix(".json"), lambda tmp: tmp.write_text(text))
+        save_branches(out, branches, "--out")
+        text = dumps(specials)
+        atomic_write(out.with_suffix(".json"), lambda tmp: tmp.write_text(text), "--out")
     if plot is not None:
         from shimmylab import plot as plots
 
-        plots.save(plots.bifurcation_diagram(branches), plot)
+        plots.save(plots.bifurcation_diagram(branches), plot, parameter="--plot")
     if as_json:
         _print_json({"model": m.name, "gear": g.name, "parameter": param,
                      "branches": [{"kind": b.kind, "points": len(b), "stop": b.stop,
@@ -519,13 +537,12 @@ def diagram(
             raise InputError("--range", ranges, f"a window {name}=start:stop")
     if workers < 1:
         raise InputError("--workers", workers, "an integer >= 1")
-    if out is not None and out.suffix.lower() != ".nc":
-        raise InputError("--out", str(out), "a file name ending in .nc")
-    from rich.console import Console
+    _out_file(out, "--out", (".nc",))
+    _out_file(plot, "--plot", PLOT_SUFFIXES)
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                  console=Console(stderr=True), transient=True, disable=as_json) as bar:
+                  console=_console(stderr=True), transient=True, disable=as_json) as bar:
         task = bar.add_task("Hopf curves")
 
         def report(line: str) -> None:
@@ -562,7 +579,7 @@ def diagram(
 
         fig = (plots.region_map(ds, curves, points=points) if ds is not None
                else plots.two_parameter_diagram(curves, points))
-        plots.save(fig, plot)
+        plots.save(fig, plot, parameter="--plot")
     data = {"model": m.name, "parameters": list(names),
             "window": {name: list(window[name]) for name in names},
             "operating": operating,
@@ -683,6 +700,7 @@ def stress(
         raise InputError("--r-link", r_link, "a lever arm > 0 m")
     section = _station(gear, station)
     limit_loads = _limit_loads(limit_axial, limit_bending, limit_torsion)
+    _out_file(plot, "--plot", PLOT_SUFFIXES)
     report = shimmy_stress(v, fz, model=m, gear=g, section=section, r_link_m=r,
                            limit_loads=limit_loads, method=method, gamma=gamma,
                            scatter=scatter)
@@ -690,7 +708,7 @@ def stress(
     if plot is not None:
         from shimmylab import plot as plots
 
-        plots.save(plots.stress_history(report), plot)
+        plots.save(plots.stress_history(report), plot, parameter="--plot")
     if as_json:
         _print_json(data)
         return
@@ -719,7 +737,7 @@ def stress(
               + ("unlimited" if life is None or not np.isfinite(life)
                  else f"{life:.3g} s ({life / 3600:.3g} h)"))
     for w in report.warnings:
-        con.print(f"[bold red]warning:[/] {w}")
+        con.print(f"warning: {w}", style="bold red")
 
 
 @app.command("stress-map")
@@ -758,8 +776,8 @@ def stress_map_(
     f_lo, f_hi, f_n = parse_range(Fz, "N", "Fz")
     if workers < 1:
         raise InputError("--workers", workers, "an integer >= 1")
-    if out is not None and out.suffix.lower() != ".nc":
-        raise InputError("--out", str(out), "a file name ending in .nc")
+    _out_file(out, "--out", (".nc",))
+    _out_file(plot, "--plot", PLOT_SUFFIXES)
     section = _station(gear, station)
     limits = _limit_loads(limit_axial, limit_bending, limit_torsion)
     ds = stress_map(m, g, V=(v_lo, v_hi, int(v_n or 50)), Fz=(f_lo, f_hi, int(f_n or 50)),
@@ -767,7 +785,7 @@ def stress_map_(
     if out is not None:
         from shimmylab.results import atomic_write
 
-        atomic_write(out, lambda tmp: ds.to_netcdf(tmp))
+        atomic_write(out, lambda tmp: ds.to_netcdf(tmp), "--out")
     if plot is not None:
         from shimmylab import plot as plots
 
@@ -779,7 +797,7 @@ def stress_map_(
             bs = bifurcation_set(m, g, bounds={"V": (v_lo, v_hi), "Fz": (f_lo, f_hi)},
                                  workers=workers, criticality=False)
             drawn, points = bs.curves, bs.points
-        plots.save(plots.stress_map(ds, drawn, points), plot)
+        plots.save(plots.stress_map(ds, drawn, points), plot, parameter="--plot")
     life = ds["seconds_to_failure"].values
     mot = ds["motion"].values
     data: dict[str, Any] = {"grid": {"V_m_s": [v_lo, v_hi, int(ds.sizes["V"])],
@@ -830,6 +848,7 @@ def rake(
     m = _model(model)
     g = _gear(gear)
     lo, hi, _ = parse_range(phi, "rad", "phi")
+    _out_file(plot, "--plot", PLOT_SUFFIXES)
     from shimmylab.model.params import PARAM_SPECS
 
     PARAM_SPECS["phi"].check(lo)
@@ -849,7 +868,7 @@ def rake(
     if plot is not None:
         from shimmylab import plot as plots
 
-        plots.save(plots.rake_study(out), plot)
+        plots.save(plots.rake_study(out), plot, parameter="--plot")
     if as_json:
         _print_json(out)
         return
@@ -869,7 +888,9 @@ def demo(
     """Main job on a gear (default Table 1): time series, stability map, Hopf points."""
     from shimmylab.demo import run_demo
 
-    run_demo(_gear(gear), out, _console())
+    g = _gear(gear)
+    _out_folder(out)
+    run_demo(g, out, _console())
 
 
 # --------------------------------------------------------------------------- more commands
@@ -879,23 +900,70 @@ for _module in ("damper", "paper", "report", "scenario", "sensitivity", "sweep")
 
 
 # --------------------------------------------------------------------------- entry point
+def _error(text: str) -> None:
+    """Print one error line on stderr (control characters escaped, length bounded)."""
+    from shimmylab.errors import printable
+
+    typer.echo(printable(text, limit=600), err=True)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; bad input → one line on stderr and exit code 2."""
+    """Run the CLI.  Bad input or an unwritable output → one line on stderr and exit code
+    2; Ctrl-C, SIGTERM or SIGHUP → one line and exit code 130 (finished work is kept, no
+    temporary file or process is left); an internal error → one line and exit code 70
+    (``SHIMMYLAB_DEBUG=1`` shows the traceback)."""
+    import os
+
+    from shimmylab._processes import terminate_as_interrupt
+
+    for stream in (sys.stdout, sys.stderr):  # never fail on printing a strange file name
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            try:
+                reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):
+                pass
     try:
-        result = app(args=argv, standalone_mode=False)
+        with terminate_as_interrupt():
+            result = app(args=argv, standalone_mode=False)
     except InputError as err:
-        typer.echo(f"error: {err}", err=True)
-        return 2
+        _error(f"error: {err}")
+        return err.exit_code
+    except typer.Exit as err:
+        return int(err.exit_code)
+    except typer.Abort as err:  # click turns Ctrl-C into Abort
+        cause = err.__cause__ or err.__context__
+        _error(f"interrupted ({cause.args[0]})" if isinstance(cause, KeyboardInterrupt)
+               and cause.args else "interrupted")
+        return 130
+    except KeyboardInterrupt as err:
+        _error(f"interrupted ({err.args[0]})" if err.args else "interrupted")
+        return 130
     except typer.TyperException as err:  # usage errors of the command-line parser
         message = err.format_message()  # type: ignore[attr-defined]
         if type(err).__name__ == "NoArgsIsHelpError":
             typer.echo(message)
             return 0
-        typer.echo("error: " + " ".join(message.split()), err=True)
+        _error("error: " + " ".join(message.split()))
         return 2
-    except typer.Abort:
-        typer.echo("aborted", err=True)
-        return 130
+    except RecursionError:
+        _error("error: input nested too deeply to be read")
+        return 2
+    except MemoryError:
+        _error("error: out of memory (reduce the size of the grid, sweep or time span)")
+        return 2
+    except Exception as err:
+        if os.environ.get("SHIMMYLAB_DEBUG"):
+            raise
+        where = ""
+        tb = err.__traceback__
+        while tb is not None:
+            frame = tb.tb_frame
+            where = f" at {Path(frame.f_code.co_filename).name}:{tb.tb_lineno}"
+            tb = tb.tb_next
+        _error(f"internal error: {type(err).__name__}: {err}{where} (a bug of shimmylab: "
+               "please report it; SHIMMYLAB_DEBUG=1 shows the traceback)")
+        return 70
     return result if isinstance(result, int) else 0
 
 

@@ -11,12 +11,12 @@ partial file.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from shimmylab._json import dumps
 from shimmylab.model.params import Gear
 from shimmylab.results import atomic_write
 
@@ -30,7 +30,17 @@ DIAGRAM_FORCES_N = {"fig2a": 150e3, "fig2b": 500e3}
 
 
 def run_demo(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
-    """Run the demo for ``gear`` into folder ``out``; returns the summary written."""
+    """Run the demo for ``gear`` into folder ``out`` (built beside it and moved into place
+    when complete; see :func:`shimmylab.results.atomic_folder`); returns the summary."""
+    from shimmylab.results import atomic_folder
+
+    with atomic_folder(out, "out") as folder:
+        summary = _run(gear, folder, console)
+    _print(gear, summary, console, out)
+    return summary
+
+
+def _run(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
     from rich.progress import Progress
 
     from shimmylab import plot
@@ -41,7 +51,6 @@ def run_demo(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
     from shimmylab.results import save_branches
 
     model = Thota2009()
-    out.mkdir(parents=True, exist_ok=True)
     summary: dict[str, Any] = {"gear": gear.name, "model": model.name,
                                "parameters_SI": gear.as_dict(), "time_series": {}}
     with Progress(console=console, transient=False) as progress:
@@ -85,9 +94,12 @@ def run_demo(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
 
     summary["hopf_points"] = [h.as_dict() for h in hopf]
     summary["double_hopf_points"] = [d.as_dict() for d in hh]
-    text = json.dumps(summary, indent=2)
-    atomic_write(out / "summary.json", lambda tmp: tmp.write_text(text))
+    text = dumps(summary)
+    atomic_write(out / "summary.json", lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    return summary
 
+
+def _print(gear: Gear, summary: dict[str, Any], console: Any, out: Path) -> None:
     from rich.table import Table
 
     table = Table("result", "value", title=f"shimmylab demo: gear {gear.name!r}")
@@ -95,11 +107,11 @@ def run_demo(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
         f = max(s["frequency_Hz"].values())
         table.add_row(f"{name}: V={s['V_m_s']:g} m/s, Fz={s['Fz_N'] / 1e3:g} kN",
                       f"{s['motion']} at {f:.2f} Hz")
-    for h in hopf:
-        table.add_row(f"Hopf ({h.mode}) at Fz={h.Fz / 1e3:g} kN",
-                      f"V = {h.V:.3f} m/s, {h.frequency_Hz:.2f} Hz")
-    for d in hh:
-        table.add_row("double Hopf", f"V = {d.V:.2f} m/s, Fz = {d.Fz / 1e3:.1f} kN")
+    for h in summary["hopf_points"]:
+        table.add_row(f"Hopf ({h['mode']}) at Fz={h['Fz_N'] / 1e3:g} kN",
+                      f"V = {h['V_m_s']:.3f} m/s, {h['frequency_Hz']:.2f} Hz")
+    for d in summary["double_hopf_points"]:
+        table.add_row("double Hopf", f"V = {d['V_m_s']:.2f} m/s, Fz = {d['Fz_N'] / 1e3:.1f} kN")
     for name, points in summary["continuation"].items():
         for sp in points:
             if sp["type"] != "H":
@@ -107,4 +119,3 @@ def run_demo(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
                               f"{sp['stability_change']}".rstrip())
     console.print(table)
     console.print(f"written to {out}/")
-    return summary

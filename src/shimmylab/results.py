@@ -7,9 +7,6 @@ them; they export to CSV and netCDF (via xarray, units as attributes) and never 
 from __future__ import annotations
 
 import os
-import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -17,69 +14,17 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shimmylab._files import atomic_folder, atomic_write
+
+__all__ = ["Branch", "SpecialPoint", "StateHistory", "Trajectory", "atomic_folder",
+           "atomic_write", "find_special", "load_branches", "save_branches"]
+
 if TYPE_CHECKING:
     import xarray as xr
 
     from shimmylab.analyses.simulation import Summary
     from shimmylab.model.base import Model
     from shimmylab.model.params import Gear
-
-
-def atomic_write(path: str | os.PathLike[str], write: object) -> Path:
-    """Call ``write(tmp_path)`` and move the finished file onto ``path`` in one rename."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))  # type: ignore[operator]
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
-
-
-@contextmanager
-def atomic_folder(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """A temporary sibling folder of ``path`` to write into; when the block ends without an
-    error it is moved onto ``path`` (an existing folder is replaced only then, and put back
-    if the move fails), otherwise it is removed.  Readers never see a partial folder.
-
-    Raises
-    ------
-    InputError
-        If ``path`` is an existing file.
-    """
-    import shutil
-
-    from shimmylab.errors import InputError
-
-    target = Path(path).absolute()
-    if target.exists() and not target.is_dir():
-        raise InputError("--out", str(path), "a folder (a file of that name exists)")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-    mask = os.umask(0)
-    os.umask(mask)
-    try:
-        tmp.chmod(0o777 & ~mask)  # as an ordinary mkdir would (mkdtemp's is private)
-        yield tmp
-        old = None
-        if target.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
-            os.replace(target, old / target.name)
-        try:
-            os.replace(tmp, target)
-        except BaseException:
-            if old is not None:
-                os.replace(old / target.name, target)
-            raise
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
 
 
 class StateHistory:
@@ -175,12 +120,12 @@ class Trajectory(StateHistory):
         return xr.Dataset(data, coords={"t": ("t", self.t, {"units": "s", "long_name": "time"})},
                           attrs=attrs)
 
-    def to_netcdf(self, path: str | os.PathLike[str]) -> Path:
-        """Write netCDF-4 atomically."""
+    def to_netcdf(self, path: str | os.PathLike[str], parameter: str = "out") -> Path:
+        """Write netCDF-4 atomically (``parameter`` names the destination in messages)."""
         ds = self.to_dataset()
-        return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+        return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"), parameter)
 
-    def to_csv(self, path: str | os.PathLike[str]) -> Path:
+    def to_csv(self, path: str | os.PathLike[str], parameter: str = "out") -> Path:
         """Write CSV atomically; the header names each column with its unit."""
         cols = ["t"] + list(self.model.state_names) + [q.name for q in self.model.outputs]
         units = ["s"] + [s.unit for s in self.model.states] + [q.unit for q in
@@ -192,18 +137,19 @@ class Trajectory(StateHistory):
         def write(tmp: Path) -> None:
             np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.10g")
 
-        return atomic_write(path, write)
+        return atomic_write(path, write, parameter)
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write by extension: ``.nc`` netCDF, ``.csv`` CSV."""
+    def save(self, path: str | os.PathLike[str], parameter: str = "out") -> Path:
+        """Write by extension: ``.nc`` netCDF, ``.csv`` CSV (``parameter`` names the
+        destination in messages)."""
         suffix = Path(path).suffix.lower()
         if suffix == ".nc":
-            return self.to_netcdf(path)
+            return self.to_netcdf(path, parameter)
         if suffix == ".csv":
-            return self.to_csv(path)
-        from shimmylab.errors import InputError
+            return self.to_csv(path, parameter)
+        from shimmylab.errors import OutputError
 
-        raise InputError("out", str(path), "a file name ending in .nc (netCDF) or .csv")
+        raise OutputError(parameter, str(path), "a file name ending in .nc (netCDF) or .csv")
 
 
 # --------------------------------------------------------------------------- branches
@@ -401,25 +347,41 @@ def _raw(sp: SpecialPoint) -> dict[str, object]:
             "stability": sp.stability, "data": {k: _jsonable(v) for k, v in sp.data.items()}}
 
 
-def save_branches(path: str | os.PathLike[str], branches: list[Branch]) -> Path:
-    """Write several branches into one netCDF-4 file, one group per branch, atomically."""
+def save_branches(path: str | os.PathLike[str], branches: list[Branch],
+                  parameter: str = "out") -> Path:
+    """Write several branches into one netCDF-4 file, one group per branch, atomically
+    (``parameter`` names the destination in messages)."""
     def write(tmp: Path) -> None:
         for i, b in enumerate(branches):
             b.to_dataset().to_netcdf(tmp, engine="netcdf4", group=f"branch{i}",
                                      mode="w" if i == 0 else "a")
 
-    return atomic_write(path, write)
+    return atomic_write(path, write, parameter)
 
 
-def load_branches(path: str | os.PathLike[str]) -> list[Branch]:
-    """Read the branches of a file written by :func:`save_branches` (or one branch)."""
+def load_branches(path: str | os.PathLike[str], parameter: str = "from") -> list[Branch]:
+    """Read the branches of a file written by :func:`save_branches` (or one branch).
+
+    Raises
+    ------
+    InputError
+        If ``path`` is not a regular file, not netCDF, or holds no shimmylab branches.
+    """
     import netCDF4
 
-    with netCDF4.Dataset(path) as nc:
-        groups = sorted(nc.groups, key=lambda g: int(g[6:]) if g[6:].isdigit() else 0)
-    if not groups:
-        return [Branch.load(path)]
-    return [Branch.load(path, group=g) for g in groups]
+    from shimmylab._inputs import regular_file
+    from shimmylab.errors import InputError
+
+    source = regular_file(path, parameter, "a netCDF file of branches")
+    try:
+        with netCDF4.Dataset(source) as nc:
+            groups = sorted(nc.groups, key=lambda g: int(g[6:]) if g[6:].isdigit() else 0)
+        if not groups:
+            return [Branch.load(source)]
+        return [Branch.load(source, group=g) for g in groups]
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError):
+        raise InputError(parameter, os.fspath(path), "a netCDF file of branches written by "
+                         "shimmylab (continue --out or diagram --out)") from None
 
 
 def find_special(branches: list[Branch], label: str) -> tuple[Branch, SpecialPoint]:

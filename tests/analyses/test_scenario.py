@@ -160,9 +160,9 @@ def test_cli_summary_json_and_out_folder(tmp_path, capsys):
                  "--kick", "t=1s,torsion_impulse=20", "--no-regions", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "peak loads" in text and "fatigue damage" in text
-    assert sorted(p.name for p in out.iterdir()) == ["history.nc", "history.png",
-                                                      "history.svg", "path.png", "path.svg",
-                                                      "scenario.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".shimmylab-output", "history.nc",
+                                                      "history.png", "history.svg",
+                                                      "path.png", "path.svg", "scenario.json"]
     doc = json.loads((out / "scenario.json").read_text())
     assert doc["kicks"][0]["torsion_impulse"] == 20.0
     assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no temporary folder left

@@ -318,19 +318,22 @@ def read_table(path: str | os.PathLike[str]) -> tuple[Profile, list[Kick]]:
     units (``"150 kN"``), and optionally ``[[scenario.kick]]`` tables with the keys of
     :func:`parse_kick` (``t = "2 s"``, ``torsion_impulse = 5.0``, …).
     """
-    p = Path(path)
-    if not p.is_file():
-        raise InputError("--table", str(p), "an existing CSV or TOML file")
+    from shimmylab._inputs import regular_file
+
+    p = regular_file(path, "table", "a CSV or TOML scenario table")
     suffix = p.suffix.lower()
     if suffix == ".csv":
         return _read_csv(p), []
     if suffix == ".toml":
         return _read_toml(p)
-    raise InputError("--table", str(p), "a file ending in .csv or .toml")
+    raise InputError("table", str(p), "a file ending in .csv or .toml")
 
 
 def _read_csv(path: Path) -> Profile:
-    lines = [ln for ln in path.read_text().splitlines() if ln.strip() and
+    from shimmylab._inputs import read_text
+
+    text = read_text(path, "table", "a CSV scenario table")
+    lines = [ln for ln in text.splitlines() if ln.strip() and
              not ln.lstrip().startswith("#")]
     if len(lines) < 3:
         raise InputError(str(path.name), len(lines), "a header line and at least two rows")
@@ -356,14 +359,10 @@ def _read_csv(path: Path) -> Profile:
 
 
 def _read_toml(path: Path) -> tuple[Profile, list[Kick]]:
-    import tomllib
-
+    from shimmylab._inputs import read_toml
     from shimmylab.units import parse_quantity
 
-    try:
-        doc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(path.name, str(exc).splitlines()[0], "valid TOML") from None
+    doc = read_toml(path, "table", "a TOML scenario table")
     sc = doc.get("scenario")
     if not isinstance(sc, dict):
         raise InputError(path.name, sorted(doc), "a [scenario] table with t, V and Fz")

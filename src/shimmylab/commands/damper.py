@@ -9,12 +9,14 @@ from typing import Annotated, Any
 import typer
 
 from shimmylab.cli import (
+    PLOT_SUFFIXES,
     GearOpt,
     JsonOpt,
     ModelOpt,
     _console,
     _gear,
     _model,
+    _out_file,
     _print_json,
     app,
 )
@@ -75,8 +77,6 @@ def damper(
 ) -> None:
     """Range of torsional damping c_psi keeping straight rolling stable over an envelope
     V × Fz: its minimum and maximum, from the Hopf boundaries continued in c_psi."""
-    from rich.console import Console
-
     from shimmylab.analyses.damper import damper_study
 
     m = _model(model)
@@ -84,9 +84,8 @@ def damper(
     v = _envelope(V, "m/s", "V")
     fz = _envelope(Fz, "N", "Fz")
     rng = _c_range(c_psi)
-    if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
-        raise InputError("--plot", str(plot), "a file name ending in .png, .svg or .pdf")
-    status = Console(stderr=True)
+    _out_file(plot, "--plot", PLOT_SUFFIXES)
+    status = _console(stderr=True)
     with status.status("damper study", spinner="dots") as spin:
         def progress(stage: str) -> None:
             if not as_json:
@@ -97,23 +96,25 @@ def damper(
         from shimmylab import plot as plots
         from shimmylab.plot.damper import damper_study as figure
 
-        plots.save(figure(result), plot)
+        plots.save(figure(result), plot, parameter="--plot")
     if as_json:
         _print_json(result.as_dict())
         return
+    from rich.text import Text
+
     con = _console()
     lo, hi = result.c_range
     con.print(f"damper study ({m.name}, gear {g.name}): V {v[0]:g}–{v[1]:g} m/s, Fz "
               f"{fz[0] / 1e3:g}–{fz[1] / 1e3:g} kN, c_psi searched in [{lo:g}, {hi:g}] "
               "N m s/rad")
     if not result.intervals:
-        con.print("[bold red]no c_psi in the range keeps the whole envelope stable[/]")
+        con.print("no c_psi in the range keeps the whole envelope stable", style="bold red")
         for region in result.unstable:
             con.print("  " + region.describe(result.c_range, result.Fz_range))
     for k, iv in enumerate(result.intervals):
         head = "stable" if k == 0 else "stable again"
-        con.print(f"[bold green]{head}[/] for c_psi in [{iv.lower:.6g}, {iv.upper:.6g}] "
-                  "N m s/rad")
+        con.print(Text.assemble((head, "bold green"), f" for c_psi in [{iv.lower:.6g}, "
+                                f"{iv.upper:.6g}] N m s/rad"))
         con.print(f"  lower end: {_end(iv.lower_point)}")
         con.print(f"  upper end: {_end(iv.upper_point)}")
     if result.intervals:

@@ -15,6 +15,7 @@ from shimmylab.cli import (
     _console,
     _gear,
     _model,
+    _out_folder,
     _print_json,
     app,
 )
@@ -42,8 +43,7 @@ def paper(
 
     if workers is not None and workers < 1:
         raise InputError("--workers", workers, "an integer >= 1")
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", str(out), "a folder (the path exists and is a file)")
+    _out_folder(out)
     console = _console()
     summary = run_paper(out, model=_model(model), gear=_gear(gear), workers=workers,
                         reuse=reuse, console=None if as_json else console)
@@ -57,6 +57,7 @@ def paper(
 
 def _print_table(summary: dict[str, Any], console: Any) -> None:
     from rich.table import Table
+    from rich.text import Text
 
     from shimmylab.paper.validation import DEVIATION, FAIL, PASS
 
@@ -72,14 +73,14 @@ def _print_table(summary: dict[str, Any], console: Any) -> None:
         s = r["status"]
         ours = (f"{r['ours_value']:.5g} {r['unit']} ({r['difference']:+.3g})"
                 if r["difference"] is not None else r["ours"])
-        table.add_row(r["figure"],
-                      f"[{style.get(s, 'dim')}]{'deviation' if s == DEVIATION else s}[/]",
+        table.add_row(r["figure"], Text("deviation" if s == DEVIATION else s,
+                                        style=style.get(s, "dim")),
                       r["claim"], r["paper"], ours)
     print_ = console.print
     print_(table)
     times = ", ".join(f"{k} {v:.1f} s" for k, v in summary["stage_seconds"].items())
     print_(f"stages: {times}")
     for name, error in summary["errors"].items():
-        print_(f"[bold red]stage {name} failed:[/] {error}")
-    print_(f"[bold]{summary['status']}[/] — total {summary['total_seconds']:.1f} s; "
-           f"written to {summary['out']}/")
+        print_(Text.assemble((f"stage {name} failed:", "bold red"), f" {error}"))
+    print_(Text.assemble((summary["status"], "bold"), f" — total "
+                         f"{summary['total_seconds']:.1f} s; written to {summary['out']}/"))

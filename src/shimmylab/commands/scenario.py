@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Annotated, Any
@@ -16,6 +15,7 @@ from shimmylab.cli import (
     _console,
     _gear,
     _model,
+    _out_folder,
     _print_json,
     app,
 )
@@ -50,7 +50,7 @@ def _write_folder(out: Path, write: Any) -> None:
     (an existing folder is replaced only after the new one is complete)."""
     from shimmylab.results import atomic_folder
 
-    with atomic_folder(out) as tmp:
+    with atomic_folder(out, "--out") as tmp:
         write(tmp)
 
 
@@ -105,6 +105,7 @@ def scenario(
 
     m = _model(model)
     g = _gear(gear)
+    _out_folder(out)
     kicks = [sc.parse_kick(k) for k in kick or []]
     if profile == "table":
         if table is None:
@@ -132,6 +133,7 @@ def scenario(
     summary = result.summary()
     if out is not None:
         from shimmylab import plot as plots
+        from shimmylab._json import dumps
         from shimmylab.plot import scenario as scplot
 
         curves, points, ds = _diagram(m, g, regions)
@@ -140,8 +142,7 @@ def scenario(
             result.to_netcdf(folder / "history.nc")
             doc = {**summary, "table": {"t_s": prof.t.tolist(), "V_m_s": prof.V.tolist(),
                                         "Fz_N": prof.Fz.tolist()}}
-            (folder / "scenario.json").write_text(json.dumps(doc, indent=2, default=float,
-                                                             ensure_ascii=False))
+            (folder / "scenario.json").write_text(dumps(doc), encoding="utf-8")
             for ext in ("png", "svg"):
                 plots.save(scplot.history(result), folder / f"history.{ext}")
                 plots.save(scplot.path(result, curves, points, ds), folder / f"path.{ext}")
@@ -157,14 +158,17 @@ def _print_summary(result: Any, out: Path | None) -> None:
     import math
 
     from rich.table import Table
+    from rich.text import Text
 
     con = _console()
-    con.print(f"[bold]scenario {result.profile.name}[/] ({result.model.name}, gear "
-              f"{result.gear.name}): t = {result.t[0]:g}…{result.t[-1]:g} s, "
-              f"V {result.V.min():.1f}–{result.V.max():.1f} m/s, "
-              f"Fz {result.Fz.min() / 1e3:.1f}–{result.Fz.max() / 1e3:.1f} kN, "
-              f"{len(result.kicks_applied)} kicks, {result.nfev} evaluations, "
-              f"{result.runtime_s:.2f} s: {result.status}")
+    head = f"scenario {result.profile.name}"
+    con.print(Text.assemble(
+        (head, "bold"),
+        f" ({result.model.name}, gear {result.gear.name}): t = {result.t[0]:g}…"
+        f"{result.t[-1]:g} s, V {result.V.min():.1f}–{result.V.max():.1f} m/s, "
+        f"Fz {result.Fz.min() / 1e3:.1f}–{result.Fz.max() / 1e3:.1f} kN, "
+        f"{len(result.kicks_applied)} kicks, {result.nfev} evaluations, "
+        f"{result.runtime_s:.2f} s: {result.status}"))
     if result.events:
         table = Table("event", "mode", "t (s)", "V (m/s)", "Fz (kN)", "straight rolling")
         for e in result.events:

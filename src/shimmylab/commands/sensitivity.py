@@ -9,12 +9,14 @@ from typing import Annotated, Any
 import typer
 
 from shimmylab.cli import (
+    PLOT_SUFFIXES,
     GearOpt,
     JsonOpt,
     ModelOpt,
     _console,
     _gear,
     _model,
+    _out_file,
     _print_json,
     _quantity,
     app,
@@ -32,7 +34,7 @@ def _write_csv(rows: list[dict[str, Any]], path: Path) -> None:
             w.writeheader()
             w.writerows(rows)
 
-    atomic_write(path, write)
+    atomic_write(path, write, "--out")
 
 
 @app.command()
@@ -61,8 +63,8 @@ def sensitivity(
     _quantity(str(lo), "m/s", "V")
     if top < 1:
         raise InputError("--top", top, "an integer >= 1")
-    if out is not None and out.suffix.lower() not in (".csv", ".nc"):
-        raise InputError("--out", str(out), "a file name ending in .csv or .nc")
+    _out_file(out, "--out", (".csv", ".nc"))
+    _out_file(plot, "--plot", PLOT_SUFFIXES)
     g = _gear(gear)
     result = hopf_sensitivity(m, g, fz, lo, hi)
     if out is not None:
@@ -72,12 +74,12 @@ def sensitivity(
             from shimmylab.results import atomic_write
 
             ds = result.to_dataset()
-            atomic_write(out, lambda tmp: ds.to_netcdf(tmp))
+            atomic_write(out, lambda tmp: ds.to_netcdf(tmp), "--out")
     if plot is not None:
         from shimmylab import plot as plots
         from shimmylab.plot.sensitivity import tornado
 
-        plots.save(tornado(result), plot)
+        plots.save(tornado(result), plot, parameter="--plot")
     if as_json:
         _print_json(result.as_dict())
         return

@@ -151,7 +151,7 @@ def basin(
         from shimmylab import plot as plots
         from shimmylab.plot.sweep import basin_map
 
-        plots.save(basin_map(ds), plot)
+        plots.save(basin_map(ds), plot, parameter="--plot")
     _report(outcome, as_json, {"V_m_s": v, "Fz_N": fz, "outcome_shares": shares})
     if not as_json:
         _console().print("outcomes: " + ", ".join(f"{k} {100 * s:.0f} %"

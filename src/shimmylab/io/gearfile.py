@@ -38,13 +38,13 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 from typing import Any
 
+from shimmylab._inputs import read_toml
 from shimmylab.errors import InputError
 from shimmylab.model.params import PARAM_SPECS, Gear, preset
 from shimmylab.structures.materials import Material, material, parse_material
@@ -183,17 +183,7 @@ def _build_stations(draft: _Draft) -> list[TubeSection]:
 
 def _read_file(path: str | PathLike[str]) -> tuple[_Draft, list[TubeSection]]:
     source = os.fspath(path)
-    try:
-        with open(source, "rb") as handle:
-            content = tomllib.load(handle)
-    except FileNotFoundError:
-        raise InputError("gear file", source, "no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError("gear file", source, f"invalid TOML: {exc}") from None
-    except UnicodeDecodeError:
-        raise InputError("gear file", source, "not UTF-8 text") from None
-    except OSError as exc:
-        raise InputError("gear file", source, f"cannot read: {exc.strerror or exc}") from None
+    content = read_toml(source, "gear file", "a gear file")
 
     draft = _Draft(source=source)
     for key, value in content.items():

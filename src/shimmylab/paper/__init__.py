@@ -9,7 +9,6 @@ place, replacing an earlier one.  An interrupted run leaves no partial folder.
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from pathlib import Path
@@ -62,18 +61,6 @@ def run_stage(name: str, model_name: str, gear: Gear, out: Path, workers: int,
     return name, result, seconds, error
 
 
-def _json_default(obj: object) -> object:
-    import numpy as np
-
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, tuple):
-        return list(obj)
-    return str(obj)
-
-
 def run_paper(out: str | os.PathLike[str], *, model: Model | None = None,
               gear: Gear | None = None, workers: int | None = None, reuse: bool = False,
               console: Any = None, stages: list[str] | None = None) -> dict[str, Any]:
@@ -103,6 +90,7 @@ def run_paper(out: str | os.PathLike[str], *, model: Model | None = None,
         folder written (``out``), as written to ``validation.json`` (plus ``results``, the
         measured values of each stage).
     """
+    from shimmylab._json import dumps
     from shimmylab.model.params import preset
     from shimmylab.model.thota2009 import Thota2009
     from shimmylab.paper.validation import markdown
@@ -114,7 +102,7 @@ def run_paper(out: str | os.PathLike[str], *, model: Model | None = None,
     n = max(1, int(workers or os.cpu_count() or 1))
     names = list(stages or STAGES)
     target = Path(out).absolute()
-    with atomic_folder(target) as work:
+    with atomic_folder(target, "out") as work:
         done = _run_all(names, model, gear, work, n, reuse, console)
         results = {k: v[0] for k, v in done.items()}
         seconds = {k: v[1] for k, v in done.items()}
@@ -127,8 +115,7 @@ def run_paper(out: str | os.PathLike[str], *, model: Model | None = None,
             "(2009) 455-467", "model": model.name, "gear": gear.name, "workers": n,
             "reuse": reuse, "stage_seconds": seconds, "total_seconds": total,
             "errors": errors, "rows": rows}
-        text = json.dumps({**summary, "results": results}, indent=2,
-                          default=_json_default, ensure_ascii=False)
+        text = dumps({**summary, "results": results})
         (work / "validation.json").write_text(text, encoding="utf-8")
         header = (f"Model `{model.name}`, gear `{gear.name}`; computed "
                   f"{'with stored curves where available' if reuse else 'from scratch'} "
@@ -163,7 +150,8 @@ def _run_all(names: list[str], model: Model, gear: Gear, work: Path, workers: in
 
     done: dict[str, tuple[dict[str, Any], float, str]] = {}
     columns = (SpinnerColumn(finished_text="✓"), TextColumn("{task.description:<46}"),
-               BarColumn(bar_width=12), TimeElapsedColumn(), TextColumn("{task.fields[note]}"))
+               BarColumn(bar_width=12), TimeElapsedColumn(),
+               TextColumn("{task.fields[note]}", markup=False))
     with Progress(*columns, console=console, disable=console is None,
                   transient=False) as progress:
         tasks = {k: progress.add_task(STAGES[k][0], total=1, start=False, note="waiting")
@@ -180,7 +168,7 @@ def _run_all(names: list[str], model: Model, gear: Gear, work: Path, workers: in
             else:
                 error = message[3]
                 progress.update(task, completed=1,
-                                note=f"[red]failed: {error}[/]" if error else "done")
+                                note=f"failed: {error}" if error else "done")
 
         if workers <= 1:
             global _QUEUE

@@ -32,17 +32,28 @@ def _figure(*args: Any, **kw: Any) -> tuple[Figure, Any]:
     return fig, ax
 
 
-def save(fig: Figure, path: str | os.PathLike[str], dpi: int = 130) -> Path:
-    """Write a figure (format from the extension) atomically and close it."""
+FORMATS = ("png", "svg", "pdf")
+"""File formats :func:`save` writes (from the file name's extension)."""
+
+
+def save(fig: Figure, path: str | os.PathLike[str], dpi: int = 130,
+         parameter: str = "plot") -> Path:
+    """Write a figure (format from the extension: .png, .svg or .pdf) atomically and close
+    it; ``parameter`` names the option in messages."""
     import matplotlib.pyplot as plt
 
+    from shimmylab.errors import OutputError
     from shimmylab.results import atomic_write
 
-    fmt = Path(path).suffix.lstrip(".") or "png"
-    out = atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt,
-                                                     bbox_inches="tight"))
-    plt.close(fig)
-    return out
+    fmt = Path(path).suffix.lstrip(".").lower()
+    try:
+        if fmt not in FORMATS:
+            raise OutputError(parameter, os.fspath(path), "a file name ending in "
+                              + ", ".join(f".{f}" for f in FORMATS))
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt,
+                                                          bbox_inches="tight"), parameter)
+    finally:
+        plt.close(fig)
 
 
 def time_series(traj: Trajectory, title: str | None = None) -> Figure:

@@ -12,7 +12,6 @@ All numbers are SI inside; tables show them in the units named in their headers.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -788,9 +787,9 @@ def check_inputs(gear: str | os.PathLike[str], out: str | os.PathLike[str],
         raise InputError("--model", options.model, "thota2009 (the report needs the "
                          "lateral bending states of the 5-state model)")
     resolved[1][0].material.require_fatigue()
-    target = Path(out)
-    if target.exists() and not target.is_dir():
-        raise InputError("--out", str(out), "a folder (a file of that name exists)")
+    from shimmylab._files import check_folder_target
+
+    check_folder_target(out, "--out")
     return resolved
 
 
@@ -824,6 +823,7 @@ def build_report(gear: str | os.PathLike[str], out: str | os.PathLike[str],
         For a bad gear or option, before anything is computed or written.
     """
     import shimmylab
+    from shimmylab._json import dumps
     from shimmylab.model import get_model
     from shimmylab.report.html import render
     from shimmylab.results import atomic_folder
@@ -834,7 +834,7 @@ def build_report(gear: str | os.PathLike[str], out: str | os.PathLike[str],
     target = Path(out).absolute()
     say = progress or (lambda event, title: None)
     started = time.perf_counter()
-    with atomic_folder(target) as tmp:
+    with atomic_folder(target, "out") as tmp:
         (tmp / "img").mkdir()
         ctx = _Context(model, g, source, stations, from_file, materials, options,
                        tmp / "img")
@@ -861,6 +861,6 @@ def build_report(gear: str | os.PathLike[str], out: str | os.PathLike[str],
                          "rows": t.rows} for t in s.items if isinstance(t, Table)],
              "figures": [{"src": f.src, "caption": f.caption} for f in s.items
                          if isinstance(f, Figure)]} for s in sections]}
-        (tmp / "report.json").write_text(json.dumps(doc, indent=2, ensure_ascii=False),
+        (tmp / "report.json").write_text(dumps(doc),
                                          encoding="utf-8")
     return target
