@@ -2,8 +2,10 @@
 
 :func:`jsonable` turns results into plain JSON values: numpy scalars and arrays into numbers
 and lists, complex numbers into ``[real, imag]``, paths into strings, and every NaN or
-infinite number into ``null`` (JSON has no such numbers; where a non-finite value means
-something, e.g. an unlimited life, the producer says so in a key of its own).
+infinite number into ``null`` (JSON has no such numbers).  A non-finite value of a mapping
+entry ``key`` is stated beside it as ``key_nonfinite`` (``"+inf"``, ``"-inf"`` or ``"nan"``),
+so that an unlimited safe life reads ``"seconds_to_failure": null,
+"seconds_to_failure_nonfinite": "+inf"``.
 :func:`dumps` writes with ``allow_nan=False``, so a non-standard token can never slip out.
 """
 
@@ -42,7 +44,13 @@ def jsonable(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         return [jsonable(x) for x in obj.tolist()] if obj.ndim else jsonable(obj.item())
     if isinstance(obj, Mapping):
-        return {str(k): jsonable(v) for k, v in obj.items()}
+        out: dict[str, Any] = {}
+        for k, v in obj.items():
+            out[str(k)] = jsonable(v)
+            why = _nonfinite(v)
+            if why is not None:  # say what the null stands for
+                out[f"{k}_nonfinite"] = why
+        return out
     if isinstance(obj, list | tuple | set | frozenset):
         return [jsonable(x) for x in obj]
     if isinstance(obj, os.PathLike):
@@ -50,6 +58,18 @@ def jsonable(obj: Any) -> Any:
     if hasattr(obj, "as_dict"):
         return jsonable(obj.as_dict())
     return str(obj)
+
+
+def _nonfinite(value: Any) -> str | None:
+    """``"+inf"``, ``"-inf"`` or ``"nan"`` for a non-finite real number, else None."""
+    if isinstance(value, bool) or not isinstance(value, float | np.floating):
+        return None
+    x = float(value)
+    if math.isnan(x):
+        return "nan"
+    if math.isinf(x):
+        return "+inf" if x > 0 else "-inf"
+    return None
 
 
 def dumps(obj: Any, *, indent: int | None = 2) -> str:
