@@ -231,14 +231,14 @@ def test_read_only_location_is_refused_before_computing(
 
 def test_full_file_system_is_one_line_and_leaves_nothing(
         small_fs: Path, capfd: pytest.CaptureFixture[str]) -> None:
-    (small_fs / "filler").write_bytes(b"\0" * (512 << 10))  # half of it used
+    (small_fs / "filler").write_bytes(b"\0" * (768 << 10))  # three quarters used
     out = small_fs / "ts.nc"
-    assert main(["simulate", "--V", "40", "--Fz", "150kN", "--t-end", "20", "--dt-out",
-                 "1e-4", "--out", str(out)]) == 2
+    assert main(["simulate", "--V", "40", "--Fz", "150kN", "--t-end", "2", "--dt-out",
+                 "1e-4", "--out", str(out)]) == 2  # 20 000 samples of 16 series: 2.6 MB
     line = _one_error_line(capfd)
     assert "no space left" in line and "nothing was written" in line
     assert sorted(p.name for p in small_fs.iterdir()) == ["filler"]
-    assert main(["scenario", "taxi", "--set", "duration=20s", "--no-regions", "--out",
-                 str(small_fs / "sc")]) == 2
+    assert main(["scenario", "taxi", "--set", "duration=1s", "--no-regions", "--out",
+                 str(small_fs / "sc")]) == 2  # history and plots: 0.7 MB
     assert "no space left" in _one_error_line(capfd)
     assert sorted(p.name for p in small_fs.iterdir()) == ["filler"]
