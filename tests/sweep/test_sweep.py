@@ -128,6 +128,85 @@ def test_malformed_spec_is_one_line(text, parameter):
     assert "\n" not in str(err.value)
 
 
+_BASE = "[sweep]\nanalysis = 'stability'\n"
+_ONE = _BASE + "[fixed]\nFz = 1\nV = 1\n"
+
+
+@pytest.mark.parametrize(("text", "parameter", "words"), [
+    # the size of a sweep, from the counts alone
+    (_BASE + "[fixed]\nFz = 1\n[grid]\nV = '1:250:1000000000'", "grid.V",
+     ("1000000000 points", "at most 10000000")),
+    (_BASE + "[fixed]\nFz = 1\n[grid]\nV = '1:250:20000000'", "grid.V",
+     ("20000000 points", "at most 10000000")),
+    (_BASE + "[fixed]\nFz = 1\n[grid]\nV = '1:250:99999999999999999999'", "grid.V",
+     ("more than 10^12 points", "at most 10000000")),
+    (_BASE + "[grid]\nV = '1:250:5000'\nFz = '1kN:300kN:5000'", "SPEC",
+     ("25000000 points (V 5000 × Fz 5000)", "at most 10000000")),
+    (_BASE + "[grid]\nV = '1:250:5000'\n[fixed]\nFz = 1\n[sample]\nn = 10000000\n"
+     "c_psi = { dist = 'uniform', rel = 0.1 }", "SPEC", ("V 5000 × sample 10000000",)),
+    # numbers that TOML accepts and a sweep cannot use
+    (_BASE + "[fixed]\nFz = nan\nV = 1", "Fz", ("finite",)),
+    (_BASE + "[fixed]\nFz = 1\n[grid]\nV = [inf, 2]", "grid.V", ("finite",)),
+    (_BASE + "chunk = 99999999999999999999\n[fixed]\nFz = 1\nV = 1", "sweep.chunk",
+     ("[1, 100000]",)),
+    (_BASE + "chunk = 1e400\n[fixed]\nFz = 1\nV = 1", "sweep.chunk", ("[1, 100000]",)),
+    (_ONE + "[sample]\nn = -5\nc_psi = { dist = 'uniform', rel = 0.1 }", "sample.n",
+     ("[1, 10000000]",)),
+    (_ONE + "[sample]\nn = 99999999999999999999\nc_psi = { dist = 'uniform', rel = 0.1 }",
+     "sample.n", ("[1, 10000000]",)),
+    (_BASE + "seed = -1\n[fixed]\nFz = 1\nV = 1", "sweep.seed", ("[0, ",)),
+    (_ONE + "[sample]\nn = 5\nc_psi = { dist = 'uniform', rel = 1e308 }", "sample.c_psi",
+     ("finite",)),
+    (_ONE + "[sample]\nn = 5\nc_psi = { dist = 'uniform', low = -1e308, high = 1e308 }",
+     "sample.c_psi", ("finite",)),
+    (_ONE + "[sample]\nn = 5\nc_psi = { dist = 'lognormal', sigma = 1e300 }",
+     "sample.c_psi", ("finite",)),
+    (_ONE + "[sample]\nn = 5\nc_psi = { dist = 'normal', std = nan }",
+     "sample.c_psi.std", ("finite",)),
+    # options: a physical range and a work limit per point
+    ("[sweep]\nanalysis = 'summary'\n[fixed]\nFz = 1\nV = 1\n[options]\nt_end = 1e300",
+     "options.t_end", ("at most 3600 s",)),
+    ("[sweep]\nanalysis = 'summary'\n[fixed]\nFz = 1\nV = 1\n[options]\ndt_out = 1e-300",
+     "options.dt_out", ("at most 1000000 output samples",)),
+    ("[sweep]\nanalysis = 'summary'\n[fixed]\nFz = 1\nV = 1\n[options]\ndt_out = 30",
+     "options.dt_out", ("at most t_end = 20 s",)),
+    ("[sweep]\nanalysis = 'summary'\n[fixed]\nFz = 1\nV = 1\n[options]\nrtol = 1e-300",
+     "options.rtol", ("[1e-13, 0.1]",)),
+    ("[sweep]\nanalysis = 'stress'\n[fixed]\nFz = 1\nV = 1\n[options]\nr_link = 1e300",
+     "options.r_link", ("at most 2 m",)),
+    ("[sweep]\nanalysis = 'stress'\n[fixed]\nFz = 1\nV = 1\n[options]\nt_settle = inf",
+     "options.t_settle", ("finite",)),
+    ("[sweep]\nanalysis = 'basin'\n[fixed]\nFz = 1\nV = 1\n[grid]\namplitude = [1]\n"
+     "direction = [0]\n[options]\nt_max = 1e300", "options.t_max", ("at most 3600 s",)),
+    ("[sweep]\nanalysis = 'continuation'\n[fixed]\nFz = 1\n[options]\nstart = -5",
+     "options.start", ("> 0",)),
+    ("[sweep]\nanalysis = 'continuation'\n[fixed]\nFz = 1\n[options]\nstart = 300",
+     "options.stop", ("other than start",)),
+])
+def test_sizes_and_numbers_are_checked_before_anything_is_built(text, parameter, words):
+    """Refused in one line naming the parameter, the value and the limit; the size of the
+    sweep from the counts alone (a 10⁹-point axis allocates nothing: the peak is measured)."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        with pytest.raises(InputError) as err:
+            parse_spec(text)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert err.value.parameter == parameter
+    message = str(err.value)
+    assert "\n" not in message and all(w in message for w in words), message
+    assert peak < 20e6  # a 10⁷-point axis alone would take 80 MB
+
+
+def test_largest_sweep_is_accepted():
+    spec = parse_spec(_BASE + "[grid]\nV = '1:250:1000'\nFz = '1kN:300kN:10000'")
+    assert spec.n_points == 10_000_000 and spec.shape == (1000, 10000)
+    assert spec.grid["V"][-1] == 250.0 and spec.grid["Fz"][0] == 1e3
+
+
 def test_malformed_spec_on_the_command_line(tmp_path, capsys):
     spec = tmp_path / "bad.toml"
     spec.write_text("[sweep]\nanalysis = 'stability'\n[grid]\nV = '1:2:x'\n[fixed]\nFz = 1\n")

@@ -9,6 +9,7 @@ does not stop the sweep.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -60,7 +61,8 @@ class Output:
 @dataclass(frozen=True)
 class Option:
     """An analysis option: SI ``unit`` for quantities, or ``kind`` ``"str"``/``"int"``/
-    ``"states"`` (a table state name → value) with ``choices`` for text."""
+    ``"states"`` (a table state name → value) with ``choices`` for text.  A quantity is
+    > 0 if ``positive``, and within [``lower``, ``upper``] (SI) for the ``reason`` given."""
 
     unit: str
     default: Any
@@ -68,6 +70,9 @@ class Option:
     kind: str = "quantity"
     choices: tuple[str, ...] = ()
     positive: bool = True
+    lower: float = -math.inf
+    upper: float = math.inf
+    reason: str = ""
 
 
 @dataclass(frozen=True)
@@ -98,6 +103,7 @@ class PointAnalysis:
     outputs: Callable[[Model, Mapping[str, Any]], list[Output]]
     run: Callable[[Model, Gear, Mapping[str, float], Mapping[str, Any]], dict[str, Any]]
     notes: tuple[str, ...] = field(default=())
+    consistent: Callable[[Mapping[str, Any]], None] | None = None
 
     def check_options(self, given: Mapping[str, Any], model: Model) -> dict[str, Any]:
         """Options with defaults filled in and values in SI; one InputError per problem."""
@@ -109,6 +115,8 @@ class PointAnalysis:
         for key, opt in self.options.items():
             value = given.get(key, opt.default)
             out[key] = _option(f"options.{key}", opt, value, model)
+        if self.consistent is not None:
+            self.consistent(out)
         return out
 
 
@@ -150,6 +158,12 @@ def _option(name: str, opt: Option, value: Any, model: Model) -> Any:
     number = parse_quantity(value, opt.unit, name)
     if opt.positive and not number > 0:
         raise InputError(name, value, "a value > 0")
+    if not opt.lower <= number <= opt.upper:
+        unit = f" {opt.unit}" if opt.unit else ""
+        window = (f"in [{opt.lower:g}, {opt.upper:g}]{unit}" if math.isfinite(opt.lower) else
+                  f"at most {opt.upper:g}{unit}") if math.isfinite(opt.upper) else \
+            f"at least {opt.lower:g}{unit}"
+        raise InputError(name, value, window + (f" ({opt.reason})" if opt.reason else ""))
     return number
 
 
@@ -215,12 +229,30 @@ def _stability(model: Model, gear: Gear, values: Mapping[str, float],
 
 
 # ------------------------------------------------------------------ simulation summary
+MAX_SIM_S = 3600.0
+"""Longest simulated time of one point, s."""
+_SIM_REASON = ("an hour of rolling at one operating point; a take-off or landing roll lasts "
+               "about a minute, and shimmy settles within seconds")
+MAX_SAMPLES = 1_000_000
+"""Most output samples (t_end / dt_out) of one simulated point."""
+
 _SIM_OPTIONS = {
-    "t_end": Option("s", 20.0, "simulated time"),
+    "t_end": Option("s", 20.0, "simulated time", upper=MAX_SIM_S, reason=_SIM_REASON),
     "dt_out": Option("s", 2e-3, "output interval"),
-    "rtol": Option("", 1e-8, "relative tolerance of the integrator"),
+    "rtol": Option("", 1e-8, "relative tolerance of the integrator", lower=1e-13, upper=0.1,
+                   reason="the range of the integrator: finer is below round-off"),
     "x0": Option("", {"psi": 0.01}, "initial state, state → value (others zero)", "states"),
 }
+
+
+def _sim_consistent(options: Mapping[str, Any]) -> None:
+    t_end, dt_out = options["t_end"], options["dt_out"]
+    if dt_out > t_end:
+        raise InputError("options.dt_out", dt_out, f"at most t_end = {t_end:g} s")
+    if t_end / dt_out > MAX_SAMPLES:
+        raise InputError("options.dt_out", dt_out, f"at least t_end / {MAX_SAMPLES} = "
+                         f"{t_end / MAX_SAMPLES:g} s (at most {MAX_SAMPLES} output samples per "
+                         "point)")
 
 
 def _summary_outputs(model: Model, options: Mapping[str, Any]) -> list[Output]:
@@ -264,6 +296,20 @@ _CONT_OPTIONS = {
 _CONT_RANGE = {"V": (0.5, 300.0), "Fz": (1e3, 1200e3)}
 
 
+def _cont_consistent(options: Mapping[str, Any]) -> None:
+    name = options["parameter"]
+    ps = OPERATING_SPECS[name]
+    bounds = []
+    for key, default in zip(("start", "stop"), _CONT_RANGE[name], strict=True):
+        value = options[key]
+        if value is not None and not ps._in_bounds(value):
+            raise InputError(f"options.{key}", value, f"a value of {name} that "
+                             f"{ps.allowed().removeprefix('must be ')}")
+        bounds.append(default if value is None else value)
+    if bounds[0] == bounds[1]:
+        raise InputError("options.stop", bounds[1], f"a value other than start = {bounds[0]:g}")
+
+
 def _cont_outputs(model: Model, options: Mapping[str, Any]) -> list[Output]:
     unit = OPERATING_SPECS[options["parameter"]].unit
     dim = (("hopf", MAX_HOPF),)
@@ -300,8 +346,10 @@ def _continuation(model: Model, gear: Gear, values: Mapping[str, float],
 
 # ------------------------------------------------------------------ stress
 _STRESS_OPTIONS = {
-    "r_link": Option("m", 0.15, "torque-link lever arm"),
-    "t_settle": Option("s", 40.0, "simulated time before the motion is classified"),
+    "r_link": Option("m", 0.15, "torque-link lever arm", upper=2.0,
+                     reason="a torque link is shorter than the strut it sits on"),
+    "t_settle": Option("s", 40.0, "simulated time before the motion is classified",
+                       upper=MAX_SIM_S, reason=_SIM_REASON),
     "method": Option("", "swt", "mean-stress correction", "str",
                      choices=("swt", "walker", "goodman")),
 }
@@ -345,8 +393,9 @@ _BASIN_OPTIONS = {
     "states": Option("", ["psi", "delta"], "the two disturbed states", "state_pair"),
     "scales": Option("", [0.0174533, 0.00174533], "size of one unit of amplitude in each "
                      "state (SI; default 1 deg and 0.1 deg)", "quantities"),
-    "t_end": Option("s", 60.0, "time after which the motion is classified"),
-    "t_max": Option("s", 180.0, "longest simulated time"),
+    "t_end": Option("s", 60.0, "time after which the motion is classified", upper=MAX_SIM_S,
+                    reason=_SIM_REASON),
+    "t_max": Option("s", 180.0, "longest simulated time", upper=MAX_SIM_S, reason=_SIM_REASON),
     "naming": Option("", "summary", "how a shimmy is named (see regions.shimmy_name)", "str",
                      choices=("summary", "energy")),
 }
@@ -398,10 +447,10 @@ ANALYSES: dict[str, PointAnalysis] = {
                       _stability_outputs, _stability),
         PointAnalysis("summary", "simulate and summarise the settled motion (frequency, "
                       "amplitudes, type)", ("V", "Fz"), {}, _SIM_OPTIONS, _summary_outputs,
-                      _summary),
+                      _summary, consistent=_sim_consistent),
         PointAnalysis("continuation", "continue straight rolling in V or Fz; the Hopf points "
                       "with their frequency, criticality and mode", (), {}, _CONT_OPTIONS,
-                      _cont_outputs, _continuation),
+                      _cont_outputs, _continuation, consistent=_cont_consistent),
         PointAnalysis("stress", "shimmy loads, stresses and fatigue of the settled motion "
                       "(default strut station)", ("V", "Fz"), {}, _STRESS_OPTIONS,
                       _stress_outputs, _stress),

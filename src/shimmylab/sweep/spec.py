@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -47,7 +48,7 @@ import numpy as np
 
 from shimmylab.errors import InputError
 from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS, Gear, ParamSpec, preset
-from shimmylab.units import parse_quantity, parse_range
+from shimmylab.units import DisplayValue, parse_quantity, parse_range
 
 __all__ = ["DISTRIBUTIONS", "SweepSpec", "load_spec", "parse_spec"]
 
@@ -234,12 +235,21 @@ def parse_spec(text: str, *, base: Path | None = None, name: str = "SPEC") -> Sw
 
     fixed = {k: spec_of(k, "fixed").check(v) if not isinstance(v, dict | list) else
              _not_scalar(f"fixed.{k}", v) for k, v in data.get("fixed", {}).items()}
-    grid = {k: _axis(spec_of(k, "grid"), v, f"grid.{k}") for k, v in data.get("grid", {}).items()}
+    # the size of the sweep is checked from the counts alone, before any axis is built
+    axes = {k: _axis_count(spec_of(k, "grid"), v, f"grid.{k}")
+            for k, v in data.get("grid", {}).items()}
     sample = dict(data.get("sample", {}))
     n_samples = _integer(sample.pop("n", 0), "sample.n", 1, MAX_POINTS) if sample or \
         "n" in data.get("sample", {}) else 0
     if n_samples and not sample:
         raise InputError("[sample]", f"n = {n_samples}", "at least one sampled parameter")
+    counts = {k: a[0] for k, a in axes.items()} | ({"sample": n_samples} if n_samples else {})
+    total = math.prod(counts.values())
+    if total > MAX_POINTS:
+        product = " × ".join(f"{k} {n}" for k, n in counts.items())
+        raise InputError("SPEC", DisplayValue(f"{total} points ({product})"),
+                         f"at most {MAX_POINTS} points in a sweep")
+    grid = {k: _axis(specs[k], a, f"grid.{k}") for k, a in axes.items()}
     nominal = {**gear.as_dict(), **fixed}
     rng = np.random.default_rng(seed)
     samples: dict[str, np.ndarray] = {}
@@ -247,7 +257,11 @@ def parse_spec(text: str, *, base: Path | None = None, name: str = "SPEC") -> Sw
     for key, dist in sample.items():
         ps = spec_of(key, "sample")
         dists[key], draw = _distribution(ps, dist, nominal.get(key), f"sample.{key}")
-        samples[key] = draw(rng, n_samples)
+        with np.errstate(over="ignore", invalid="ignore"):
+            samples[key] = draw(rng, n_samples)
+        if not np.all(np.isfinite(samples[key])):
+            raise InputError(f"sample.{key}", dist, "a distribution whose samples are finite "
+                             "numbers (its spread is too large)")
     missing = [k for k in analysis.needs if k not in seen]
     if missing:
         raise InputError(missing[0], None, f"required by the {analysis.name} analysis: give it "
@@ -286,21 +300,44 @@ def _gear(value: Any, base: Path | None) -> Gear:
     return load_gear(path)
 
 
-def _axis(ps: ParamSpec, value: Any, name: str) -> np.ndarray:
+def _axis_count(ps: ParamSpec, value: Any, name: str) -> tuple[int, Any]:
+    """(number of points, what :func:`_axis` builds them from), read without building."""
     if isinstance(value, str):
+        fields = value.split(":")
+        if len(fields) == 3 and fields[2].strip().lstrip("+").isdigit():
+            digits = fields[2].strip().lstrip("+").lstrip("0") or "0"
+            if len(digits) > 12 or int(digits) > MAX_POINTS:
+                raise InputError(name, value if len(value) <= 80 else DisplayValue(
+                    f"{value[:60]!r}... ({len(value)} characters)"),
+                    f"{digits if len(digits) <= 12 else 'more than 10^12'} points; at most "
+                    f"{MAX_POINTS} points along an axis and in a sweep")
         start, stop, num = parse_range(value, ps.unit, name)
         if num is None:
             raise InputError(name, value, "a range with a number of points, start:stop:num")
+        return num, (start, stop, num, value)
+    if isinstance(value, list) and value:
+        if len(value) > MAX_POINTS:
+            raise InputError(name, DisplayValue(f"a list of {len(value)} values"),
+                             f"at most {MAX_POINTS} points along an axis and in a sweep")
+        return len(value), value
+    raise InputError(name, value, "a range 'start:stop:num' or a non-empty list of values")
+
+
+def _axis(ps: ParamSpec, axis: tuple[int, Any], name: str) -> np.ndarray:
+    """The values of an axis counted by :func:`_axis_count` (SI, checked, distinct)."""
+    _, given = axis
+    if isinstance(given, tuple):
+        start, stop, num, shown = given
         values = np.linspace(start, stop, num)
-    elif isinstance(value, list) and value:
-        values = np.array([parse_quantity(v, ps.unit, name) for v in value])
+        distinct = bool(np.all(np.diff(values) > 0))
     else:
-        raise InputError(name, value, "a range 'start:stop:num' or a non-empty list of values")
-    for v in values:
-        if not ps._in_bounds(v):
-            raise InputError(name, ps.describe(float(v)), ps.allowed())
-    if np.unique(values).size != values.size:
-        raise InputError(name, value, "distinct values")
+        values, shown = np.array([parse_quantity(v, ps.unit, name) for v in given]), given
+        distinct = np.unique(values).size == values.size
+    bad = np.flatnonzero(~ps._in_bounds(values))
+    if bad.size:
+        raise InputError(name, DisplayValue(ps.describe(float(values[bad[0]]))), ps.allowed())
+    if not distinct:
+        raise InputError(name, shown, "distinct values")
     return values
 
 
@@ -350,6 +387,9 @@ def _distribution(ps: ParamSpec, dist: Any, nominal: float | None, name: str
             low, high = number("low"), number("high")
         if not low < high:
             raise InputError(f"{name}.high", dist.get("high", high), f"above low = {low:g}")
+        if not math.isfinite(high - low):
+            raise InputError(name, dist, "low and high less than 1.8e308 apart (the width of "
+                             "the range must be a finite number)")
         record.update(low=low, high=high)
         if kind == "uniform":
             return record, lambda rng, n: rng.uniform(low, high, n)
