@@ -227,16 +227,160 @@ def local_address():
 
     from dask.distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster:
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR) as cluster:
         yield cluster.scheduler_address
 
 
+# ------------------------------------------------------------------ scheduler addresses
+@pytest.mark.parametrize("address", [
+    "foo://127.0.0.1:8786", "http://127.0.0.1:8786", "inproc://127.0.0.1:1", "tcp://127.0.0.1",
+    "tls://", "tcp://", "garbage", "", "  ", "tcp://:8786", "tcp://127.0.0.1:0",
+    "tcp://127.0.0.1:65536", "tcp://127.0.0.1:123456", "tcp://127.0.0.1:-1",
+    "tcp://127.0.0.1:8786/status", "tcp://host name:8786", "tcp://[::zz]:8786",
+    "tcp://" + "a" * 300 + ":1", "tcp://127.0.0.1:8786\nrm -rf", "x" * 5000,
+])
+def test_malformed_scheduler_address_is_one_line_before_anything(tmp_path, address, monkeypatch):
+    spec = parse_spec(STABILITY)
+    out = tmp_path / "s.nc"
+    with pytest.raises(InputError) as err:
+        run_sweep(spec, out, scheduler=address)
+    message = str(err.value)
+    assert err.value.parameter == "--scheduler" and "tcp://HOST:PORT" in message
+    assert "\n" not in message and len(message) < 400
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", address)
+    if address.strip():  # empty counts as unset: the local cluster would start
+        with pytest.raises(InputError) as err:
+            run_sweep(spec, out)
+        assert err.value.parameter == "DASK_SCHEDULER_ADDRESS"
+    assert os.listdir(tmp_path) == []
+
+
+def test_scheduler_address_forms():
+    from shimmylab.sweep.cluster import scheduler_address
+
+    env: dict[str, str] = {}
+    assert scheduler_address("tcp://10.0.0.5:8786", env) == ("tcp://10.0.0.5:8786", "--scheduler")
+    assert scheduler_address(" 10.0.0.5:8786 ", env)[0] == "tcp://10.0.0.5:8786"
+    assert scheduler_address("TLS://node-1.example.org:1", env)[0] == \
+        "tls://node-1.example.org:1"
+    assert scheduler_address("tcp://[::1]:65535", env)[0] == "tcp://[::1]:65535"
+    assert scheduler_address(None, env) == (None, "DASK_SCHEDULER_ADDRESS")
+    assert scheduler_address(None, {"DASK_SCHEDULER_ADDRESS": ""})[0] is None
+    assert scheduler_address(None, {"DASK_SCHEDULER_ADDRESS": "h:2"}) == \
+        ("tcp://h:2", "DASK_SCHEDULER_ADDRESS")
+
+
+@pytest.fixture
+def hostile_server():
+    """Start a TCP server on 127.0.0.1 that misbehaves in the way asked; its address."""
+    import socket
+    import threading
+
+    servers, connections = [], []
+
+    def start(kind: str) -> str:
+        srv = socket.socket()
+        srv.bind(("127.0.0.1", 0))
+        srv.listen(8)
+        servers.append(srv)
+        port = srv.getsockname()[1]
+        if kind == "closed":  # nothing listens on the port any more
+            srv.close()
+            return f"tcp://127.0.0.1:{port}"
+
+        def serve():
+            while True:
+                try:
+                    conn, _ = srv.accept()
+                except OSError:
+                    return
+                connections.append(conn)
+                try:
+                    if kind == "http":  # an HTTP server: reads the request, answers HTML
+                        conn.recv(65536)
+                        conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Type: text/html\r\n"
+                                     b"\r\n<html><body>not dask</body></html>" * 20)
+                    elif kind == "chatter":  # answers at once, with noise
+                        conn.sendall(bytes(range(256)) * 4)
+                except OSError:
+                    pass  # "silent": accepts and never answers
+
+        threading.Thread(target=serve, daemon=True).start()
+        return f"tcp://127.0.0.1:{port}"
+
+    yield start
+    for c in connections + servers:
+        c.close()
+
+
+@pytest.mark.parametrize("kind", ["silent", "http", "chatter", "closed"])
+def test_unusable_scheduler_fails_within_the_timeout(tmp_path, hostile_server, kind):
+    """distributed's own timeouts do not bound its handshake (a silent server held the run
+    for 600 s); the connection has a hard deadline and leaves nothing behind."""
+    import dask.distributed  # noqa: F401 - its first import is not part of the deadline
+
+    address = hostile_server(kind)
+    spec = parse_spec(STABILITY)
+    t0 = time.monotonic()
+    with pytest.raises(InputError) as err:
+        run_sweep(spec, tmp_path / "s.nc", scheduler=address, connect_timeout=0.5)
+    elapsed = time.monotonic() - t0
+    assert elapsed < 0.5 + 1.5, elapsed  # the deadline, and the start of a thread or two
+    message = str(err.value)
+    assert err.value.parameter == "--scheduler" and address in message and "\n" not in message
+    reason = {"silent": "within 0.5 s", "http": "dask protocol", "chatter": "dask protocol",
+              "closed": "connection refused"}[kind]
+    assert reason in message, message
+    assert os.listdir(tmp_path) == []  # no checkpoint folder, no lock file
+
+
+def test_unusable_scheduler_on_the_command_line(tmp_path, hostile_server, capsys, monkeypatch):
+    import shimmylab.sweep.cluster as cluster
+
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 0.5)
+    spec_file = tmp_path / "s.toml"
+    spec_file.write_text(STABILITY)
+    address = hostile_server("silent")
+    code = main(["sweep", str(spec_file), "--out", str(tmp_path / "s.nc"), "--scheduler",
+                 address])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert err.startswith(f"error: --scheduler = '{address}': the address of a running dask "
+                          "scheduler; ") and err.endswith("within 0.5 s\n")
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]
+
+
+def _listening() -> list[tuple[int, str, int]]:
+    """(pid, address, port) of every listening socket of this process and its children."""
+    import psutil
+
+    me = psutil.Process()
+    found = []
+    for proc in [me, *me.children(recursive=True)]:
+        try:
+            found += [(proc.pid, c.laddr.ip, c.laddr.port) for c in proc.net_connections("inet")
+                      if c.status == psutil.CONN_LISTEN]
+        except psutil.NoSuchProcess:
+            pass
+    return found
+
+
 def test_stability_sweep_equals_the_direct_computation(tmp_path, thota, gear):
+    """... on the embedded local cluster, which listens on 127.0.0.1 only."""
     from shimmylab.analyses.stability import modes
 
     spec = parse_spec(STABILITY)
-    outcome = run_sweep(spec, tmp_path / "s.nc", workers=2)
+    seen = {}
+
+    def started(n, address, dashboard):
+        seen.update(workers=n, address=address, dashboard=dashboard, sockets=_listening())
+
+    outcome = run_sweep(spec, tmp_path / "s.nc", workers=2, on_start=started)
+    assert seen["workers"] == 2 and seen["address"] is None
+    sockets = seen["sockets"]  # scheduler, dashboard, 2 nannies, 2 workers and more
+    assert len({pid for pid, _, _ in sockets}) >= 3 and len(sockets) >= 6
+    assert {ip for _, ip, _ in sockets} == {"127.0.0.1"}, sockets
     ds = load(tmp_path / "s.nc")
     assert outcome.computed == 18 and outcome.reused == 0 and outcome.failed == 0
     assert ds["max_real"].dims == ("V", "Fz") and ds.attrs["spec"] == STABILITY
@@ -247,6 +391,16 @@ def test_stability_sweep_equals_the_direct_computation(tmp_path, thota, gear):
     np.testing.assert_allclose(ds["max_real"].values, m.max_real, rtol=1e-9, atol=1e-12)
     assert np.array_equal(ds["stable"].values, m.stable.astype(int))
     assert not parts_folder(tmp_path / "s.nc").exists()
+
+
+def test_a_worker_is_not_a_scheduler(tmp_path, local_address):
+    from dask.distributed import Client
+
+    with Client(local_address, set_as_default=False) as client:
+        worker = next(iter(client.scheduler_info()["workers"]))
+    with pytest.raises(InputError, match="it is not a dask scheduler .it answered as 'Worker'"):
+        run_sweep(parse_spec(STABILITY), tmp_path / "s.nc", scheduler=worker)
+    assert os.listdir(tmp_path) == []
 
 
 def test_failed_points_are_recorded_not_fatal(tmp_path, local_address):
@@ -296,6 +450,69 @@ def test_interrupted_run_resumes_to_the_identical_result(tmp_path, local_address
     assert not folder.exists()
     again = run_sweep(spec, tmp_path / "s.nc", resume=True)
     assert again.computed == 0 and again.reused == 18
+
+
+def test_a_second_run_on_one_output_is_refused_and_a_dead_runs_lock_is_not(tmp_path):
+    from shimmylab.sweep.store import OutputLock, lock_path
+
+    spec = parse_spec(STABILITY)
+    out = tmp_path / "s.nc"
+    with OutputLock(out):  # as a running sweep holds it
+        with pytest.raises(InputError) as err:
+            run_sweep(spec, out, resume=True)
+        assert "another shimmylab sweep on it is running" in str(err.value)
+        assert sorted(os.listdir(tmp_path)) == [".s.nc.lock"]
+    assert os.listdir(tmp_path) == []  # released and removed
+    lock_path(out).write_text("12345\n")  # what a killed run leaves: a file nobody locks
+    with OutputLock(out):
+        assert lock_path(out).read_text() == f"{os.getpid()}\n"
+    assert os.listdir(tmp_path) == []
+
+
+def test_a_killed_write_and_damaged_chunks_are_cleaned_up(tmp_path, local_address, monkeypatch):
+    """A run killed while writing the result leaves its temporary file; the next run removes
+    it (and only it), finds the damaged chunks, computes only those and writes the result of
+    an uninterrupted run."""
+    import shimmylab.sweep.run as run_module
+    from shimmylab.sweep.store import temporary_path
+
+    spec = parse_spec(STABILITY.replace("chunk = 7", "chunk = 4"))  # chunks of 4 4 4 4 2
+    at = {"scheduler": local_address}
+    reference = run_sweep(spec, tmp_path / "ref.nc", **at).dataset
+    out = tmp_path / "s.nc"
+
+    def killed_while_writing(ds, target):
+        temporary_path(target).write_bytes(b"CDF\x01 half a file")
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as m:
+        m.setattr(run_module, "_write", killed_while_writing)
+        with pytest.raises(SweepInterrupted, match="all 5 chunks are stored in s.nc.parts; "
+                           "run again with --resume to write the result"):
+            run_sweep(spec, out, **at)
+    ours = [n for n in os.listdir(tmp_path) if n.endswith(".tmp")]
+    assert len(ours) == 1 and ours[0].startswith(".s.nc.")
+    (tmp_path / ".s.nc.0123abcd.tmp").mkdir()  # a killed .zarr write: a folder
+    (tmp_path / ".s.nc.0123abcd.tmp" / "x").write_text("")
+    foreign = ["s.nc.0123abcd.tmp", ".s.nc.0123abcd.tmp.keep", ".t.nc.0123abcd.tmp",
+               ".s.nc.0123ABCZ.tmp", ".s.nc.tmp", "s.nc.old"]
+    for name in foreign:
+        (tmp_path / name).write_text("not shimmylab's")
+    parts = parts_folder(out)
+    chunk = [parts / f"chunk-{k:06d}.npz" for k in range(5)]
+    chunk[0].write_bytes(chunk[0].read_bytes()[:200])  # truncated
+    chunk[1].write_bytes(os.urandom(3000))  # garbage
+    np.savez(chunk[2].with_suffix(".tmp.npz"), max_real=np.zeros(4))  # other arrays
+    os.replace(chunk[2].with_suffix(".tmp.npz"), chunk[2])
+    chunk[3].write_bytes(chunk[4].read_bytes())  # the right arrays, of 2 points instead of 4
+    (parts / ".chunk-000004.npz.ab12cd_9").write_bytes(b"half")  # a killed chunk write
+
+    outcome = run_sweep(spec, out, resume=True, **at)
+    assert outcome.reused == 2 and outcome.computed == 16 and outcome.failed == 0
+    identical(load(out), reference)
+    left = sorted(os.listdir(tmp_path))
+    assert left == sorted(["ref.nc", "s.nc", *foreign]), left
+    assert all((tmp_path / n).read_text() == "not shimmylab's" for n in foreign)
 
 
 def test_basin_map_is_bistable_and_odd_symmetric(tmp_path, thota, gear, local_address):
@@ -422,23 +639,102 @@ def test_cluster_run_equals_local_run_with_a_worker_killed(slow_reference, clust
     identical(load(out), reference)
 
 
-def test_killed_run_resumes_to_the_identical_result(slow_reference, tmp_path):
+def _alive(procs, timeout: float = 15.0) -> list[int]:
+    """The processes of ``procs`` still running after up to ``timeout`` s (zombies count as
+    ended: their parent is gone and whoever adopted them reaps them when it likes)."""
+    import psutil
+
+    t0 = time.monotonic()
+    while True:
+        alive = []
+        for p in procs:
+            try:
+                if p.is_running() and p.status() != psutil.STATUS_ZOMBIE:
+                    alive.append(p.pid)
+            except psutil.NoSuchProcess:
+                pass
+        if not alive or time.monotonic() - t0 > timeout:
+            return alive
+        time.sleep(0.1)
+
+
+def _files(folder: Path, *skip: str) -> dict[str, tuple[int, int]]:
+    """Name → (size, modification time) of everything in ``folder`` but ``skip``."""
+    return {str(p.relative_to(folder)): (p.stat().st_size, p.stat().st_mtime_ns)
+            for p in folder.rglob("*") if p.relative_to(folder).parts[0] not in skip}
+
+
+def test_interrupted_terminated_and_killed_runs_resume_to_the_identical_result(
+        slow_reference, tmp_path, capsys):
+    """Ctrl-C (SIGINT to the process group, as a terminal sends it), SIGTERM and SIGKILL to
+    the main process of ``python -m shimmylab.cli sweep``: each time no process of its tree
+    survives, no file but the checkpoint folder and the lock file is touched, the first two
+    end in one line and exit 130; a second sweep on the same output is refused at once while
+    one runs; the last run resumes to the result of an uninterrupted run."""
+    import psutil
+
     spec, reference = slow_reference
-    out = tmp_path / "killed.nc"
-    proc = subprocess.Popen(_cli("sweep", str(spec), "--out", str(out), "--workers", "2"),
-                            env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
-    _wait_for_chunks(parts_folder(out), 3, proc)
-    os.killpg(proc.pid, signal.SIGKILL)  # the whole run: client and its local workers
-    proc.wait()
-    stored = len(list(parts_folder(out).glob("chunk-*.npz")))
-    assert 3 <= stored < 15 and not out.exists()
-    done = subprocess.run(_cli("sweep", str(spec), "--out", str(out), "--resume", "--json"),
+    out = tmp_path / "run [red].nc"  # rich markup in a file name is printed as it is
+    parts, lock = parts_folder(out), f".{out.name}.lock"
+    for name in ("notes.txt", ".run [red].nc.notmine.tmp", "run [red].nc.old", "run.nc.parts"):
+        (tmp_path / name).write_text("not shimmylab's")
+    before = _files(tmp_path)
+
+    def start(*extra: str) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-m", "shimmylab.cli", "sweep", str(spec),
+                                 "--out", str(out), "--workers", "2", *extra], env=_env(),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
+
+    def stop(proc: subprocess.Popen, at_least: int, how) -> tuple[str, list[int]]:
+        _wait_for_chunks(parts, at_least, proc)
+        tree = psutil.Process(proc.pid).children(recursive=True)
+        assert len(tree) >= 2  # the two workers (and the resource tracker)
+        how(proc)
+        _, err = proc.communicate(timeout=120)
+        return err, _alive(tree)
+
+    def stored() -> int:
+        return len(list(parts.glob("chunk-*.npz")))
+
+    # 1. Ctrl-C in a terminal
+    proc = start()
+    err, alive = stop(proc, 2, lambda p: os.killpg(p.pid, signal.SIGINT))
+    n1 = stored()
+    assert proc.returncode == 130 and alive == []
+    assert err == (f"interrupted: {n1} of 15 chunks are stored in {parts.name}; run again "
+                   "with --resume to compute the rest\n")
+    assert _files(tmp_path, parts.name) == before  # the lock file is gone as well
+
+    # 2. SIGTERM to the main process; meanwhile a second run on the same output
+    proc = start("--resume")
+    _wait_for_chunks(parts, n1 + 1, proc)
+    code = main(["sweep", str(spec), "--out", str(out), "--resume"])
+    second = capsys.readouterr().err
+    assert code == 2 and second.count("\n") == 1
+    assert "another shimmylab sweep on it is running" in second
+    err, alive = stop(proc, n1 + 2, lambda p: p.send_signal(signal.SIGTERM))
+    n2 = stored()
+    assert proc.returncode == 130 and alive == [] and n2 > n1
+    assert err == (f"interrupted: {n2} of 15 chunks are stored in {parts.name}; run again "
+                   "with --resume to compute the rest\n")
+    assert _files(tmp_path, parts.name) == before
+
+    # 3. SIGKILL to the main process alone: its workers must die with it
+    proc = start("--resume")
+    err, alive = stop(proc, n2 + 2, lambda p: p.kill())
+    n3 = stored()
+    assert proc.returncode == -signal.SIGKILL and alive == [] and 15 > n3 > n2
+    assert _files(tmp_path, parts.name, lock) == before  # the dead run's lock file stays
+
+    # 4. the lock of the dead run does not block; the result is the uninterrupted one
+    done = subprocess.run(_cli("sweep", str(spec), "--out", str(out), "--resume"),
                           env=_env(), capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    data = json.loads(done.stdout)
-    assert data["reused"] == 2 * stored and data["computed"] == 30 - 2 * stored
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    assert f"wrote {out}: 30 points ({30 - 2 * n3} computed, {2 * n3} from the checkpoint, " \
+        "0 failed)" in done.stdout
     identical(load(out), reference)
+    assert _files(tmp_path, out.name) == before
 
 
 def test_continuation_and_stress_points(gear, thota):

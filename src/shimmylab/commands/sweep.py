@@ -12,8 +12,9 @@ from shimmylab.cli import JsonOpt, _console, _print_json, _quantity, app
 from shimmylab.errors import InputError
 
 SchedulerOpt = Annotated[str | None, typer.Option(
-    "--scheduler", help="Address of a dask scheduler, e.g. tcp://HOST:8786 (default: "
-    "DASK_SCHEDULER_ADDRESS, else a local cluster on all cores).")]
+    "--scheduler", help="Address of a trusted dask scheduler, tcp://HOST:PORT or "
+    "tls://HOST:PORT (default: DASK_SCHEDULER_ADDRESS, else a local cluster on all cores, "
+    "listening on 127.0.0.1 only).")]
 WorkersOpt = Annotated[int | None, typer.Option(
     "--workers", help="Worker processes of the local cluster (default: one per core).")]
 ResumeOpt = Annotated[bool, typer.Option(
@@ -22,11 +23,13 @@ ResumeOpt = Annotated[bool, typer.Option(
 
 def _run(spec: Any, out: Path, scheduler: str | None, workers: int | None, resume: bool,
          quiet: bool) -> Any:
-    """Run with a progress bar (local) or the dashboard link (cluster); Ctrl-C keeps work."""
+    """Run with a progress bar (local) or the dashboard link (cluster); Ctrl-C or SIGTERM
+    keeps the finished chunks and ends in one line (exit 130), as does a failure (exit 1)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
+    from shimmylab._processes import terminate_as_interrupt
     from shimmylab.sweep import run_sweep
-    from shimmylab.sweep.run import SweepInterrupted
+    from shimmylab.sweep.run import SweepError, SweepInterrupted
 
     con = _console()
     bar = Progress("[progress.description]{task.description}", BarColumn(),
@@ -42,15 +45,19 @@ def _run(spec: Any, out: Path, scheduler: str | None, workers: int | None, resum
             return
         where = f"scheduler {address}" if address else "local cluster"
         con.print(f"{spec.n_points} points in {len(spec.chunks())} chunks on {where}, "
-                  f"{n} workers" + (f"; dashboard {dashboard}" if dashboard else ""))
+                  f"{n} workers" + (f"; dashboard {dashboard}" if dashboard else ""),
+                  markup=False, highlight=False, soft_wrap=True)
 
     try:
-        with bar:
+        with terminate_as_interrupt(), bar:
             return run_sweep(spec, out, scheduler=scheduler, workers=workers, resume=resume,
                              progress=progress, on_start=started)
     except SweepInterrupted as err:
         typer.echo(str(err), err=True)
         raise typer.Exit(130) from None
+    except SweepError as err:
+        typer.echo(f"error: {err}", err=True)
+        raise typer.Exit(1) from None
 
 
 def _report(outcome: Any, as_json: bool, extra: dict[str, Any] | None = None) -> None:
@@ -61,7 +68,8 @@ def _report(outcome: Any, as_json: bool, extra: dict[str, Any] | None = None) ->
     _console().print(
         f"wrote {outcome.path}: {outcome.n_points} points ({outcome.computed} computed, "
         f"{outcome.reused} from the checkpoint, {outcome.failed} failed) in "
-        f"{outcome.seconds:.1f} s on {outcome.workers} workers")
+        f"{outcome.seconds:.1f} s on {outcome.workers} workers",
+        markup=False, highlight=False, soft_wrap=True)
 
 
 @app.command()

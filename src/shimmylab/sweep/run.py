@@ -8,17 +8,27 @@ shared file system, a lost worker only costs its running chunk (the scheduler ru
 again elsewhere), and a killed run resumes from the stored chunks.  Every point is computed
 from the sweep definition alone, so the result does not depend on where or in which order
 its chunks ran.
+
+The sweep definition goes to the workers, and every chunk's results come back, by pickle:
+the scheduler and its workers must be trusted (running the code it is sent is what a
+scheduler does).  The embedded cluster listens on 127.0.0.1 only
+(:mod:`shimmylab.sweep.cluster`).  Every way a run can fail ends in one line: an
+:class:`~shimmylab.errors.InputError` before anything is computed, :class:`SweepInterrupted`
+on Ctrl-C (or SIGTERM where the caller turns it into Ctrl-C) and :class:`SweepError`
+otherwise; the stored chunks are kept in both cases.
 """
 
 from __future__ import annotations
 
 import json
-import logging
 import os
 import shutil
+import signal
+import threading
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,10 +38,23 @@ import xarray as xr
 
 from shimmylab.errors import InputError
 from shimmylab.sweep.analyses import ANALYSES, Output, evaluate_point
+from shimmylab.sweep.cluster import (
+    connect,
+    local_cluster,
+    quiet_dask,
+    scheduler_address,
+)
 from shimmylab.sweep.spec import SweepSpec
-from shimmylab.sweep.store import Checkpoint, parts_folder
+from shimmylab.sweep.store import (
+    Checkpoint,
+    OutputLock,
+    parts_folder,
+    remove_stale,
+    temporary_path,
+)
 
-__all__ = ["SweepInterrupted", "SweepOutcome", "assemble", "run_chunk", "run_sweep"]
+__all__ = ["SweepError", "SweepInterrupted", "SweepOutcome", "assemble", "run_chunk",
+           "run_sweep"]
 
 SUFFIXES = (".nc", ".zarr")
 
@@ -81,8 +104,19 @@ class SweepInterrupted(Exception):
 
     def __init__(self, stored: int, total: int, folder: Path) -> None:
         self.stored, self.total, self.folder = stored, total, folder
-        super().__init__(f"interrupted: {stored} of {total} chunks are stored in {folder.name}; "
-                         "run again with --resume to compute the rest")
+        if stored == 0:
+            text = f"interrupted before any of the {total} chunks was stored; run again"
+        elif stored == total:
+            text = (f"interrupted: all {total} chunks are stored in {folder.name}; run again "
+                    "with --resume to write the result")
+        else:
+            text = (f"interrupted: {stored} of {total} chunks are stored in {folder.name}; "
+                    "run again with --resume to compute the rest")
+        super().__init__(text)
+
+
+class SweepError(Exception):
+    """The run failed after it started (one line); the stored chunks are kept."""
 
 
 def run_chunk(spec: SweepSpec, indices: np.ndarray) -> dict[str, np.ndarray]:
@@ -125,23 +159,6 @@ def _check_out(out: Path) -> None:
                              "package: pip install zarr)") from None
 
 
-def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any, str | None]:
-    """(client, local cluster or None, scheduler address or None)."""
-    from dask.distributed import Client, LocalCluster
-
-    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    if address:
-        try:
-            return Client(address, timeout="15s", set_as_default=False), None, address
-        except (OSError, TimeoutError) as err:
-            raise InputError("--scheduler", address, "the address of a running dask scheduler, "
-                             f"e.g. tcp://HOST:8786 ({type(err).__name__})") from None
-    n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.ERROR)
-    return Client(cluster, set_as_default=False), cluster, None
-
-
 def run_sweep(
     spec: SweepSpec,
     out: str | Path,
@@ -151,6 +168,7 @@ def run_sweep(
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
     on_start: Callable[[int, str | None, str | None], None] | None = None,
+    connect_timeout: float | None = None,
 ) -> SweepOutcome:
     """Run a sweep and write its Dataset to ``out`` (.nc, or .zarr with zarr installed).
 
@@ -160,10 +178,11 @@ def run_sweep(
         The sweep (:func:`~shimmylab.sweep.spec.load_spec`).
     out
         Result file; the checkpoint folder ``<out>.parts`` lives beside it until the result
-        is written.
+        is written, and the lock file ``.<out>.lock`` while the run lasts.
     scheduler
-        Address of a dask scheduler, e.g. ``tcp://10.0.0.5:8786``; default the
-        ``DASK_SCHEDULER_ADDRESS`` environment variable, else a local cluster.
+        Address of a dask scheduler, ``tcp://HOST:PORT`` or ``tls://HOST:PORT``; default
+        the ``DASK_SCHEDULER_ADDRESS`` environment variable, else a local cluster.  It must
+        be trusted: the definition and the results travel by pickle.
     workers
         Worker processes of the local cluster (default: one per core).
     resume
@@ -172,51 +191,134 @@ def run_sweep(
         Called with (points finished, points in all) as chunks finish.
     on_start
         Called once with (workers, scheduler address, dashboard link) when connected.
+    connect_timeout
+        Longest time the connection to ``scheduler`` may take, s (a hard deadline);
+        default :data:`~shimmylab.sweep.cluster.CONNECT_TIMEOUT_S` (15 s).
 
     Raises
     ------
     InputError
-        Bad ``out``, an unreachable scheduler, or a checkpoint that cannot be resumed.
+        Bad ``out``, a malformed or unreachable scheduler address, an output another run
+        is writing, or a checkpoint that cannot be resumed; nothing is created then.
     SweepInterrupted
         On Ctrl-C; finished chunks are kept.
+    SweepError
+        The run failed (a chunk that kills its workers, a lost scheduler, a failed write);
+        finished chunks are kept.
     """
     out = Path(out)
     _check_out(out)
     if workers is not None and not (isinstance(workers, int) and workers >= 1):
         raise InputError("--workers", workers, "an integer >= 1")
+    address, parameter = scheduler_address(scheduler)
+    if connect_timeout is not None and not (isinstance(connect_timeout, int | float)
+                                            and 0 < connect_timeout <= 3600):
+        raise InputError("connect_timeout", connect_timeout, "a time in (0, 3600] s")
     started = time.perf_counter()
     store = Checkpoint(parts_folder(out), spec)
-    chunks = spec.chunks()
-    if resume and not store.folder.exists() and out.exists() and _complete(out, spec):
-        ds = _open(out)
-        return SweepOutcome(ds, out, spec.n_points, 0, spec.n_points, _failed(ds), 0.0, 0,
-                            None, None)
-    done = store.open(resume)
-    todo = [k for k in range(len(chunks)) if k not in done]
-    reused = sum(len(chunks[k]) for k in done)
-    n_finished = reused
-    if progress:
-        progress(n_finished, spec.n_points)
-    n_workers, address, dashboard = 0, None, None
-    if todo:
-        client, cluster, address = _client(scheduler, workers)
+    with OutputLock(out), quiet_dask():
+        remove_stale(out)
+        chunks = spec.chunks()
+        if resume and not store.folder.exists() and out.exists() and _complete(out, spec):
+            ds = _open(out)
+            return SweepOutcome(ds, out, spec.n_points, 0, spec.n_points, _failed(ds), 0.0, 0,
+                                None, None)
+        done = store.inspect(resume)
+        todo = [k for k in range(len(chunks)) if k not in done]
+        reused = sum(len(chunks[k]) for k in done)
+        n_workers, dashboard = 0, None
         try:
-            info = client.scheduler_info()
-            n_workers = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
-            dashboard = client.dashboard_link if address else None
-            if on_start:
-                on_start(n_workers, address, dashboard)
-            n_finished = _compute(client, spec, chunks, todo, store, n_finished, progress,
-                                  max(4 * max(n_workers, 1), 8))
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    ds = assemble(spec, store)
-    _write(ds, out)
-    store.remove()
+            if progress:
+                progress(reused, spec.n_points)
+            if todo:
+                n_workers, dashboard = _run_chunks(spec, chunks, todo, store, reused, address,
+                                                   parameter, workers, connect_timeout,
+                                                   progress, on_start)
+            try:
+                ds = assemble(spec, store)
+            except ValueError as err:
+                raise SweepError(f"{err}; run again with --resume to compute it") from None
+            try:
+                _write(ds, out)
+            except (OSError, RuntimeError) as err:
+                raise SweepError(f"cannot write {out} ({_one_line(err)}); all {len(chunks)} "
+                                 f"chunks are stored in {store.folder.name}: run again with "
+                                 "--resume to write it") from None
+        except KeyboardInterrupt:
+            raise SweepInterrupted(len(store.finished()), len(chunks), store.folder) from None
+        store.remove()
     return SweepOutcome(ds, out, spec.n_points, spec.n_points - reused, reused, _failed(ds),
                         time.perf_counter() - started, n_workers, address, dashboard)
+
+
+def _run_chunks(spec: SweepSpec, chunks: list[np.ndarray], todo: list[int], store: Checkpoint,
+                n_finished: int, address: str | None, parameter: str, workers: int | None,
+                timeout: float | None, progress: Callable[[int, int], None] | None,
+                on_start: Callable[[int, str | None, str | None], None] | None
+                ) -> tuple[int, str | None]:
+    """Connect (or start the local cluster), compute the chunks ``todo``, close.
+
+    The checkpoint folder is created only once connected, so a scheduler that cannot be
+    reached leaves nothing behind.  Returns (workers, dashboard link or None).
+    """
+    if address is not None:
+        client, cluster = connect(address, timeout=timeout, parameter=parameter), None
+    else:
+        try:
+            client, cluster = local_cluster(workers or os.cpu_count() or 1)
+        except (OSError, RuntimeError, TimeoutError) as err:
+            raise SweepError(f"the local dask cluster did not start ({_one_line(err)})"
+                             ) from None
+    try:
+        info = client.scheduler_info()
+        n_workers = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
+        dashboard = client.dashboard_link if address else None
+        store.create()
+        if on_start:
+            on_start(n_workers, address, dashboard)
+        _compute(client, spec, chunks, todo, store, n_finished, progress,
+                 max(4 * max(n_workers, 1), 8))
+        return n_workers, dashboard
+    finally:
+        with _uninterrupted():
+            _close(client, cluster)
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split())
+    text = text if len(text) <= 200 else text[:197] + "..."
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__
+
+
+@contextmanager
+def _uninterrupted() -> Iterator[None]:
+    """Within the block Ctrl-C and SIGTERM wait: the cluster is closed in one piece."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    # only signals that Python handles now (Ctrl-C; SIGTERM where made an interrupt)
+    wanted = [s for s in (signal.SIGINT, signal.SIGTERM) if callable(signal.getsignal(s))]
+    previous = {s: signal.signal(s, lambda signum, frame: caught.append(signum))
+                for s in wanted}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if caught:
+        raise KeyboardInterrupt
+
+
+def _close(client: Any, cluster: Any) -> None:
+    """Close the client and the local cluster; failures to close are not the run's."""
+    for thing in (client, cluster):
+        if thing is None:
+            continue
+        try:
+            thing.close()
+        except Exception:  # noqa: BLE001 - a cluster that is gone is closed
+            pass
 
 
 def _compute(client: Any, spec: SweepSpec, chunks: list[np.ndarray], todo: list[int],
@@ -227,8 +329,13 @@ def _compute(client: Any, spec: SweepSpec, chunks: list[np.ndarray], todo: list[
     from distributed.scheduler import KilledWorker
 
     token = uuid.uuid4().hex[:8]
-    client.run(warm_up, spec)
-    spec_future = client.scatter(spec, broadcast=True, hash=False)
+    try:
+        client.run(warm_up, spec)
+        spec_future = client.scatter(spec, broadcast=True, hash=False)
+    except (KeyboardInterrupt, SweepError):
+        raise
+    except Exception as err:  # noqa: BLE001 - whatever the workers raise, one line
+        raise SweepError(f"the workers cannot run the sweep ({_one_line(err)})") from None
     queue = list(todo)
     number: dict[str, int] = {}
 
@@ -239,6 +346,10 @@ def _compute(client: Any, spec: SweepSpec, chunks: list[np.ndarray], todo: list[
         number[fut.key] = k
         return fut
 
+    def stored() -> str:
+        return (f"{len(store.finished())} of {len(chunks)} chunks are stored in "
+                f"{store.folder.name}; run again with --resume to continue")
+
     running = as_completed([submit() for _ in range(min(window, len(queue)))], loop=client.loop)
     try:
         for fut in running:
@@ -246,9 +357,16 @@ def _compute(client: Any, spec: SweepSpec, chunks: list[np.ndarray], todo: list[
             try:
                 arrays = fut.result()
             except KilledWorker:
-                raise RuntimeError(f"chunk {k} (points {chunks[k][0]}–{chunks[k][-1]}) killed "
-                                   "the workers that ran it several times") from None
-            store.save(k, arrays)
+                raise SweepError(f"chunk {k} (points {chunks[k][0]}–{chunks[k][-1]}) killed the "
+                                 f"workers that ran it several times; {stored()}") from None
+            except Exception as err:  # noqa: BLE001 - a lost scheduler, a failed task: one line
+                raise SweepError(f"chunk {k} (points {chunks[k][0]}–{chunks[k][-1]}) failed "
+                                 f"({_one_line(err)}); {stored()}") from None
+            try:
+                store.save(k, arrays)
+            except OSError as err:
+                raise SweepError(f"cannot store chunk {k} in {store.folder} "
+                                 f"({err.strerror or err}); {stored()}") from None
             fut.release()
             n_finished += len(chunks[k])
             if progress:
@@ -305,7 +423,7 @@ def assemble(spec: SweepSpec, store: Checkpoint) -> xr.Dataset:
 def _write(ds: xr.Dataset, out: Path) -> None:
     """Write ``ds`` to ``out`` in one rename (a folder for .zarr)."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex[:8]}.tmp")
+    tmp = temporary_path(out)
     try:
         if out.suffix.lower() == ".zarr":
             ds.to_zarr(tmp, mode="w")
@@ -337,7 +455,7 @@ def _open(out: Path) -> xr.Dataset:
 def _complete(out: Path, spec: SweepSpec) -> bool:
     try:
         return bool(_open(out).attrs.get("fingerprint") == spec.fingerprint)
-    except (OSError, ValueError):
+    except Exception:  # noqa: BLE001 - a file that cannot be read is not the finished result
         return False
 
 
