@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -540,16 +541,30 @@ direction = "0deg:315deg:8"
     assert ds["delta_0"].values[1, 2] == pytest.approx(10 * np.radians(0.1))
 
 
-def test_basin_command(tmp_path, capsys, local_address):
+def test_basin_command(tmp_path, capsys, local_address, gear):
+    """... with --gear as in every command: the Table 1 gear under another name, in a folder
+    whose name needs quoting in TOML."""
+    folder = tmp_path / 'my "gears" \\ ü'
+    folder.mkdir()
+    (folder / "g.toml").write_text(f'name = "table one"\n[gear]\nc_psi = {gear.c_psi!r}\n')
     code = main(["basin", "--V", "100", "--Fz", "420kN", "--amplitude", "1:10:2",
                  "--direction", "0deg:270deg:4", "--out", str(tmp_path / "b.nc"), "--plot",
-                 str(tmp_path / "b.png"), "--scheduler", local_address, "--json"])
+                 str(tmp_path / "b.png"), "--scheduler", local_address, "--json", "--gear",
+                 str(folder / "g.toml")])
     data = json.loads(capsys.readouterr().out)
     assert code == 0 and data["n_points"] == 8
     assert data["outcome_shares"]["lateral"] == 0.5
     assert (tmp_path / "b.png").stat().st_size > 0
+    ds = load(tmp_path / "b.nc")
+    assert ds.attrs["gear"] == "table one"
+    assert tomllib.loads(ds.attrs["spec"])["sweep"]["gear"] == str(folder / "g.toml")
+    assert json.loads(ds.attrs["gear_parameters_SI"]) == gear.as_dict()
     code = main(["basin", "--states", "psi,psi", "--out", str(tmp_path / "c.nc")])
     assert code == 2 and "--states" in capsys.readouterr().err
+    code = main(["basin", "--gear", str(tmp_path / "none.toml"), "--out", str(tmp_path / "c.nc")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "none.toml" in err
+    assert not (tmp_path / "c.nc").exists()
 
 
 def test_evaluate_point_reports_bad_values(gear):

@@ -8,7 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
-from shimmylab.cli import JsonOpt, _console, _print_json, _quantity, app
+from shimmylab.cli import GearOpt, JsonOpt, _console, _print_json, _quantity, app
 from shimmylab.errors import InputError
 
 SchedulerOpt = Annotated[str | None, typer.Option(
@@ -91,6 +91,18 @@ def sweep(
     _report(outcome, as_json)
 
 
+def _toml_path(path: Path, name: str) -> str:
+    """``path`` made absolute, as a TOML string."""
+    import json
+
+    text = str(path.absolute())
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise InputError(name, str(path), "a file name that is valid UTF-8") from None
+    return json.dumps(text, ensure_ascii=False).replace("\x7f", "\\u007f")
+
+
 def _axis_text(text: str, unit: str, name: str, default_num: int) -> str:
     from shimmylab.units import parse_range
 
@@ -115,6 +127,7 @@ def basin(
     out: Annotated[Path, typer.Option("--out", help="Result .nc file.")] = Path("basin.nc"),
     plot: Annotated[Path | None, typer.Option("--plot", help="Map of the outcomes "
                                               "(.png, .svg, .pdf).")] = None,
+    gear: GearOpt = None,
     scheduler: SchedulerOpt = None,
     workers: WorkersOpt = None,
     resume: ResumeOpt = False,
@@ -143,9 +156,11 @@ def basin(
     scale = [parse_quantity(p, units[n], "--scales") for p, n in zip(parts, names, strict=True)]
     if not all(s > 0 and math.isfinite(s) for s in scale):
         raise InputError("--scales", scales, "values > 0")
+    head = ["[sweep]", 'analysis = "basin"', "chunk = 8"]
+    if gear is not None:
+        head.append(f"gear = {_toml_path(gear, '--gear')}")
     text = "\n".join([
-        "# basin map written by the shimmylab basin command",
-        "[sweep]", 'analysis = "basin"', "chunk = 8",
+        "# basin map written by the shimmylab basin command", *head,
         "[fixed]", f"V = {v!r}", f"Fz = {fz!r}",
         "[grid]", f'amplitude = "{_axis_text(amplitude, "", "--amplitude", 16)}"',
         f'direction = "{_axis_text(direction, "rad", "--direction", 24)}"',
