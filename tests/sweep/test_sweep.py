@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -514,6 +515,46 @@ def test_a_killed_write_and_damaged_chunks_are_cleaned_up(tmp_path, local_addres
     left = sorted(os.listdir(tmp_path))
     assert left == sorted(["ref.nc", "s.nc", *foreign]), left
     assert all((tmp_path / n).read_text() == "not shimmylab's" for n in foreign)
+
+
+def test_failures_after_the_start_are_one_line(tmp_path, monkeypatch, capsys):
+    """A chunk that raises, or workers that cannot run the sweep: one line, exit 1, the
+    stored chunks kept (workers in this process, so that the failures can be planted)."""
+    import logging
+
+    from dask.distributed import LocalCluster
+
+    import shimmylab.sweep.run as run_module
+
+    spec_file = tmp_path / "s.toml"
+    spec_file.write_text(STABILITY)
+    args = ["sweep", str(spec_file), "--out", str(tmp_path / "s.nc")]
+
+    real = run_module.run_chunk
+
+    def broken(spec, indices):
+        if indices[0] == 7:
+            raise ValueError("a bug\nin one chunk")
+        return real(spec, indices)
+
+    def unable(spec):
+        raise ModuleNotFoundError("No module named 'shimmylab'")
+
+    with LocalCluster(n_workers=1, processes=False, host="127.0.0.1", protocol="tcp",
+                      dashboard_address=None, silence_logs=logging.CRITICAL) as cluster:
+        args += ["--scheduler", cluster.scheduler_address]
+        monkeypatch.setattr(run_module, "run_chunk", broken)
+        assert main(args) == 1
+        err = capsys.readouterr().err
+        assert re.fullmatch(r"error: chunk 1 \(points 7–13\) failed \(ValueError: a bug in one "
+                            r"chunk\); [012] of 3 chunks are stored in s.nc.parts; run again "
+                            r"with --resume to continue\n", err), err
+        monkeypatch.setattr(run_module, "warm_up", unable)
+        assert main([*args, "--resume"]) == 1
+        err = capsys.readouterr().err
+        assert err == ("error: the workers cannot run the sweep (ModuleNotFoundError: No module "
+                       "named 'shimmylab')\n")
+    assert not (tmp_path / "s.nc").exists()
 
 
 def test_basin_map_is_bistable_and_odd_symmetric(tmp_path, thota, gear, local_address):

@@ -271,6 +271,8 @@ def quiet_dask() -> Iterator[None]:
     Every failure a sweep meets is reported as one line by the caller; distributed's own log
     lines (lost connections, closing comms, tracebacks of cancelled tasks) are noise then.
     """
+    import distributed  # noqa: F401 - its import sets the levels of its loggers
+
     roots = ("distributed", "tornado", "asyncio")
     names = [n for n in list(logging.root.manager.loggerDict)
              if n in roots or n.startswith(tuple(f"{r}." for r in roots))]

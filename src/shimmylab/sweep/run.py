@@ -216,7 +216,7 @@ def run_sweep(
         raise InputError("connect_timeout", connect_timeout, "a time in (0, 3600] s")
     started = time.perf_counter()
     store = Checkpoint(parts_folder(out), spec)
-    with OutputLock(out), quiet_dask():
+    with OutputLock(out):
         remove_stale(out)
         chunks = spec.chunks()
         if resume and not store.folder.exists() and out.exists() and _complete(out, spec):
@@ -261,6 +261,16 @@ def _run_chunks(spec: SweepSpec, chunks: list[np.ndarray], todo: list[int], stor
     The checkpoint folder is created only once connected, so a scheduler that cannot be
     reached leaves nothing behind.  Returns (workers, dashboard link or None).
     """
+    with quiet_dask():
+        return _connected(spec, chunks, todo, store, n_finished, address, parameter, workers,
+                          timeout, progress, on_start)
+
+
+def _connected(spec: SweepSpec, chunks: list[np.ndarray], todo: list[int], store: Checkpoint,
+               n_finished: int, address: str | None, parameter: str, workers: int | None,
+               timeout: float | None, progress: Callable[[int, int], None] | None,
+               on_start: Callable[[int, str | None, str | None], None] | None
+               ) -> tuple[int, str | None]:
     if address is not None:
         client, cluster = connect(address, timeout=timeout, parameter=parameter), None
     else:
@@ -360,6 +370,9 @@ def _compute(client: Any, spec: SweepSpec, chunks: list[np.ndarray], todo: list[
                 raise SweepError(f"chunk {k} (points {chunks[k][0]}–{chunks[k][-1]}) killed the "
                                  f"workers that ran it several times; {stored()}") from None
             except Exception as err:  # noqa: BLE001 - a lost scheduler, a failed task: one line
+                if "cancelled" in type(err).__name__.lower():
+                    raise SweepError(f"the scheduler cancelled the run ({_one_line(err)}); "
+                                     f"{stored()}") from None
                 raise SweepError(f"chunk {k} (points {chunks[k][0]}–{chunks[k][-1]}) failed "
                                  f"({_one_line(err)}); {stored()}") from None
             try:
