@@ -157,6 +157,8 @@ _ONE = _BASE + "[fixed]\nFz = 1\nV = 1\n"
     (_ONE + "[sample]\nn = 99999999999999999999\nc_psi = { dist = 'uniform', rel = 0.1 }",
      "sample.n", ("[1, 10000000]",)),
     (_BASE + "seed = -1\n[fixed]\nFz = 1\nV = 1", "sweep.seed", ("[0, ",)),
+    (_BASE + "chunk = 1\n[fixed]\nFz = 1\n[grid]\nV = '1:250:2000000'", "sweep.chunk",
+     ("at least 2 points per chunk", "at most 1000000 chunks")),
     (_ONE + "[sample]\nn = 5\nc_psi = { dist = 'uniform', rel = 1e308 }", "sample.c_psi",
      ("finite",)),
     (_ONE + "[sample]\nn = 5\nc_psi = { dist = 'uniform', low = -1e308, high = 1e308 }",
@@ -326,7 +328,7 @@ def test_unusable_scheduler_fails_within_the_timeout(tmp_path, hostile_server, k
     spec = parse_spec(STABILITY)
     t0 = time.monotonic()
     with pytest.raises(InputError) as err:
-        run_sweep(spec, tmp_path / "s.nc", scheduler=address, connect_timeout=0.5)
+        run_sweep(spec, tmp_path / "new" / "s.nc", scheduler=address, connect_timeout=0.5)
     elapsed = time.monotonic() - t0
     assert elapsed < 0.5 + 1.5, elapsed  # the deadline, and the start of a thread or two
     message = str(err.value)
@@ -334,7 +336,21 @@ def test_unusable_scheduler_fails_within_the_timeout(tmp_path, hostile_server, k
     reason = {"silent": "within 0.5 s", "http": "dask protocol", "chatter": "dask protocol",
               "closed": "connection refused"}[kind]
     assert reason in message, message
-    assert os.listdir(tmp_path) == []  # no checkpoint folder, no lock file
+    assert os.listdir(tmp_path) == []  # no checkpoint folder, no lock file, no folder
+
+
+def test_an_output_that_is_not_a_result_file_is_refused_at_once(tmp_path):
+    spec = parse_spec(STABILITY)
+    (tmp_path / "s.nc").mkdir()
+    (tmp_path / "s.nc" / "mine.txt").write_text("")
+    with pytest.raises(InputError, match="a file name; this is a folder"):
+        run_sweep(spec, tmp_path / "s.nc")
+    (tmp_path / "x.nc.parts").mkdir()  # named like a checkpoint folder, holding a foreign file
+    (tmp_path / "x.nc.parts" / "mine.txt").write_text("")
+    with pytest.raises(InputError, match="files that shimmylab did not write"):
+        run_sweep(spec, tmp_path / "x.nc")
+    assert sorted(os.listdir(tmp_path)) == ["s.nc", "x.nc.parts"]
+    assert os.listdir(tmp_path / "x.nc.parts") == ["mine.txt"]
 
 
 def test_unusable_scheduler_on_the_command_line(tmp_path, hostile_server, capsys, monkeypatch):

@@ -157,6 +157,12 @@ def _check_out(out: Path) -> None:
         except ImportError:
             raise InputError("--out", str(out), "a .nc file (writing .zarr needs the zarr "
                              "package: pip install zarr)") from None
+        if out.exists() and not (out.is_dir() and not out.is_symlink() and any(
+                (out / marker).exists() for marker in (".zgroup", "zarr.json"))):
+            raise InputError("--out", str(out), "a new .zarr name, or a Zarr store to "
+                             "replace; this is something else (move it away)")
+    elif out.is_dir():
+        raise InputError("--out", str(out), "a file name; this is a folder")
 
 
 def run_sweep(
@@ -216,18 +222,18 @@ def run_sweep(
         raise InputError("connect_timeout", connect_timeout, "a time in (0, 3600] s")
     started = time.perf_counter()
     store = Checkpoint(parts_folder(out), spec)
+    chunks = spec.chunks()
     with OutputLock(out):
-        remove_stale(out)
-        chunks = spec.chunks()
-        if resume and not store.folder.exists() and out.exists() and _complete(out, spec):
-            ds = _open(out)
-            return SweepOutcome(ds, out, spec.n_points, 0, spec.n_points, _failed(ds), 0.0, 0,
-                                None, None)
-        done = store.inspect(resume)
-        todo = [k for k in range(len(chunks)) if k not in done]
-        reused = sum(len(chunks[k]) for k in done)
-        n_workers, dashboard = 0, None
         try:
+            remove_stale(out)
+            if resume and not store.folder.exists() and out.exists() and _complete(out, spec):
+                ds = _open(out)
+                return SweepOutcome(ds, out, spec.n_points, 0, spec.n_points, _failed(ds), 0.0,
+                                    0, None, None)
+            done = store.inspect(resume)
+            todo = [k for k in range(len(chunks)) if k not in done]
+            reused = sum(len(chunks[k]) for k in done)
+            n_workers, dashboard = 0, None
             if progress:
                 progress(reused, spec.n_points)
             if todo:

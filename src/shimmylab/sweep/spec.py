@@ -56,6 +56,7 @@ TABLES = ("sweep", "fixed", "grid", "sample", "options")
 SWEEP_KEYS = ("analysis", "model", "gear", "chunk", "seed")
 DISTRIBUTIONS = ("uniform", "normal", "lognormal", "triangular")
 MAX_POINTS = 10_000_000
+MAX_CHUNKS = 1_000_000
 DEFAULT_CHUNK = 10
 
 
@@ -249,6 +250,10 @@ def parse_spec(text: str, *, base: Path | None = None, name: str = "SPEC") -> Sw
         product = " × ".join(f"{k} {n}" for k, n in counts.items())
         raise InputError("SPEC", DisplayValue(f"{total} points ({product})"),
                          f"at most {MAX_POINTS} points in a sweep")
+    if -(-total // chunk) > MAX_CHUNKS:
+        raise InputError("sweep.chunk", chunk, f"at least {-(-total // MAX_CHUNKS)} points per "
+                         f"chunk for {total} points (at most {MAX_CHUNKS} chunks, one "
+                         "checkpoint file each)")
     grid = {k: _axis(specs[k], a, f"grid.{k}") for k, a in axes.items()}
     nominal = {**gear.as_dict(), **fixed}
     rng = np.random.default_rng(seed)

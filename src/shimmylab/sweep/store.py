@@ -107,10 +107,13 @@ class OutputLock:
         self.out = out
         self.path = lock_path(out)
         self._fd: int | None = None
+        self._made: list[Path] = []
 
     def __enter__(self) -> OutputLock:
+        missing = [p for p in [self.out.parent, *self.out.parent.parents] if not p.exists()]
         try:
             self.out.parent.mkdir(parents=True, exist_ok=True)
+            self._made = missing
         except OSError as err:
             raise InputError("--out", str(self.out), "a file in a folder that can be created "
                              f"({err.strerror or err})") from None
@@ -153,6 +156,12 @@ class OutputLock:
             pass
         os.close(self._fd)
         self._fd = None
+        if err is not None:  # a run that failed leaves no folder it made for its output
+            for folder in self._made:  # deepest first
+                try:
+                    folder.rmdir()
+                except OSError:
+                    break
 
 
 class Checkpoint:
