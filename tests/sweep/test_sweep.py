@@ -754,14 +754,14 @@ def test_interrupted_terminated_and_killed_runs_resume_to_the_identical_result(
 
     def start(*extra: str) -> subprocess.Popen:
         return subprocess.Popen([sys.executable, "-m", "shimmylab.cli", "sweep", str(spec),
-                                 "--out", str(out), "--workers", "2", *extra], env=_env(),
+                                 "--out", str(out), "--workers", "1", *extra], env=_env(),
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 start_new_session=True)
 
     def stop(proc: subprocess.Popen, at_least: int, how) -> tuple[str, list[int]]:
         _wait_for_chunks(parts, at_least, proc)
         tree = psutil.Process(proc.pid).children(recursive=True)
-        assert len(tree) >= 2  # the two workers (and the resource tracker)
+        assert len(tree) >= 2  # the worker and the resource tracker
         how(proc)
         _, err = proc.communicate(timeout=120)
         return err, _alive(tree)

@@ -308,13 +308,16 @@ def _one_line(err: BaseException) -> str:
 
 @contextmanager
 def _uninterrupted() -> Iterator[None]:
-    """Within the block Ctrl-C and SIGTERM wait: the cluster is closed in one piece."""
+    """Within the block Ctrl-C, SIGTERM and SIGHUP wait (where Python handles them): the
+    cluster is closed in one piece, and the interrupt is raised after it."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     caught: list[int] = []
     # only signals that Python handles now (Ctrl-C; SIGTERM where made an interrupt)
-    wanted = [s for s in (signal.SIGINT, signal.SIGTERM) if callable(signal.getsignal(s))]
+    names = ("SIGINT", "SIGTERM", "SIGHUP")
+    wanted = [s for s in (getattr(signal, n) for n in names if hasattr(signal, n))
+              if callable(signal.getsignal(s))]
     previous = {s: signal.signal(s, lambda signum, frame: caught.append(signum))
                 for s in wanted}
     try:
