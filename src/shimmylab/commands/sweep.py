@@ -8,7 +8,16 @@ from typing import Annotated, Any
 
 import typer
 
-from shimmylab.cli import GearOpt, JsonOpt, _console, _print_json, _quantity, app
+from shimmylab.cli import (
+    PLOT_SUFFIXES,
+    GearOpt,
+    JsonOpt,
+    _console,
+    _out_file,
+    _print_json,
+    _quantity,
+    app,
+)
 from shimmylab.errors import InputError
 
 SchedulerOpt = Annotated[str | None, typer.Option(
@@ -87,6 +96,8 @@ def sweep(
     from shimmylab.sweep import load_spec
 
     spec = load_spec(spec_file)
+    if out.suffix.lower() == ".nc":  # a .zarr result is a folder: checked by run_sweep
+        _out_file(out, "--out", (".nc",))
     outcome = _run(spec, out, scheduler, workers, resume, as_json)
     _report(outcome, as_json)
 
@@ -166,6 +177,8 @@ def basin(
         f'direction = "{_axis_text(direction, "rad", "--direction", 24)}"',
         "[options]", f"states = {json.dumps(names)}", f"scales = {scale!r}", ""])
     spec = parse_spec(text, name="basin")
+    _out_file(out, "--out", (".nc",))
+    _out_file(plot, "--plot", PLOT_SUFFIXES)
     outcome = _run(spec, out, scheduler, workers, resume, as_json)
     ds = outcome.dataset
     shares = {k: float((ds["outcome"].values == k).mean())

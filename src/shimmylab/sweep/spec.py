@@ -38,7 +38,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -166,13 +165,10 @@ def _jsonable(value: Any) -> Any:
 
 def load_spec(path: str | Path) -> SweepSpec:
     """Read and validate a sweep file; any problem is one :class:`InputError` line."""
+    from shimmylab._inputs import read_text
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("SPEC", str(path), "an existing TOML file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError("SPEC", str(path), f"a readable UTF-8 TOML file ({err})") from None
+    text = read_text(path, "SPEC", "a sweep definition (TOML file)")
     return parse_spec(text, base=path.parent, name=str(path))
 
 
@@ -188,13 +184,11 @@ def parse_spec(text: str, *, base: Path | None = None, name: str = "SPEC") -> Sw
     name
         How the file is called in error messages.
     """
+    from shimmylab._inputs import parse_toml
     from shimmylab.model import get_model
     from shimmylab.sweep.analyses import ANALYSES
 
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise InputError("SPEC", name, f"valid TOML ({err})") from None
+    data = parse_toml(text, "SPEC", name, "a sweep definition")
     unknown = sorted(set(data) - set(TABLES))
     if unknown:
         names = ", ".join(f"[{t}]" for t in TABLES)
