@@ -362,32 +362,51 @@ def continue_(
             bar.update(task, n=bar.tasks[0].fields["n"] + 1,
                        where=f"{param} = {point.u[-1]:.6g}")
 
-        if stored is not None:
+        if stored is not None:  # the branch through it, within the window
             branch, sp = stored
             origin: Any = sp if sp.kind == "H" else (branch, sp.label)
-            branches = [one_param.orbit_branch(m, g, origin, param, lower=min(lo, hi),
-                                               upper=max(lo, hi), V=fixed_v, Fz=fixed_fz,
-                                               ntst=ntst, progress=progress)]
+            branches, notes = one_param.window_orbits(m, g, origin, param, lo, hi, V=fixed_v,
+                                                      Fz=fixed_fz, ntst=ntst,
+                                                      progress=progress)
         else:
             branches = one_param.diagram(m, g, param, lo, hi, V=fixed_v, Fz=fixed_fz,
                                          ntst=ntst, progress=progress)
+            notes = list(branches[0].attrs.get("notes", []))  # type: ignore[call-overload]
     specials = [sp.as_dict() | {"branch": i} for i, b in enumerate(branches)
                 for sp in b.special_points]
-    if out is not None:  # the branches, and their special points as JSON beside them
+    from shimmylab.results import _UNIT_SUFFIX
+
+    suffix = _UNIT_SUFFIX.get(param, "SI")
+
+    def about(b: Any) -> dict[str, Any]:  # what a branch is, where it lies, where it is from
+        d: dict[str, Any] = {"kind": b.kind, "points": len(b), "stop": b.stop,
+                             "message": b.message,
+                             f"{param}_range_{suffix}": [float(b[param].min()),
+                                                          float(b[param].max())]}
+        if b.kind == "periodic":
+            d["mode"] = b.attrs.get("mode", "")
+        for key in ("born_outside", "reached_from", "found_by"):
+            if b.attrs.get(key):
+                d[key] = b.attrs[key]
+        d["notes"] = list(b.attrs.get("notes", [])) if b.kind == "periodic" else []
+        return d
+
+    if not branches and (out is not None or plot is not None):
+        notes.append("nothing was written: no branch")
+    if out is not None and branches:  # the branches, their special points as JSON beside
         from shimmylab.results import atomic_write
 
         save_branches(out, branches)
         text = json.dumps(specials, indent=2, default=_json_default)
         atomic_write(out.with_suffix(".json"), lambda tmp: tmp.write_text(text))
-    if plot is not None:
+    if plot is not None and branches:
         from shimmylab import plot as plots
 
         plots.save(plots.bifurcation_diagram(branches), plot)
     if as_json:
         _print_json({"model": m.name, "gear": g.name, "parameter": param,
-                     "branches": [{"kind": b.kind, "points": len(b), "stop": b.stop,
-                                   "message": b.message} for b in branches],
-                     "special_points": specials})
+                     "branches": [about(b) for b in branches],
+                     "special_points": specials, "notes": notes})
         return
     from rich.table import Table
 
@@ -402,8 +421,20 @@ def continue_(
                       sp.stability, detail)
     con = _console()
     con.print(table)
+    from rich.markup import escape
+
     for b in branches:
-        con.print(f"{b.kind} branch: {len(b)} points, ended: {b.message}")
+        d = about(b)
+        span = d[f"{param}_range_{suffix}"]
+        kind = f"{d['mode']} {b.kind}" if d.get("mode") else b.kind
+        con.print(escape(f"{kind} branch: {len(b)} points, {param} in [{span[0]:.6g}, "
+                         f"{span[1]:.6g}], ended: {b.message}"))
+        for note in d["notes"]:
+            con.print(escape(f"  ({note})"))
+    if not branches:
+        con.print("no branch in the window")
+    for note in notes:
+        con.print(escape(f"note: {note}"))
 
 
 def _parts(c: Any) -> list[dict[str, Any]]:

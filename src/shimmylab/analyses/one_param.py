@@ -296,6 +296,7 @@ def orbit_branch(
     progress: Progress | None = None,
     counts: dict[str, int] | None = None,
     fixed: dict[str, float] | None = None,
+    through: tuple[float, float] | None = None,
 ) -> Branch:
     """Continue periodic orbits in one parameter by orthogonal collocation.
 
@@ -321,6 +322,9 @@ def orbit_branch(
     direction
         From a stored or simulated orbit: +1 towards larger, −1 towards smaller values of
         the parameter (from a Hopf point the orbits always grow away from it).
+    through
+        A range ``(a, b)`` of the parameter: the run stops once the branch has entered it
+        and left it again (used to follow a branch from outside into a window).
     """
     model = model or _default_model()
     gear = gear or preset("thota2009")
@@ -399,6 +403,13 @@ def orbit_branch(
             return "the orbits shrank onto an equilibrium (a Hopf point)"
         if "psi" in ix and point.data["max_abs"][ix["psi"]] > np.pi / 2:
             return "the torsion amplitude exceeded 90°, outside the model's validity"
+        if through is not None:
+            inside = min(through) <= d["mu"] <= max(through)
+            if inside:
+                last["entered"] = True
+            elif last.get("entered"):
+                return (f"the branch passed through {parameter} in [{min(through):.6g}, "
+                        f"{max(through):.6g}] and left it")
         return None
 
     run = Continuation(prob, u0, heading, run_settings, observe, until=until)
@@ -471,15 +482,25 @@ def _orbit_start(model: Model, gear: Gear, c: Any, start: Any, idx: int, n: int,
         if branch.kind != "periodic":
             raise InputError("start", key, "a point of a periodic-orbit branch")
         i = branch.special(key).index if isinstance(key, str) else int(key)
-        p = np.array(branch.attrs["parameters"], dtype=float)
-        for name in ("V", "Fz"):
-            p[model.param_index(name)] = branch[name][i]
-        p[model.param_index(branch.parameter)] = branch[branch.parameter][i]
-        tau = branch["profile_tau"][i]
-        ok = np.isfinite(tau)
-        T = float(branch["period_s"][i])
-        prob = _periodic_problem(c, p, idx, n, ntst, ncol)
-        u0 = _solved(prob, prob.from_orbit(tau[ok] * T, branch["profile_x"][i][ok], T, p[idx]))
+        # at a fold of cycles (SL) the orbit is singular at fixed parameter: if Newton
+        # fails there, start from a neighbouring point of the branch
+        rows = [i] + [j for j in (i - 1, i + 1) if 0 <= j < len(branch)]
+        for attempt, row in enumerate(rows):
+            p = np.array(branch.attrs["parameters"], dtype=float)
+            for name in ("V", "Fz"):
+                p[model.param_index(name)] = branch[name][row]
+            p[model.param_index(branch.parameter)] = branch[branch.parameter][row]
+            tau = branch["profile_tau"][row]
+            ok = np.isfinite(tau)
+            T = float(branch["period_s"][row])
+            prob = _periodic_problem(c, p, idx, n, ntst, ncol)
+            try:
+                u0 = _solved(prob, prob.from_orbit(tau[ok] * T, branch["profile_x"][row][ok],
+                                                   T, p[idx]))
+                break
+            except InputError:
+                if attempt == len(rows) - 1:
+                    raise
         direction = np.zeros(u0.size)
         direction[-1] = 1.0
         return p, u0, direction, prob, mode or branch.attrs.get("mode") or None
@@ -620,14 +641,34 @@ def diagram(
     progress: Progress | None = None,
     isolated: bool = True,
     fixed: dict[str, float] | None = None,
+    beyond: bool = True,
+    attractor: bool = True,
 ) -> list[Branch]:
-    """The equilibrium branch and every orbit branch born at its Hopf points.
+    """The equilibrium branch and every orbit branch that passes through the window.
 
-    An orbit branch that ends by shrinking onto another Hopf point of the window (as the
-    torsional shimmy branch at 150 kN joins its two Hopf points) is not computed twice.
-    With ``isolated`` (continuation in V only), each oscillatory mode that has no Hopf point
-    in the window is looked for on orbit branches not connected to straight rolling, by
-    :func:`isolated_branches` (the paper's Fig. 4 at 650 kN).
+    Found in this order, each branch once (a branch met again is recognised by its orbits):
+
+    1. the orbit branches born at the Hopf points of the window.  One that ends by
+       shrinking onto another Hopf point of the window (as the torsional shimmy branch at
+       150 kN joins its two Hopf points) is not computed twice;
+    2. with ``beyond``, those born at Hopf points outside the window: straight rolling is
+       continued over :func:`search_range` (the window joined with the paper's range),
+       the orbit branch of each Hopf point found there is followed over that range, and
+       each of its passages through the window is continued afresh within the window
+       (``attrs["born_outside"]`` says where it was born);
+    3. with ``isolated`` (continuation in V only), for each oscillatory mode that has no
+       Hopf point in that range, orbit branches not connected to straight rolling, by
+       :func:`isolated_branches` (the paper's Fig. 4 at 650 kN);
+    4. with ``attractor``, where straight rolling is unstable in the window but no branch
+       found so far has a stable orbit there (at the unstable point nearest the window's
+       middle), a long simulation from straight rolling, and the orbit branch through the
+       periodic motion it settles on (:func:`attractor_branches`).
+
+    What could not be delivered is said in ``attrs["notes"]`` of the equilibrium branch
+    (the first one returned), a list of sentences: e.g. orbit branches not sought (a gear
+    parameter without a bounded range, isolated branches outside continuation in V), an
+    outside branch that ended before it was complete, a simulation that settled on no
+    periodic orbit.
     """
     model = model or _default_model()
     gear = gear or preset("thota2009")
@@ -653,14 +694,399 @@ def diagram(
             if near is not None and abs(near.values[parameter] - end) < 1e-3 * (hi - lo):
                 done.add(near.label)
                 ob.attrs["joins"] = [h.label, near.label]
+    notes: list[str] = []
+    kw: dict[str, Any] = {"V": V, "Fz": Fz, "ntst": ntst, "ncol": ncol, "progress": progress,
+                          "fixed": fixed}
+    whole = list(branches[1:])  # complete branches, to recognise a branch met again
+    scan = (lo, hi)
+    sources = list(hopfs)
+    wider = search_range(parameter, lo, hi) if beyond else None
+    if not beyond:
+        notes.append("orbit branches born at Hopf points outside the window were not "
+                     "sought (beyond=False)")
+    elif wider is None:
+        notes.append(f"orbit branches born at Hopf points outside the window were not "
+                     f"sought: {parameter} has no bounded range to search beyond it")
+    elif wider != scan:
+        scan = wider
+        outside = _outside_hopf_points(model, gear, parameter, scan, lo, hi, V, Fz, fixed)
+        sources += outside
+        branches += _orbits_from_outside(model, gear, outside, parameter, scan, lo, hi,
+                                         whole, branches, notes, counts, kw)
     if isolated and parameter == "V":
         missing = [g for g in model.oscillatory_groups
-                   if not any(h.data.get("mode") == g for h in hopfs)]
+                   if not any(h.data.get("mode") == g for h in sources)]
+        wide = scan != (lo, hi)
         for group in missing:
-            branches += isolated_branches(model, gear, Fz, group, lower=lo, upper=hi,
-                                          known=branches, ntst=ntst, ncol=ncol,
-                                          progress=progress, counts=counts, fixed=fixed)
+            found = isolated_branches(model, gear, Fz, group, lower=scan[0], upper=scan[1],
+                                      known=whole, ntst=ntst, ncol=ncol, progress=progress,
+                                      counts={} if wide else counts, fixed=fixed)
+            if not found:
+                notes.append(f"no {group} orbit branch: straight rolling has no {group} Hopf "
+                             f"point for V in [{scan[0]:.6g}, {scan[1]:.6g}] m/s at this "
+                             f"force, and none was reached from Hopf points at other forces")
+            for f in found:
+                whole.append(f)
+                parts = (_window_parts(model, gear, f, lo, hi, branches[1:], counts, kw)
+                         if wide else [f])
+                for part in parts:
+                    part.attrs["reached_from"] = f.attrs.get("reached_from")
+                    part.attrs.setdefault("mode", group)
+                branches += parts
+    elif isolated:
+        notes.append("orbit branches not connected to a Hopf point of straight rolling "
+                     "(isolas, as at 650 kN) are sought only in continuation in V")
+    else:
+        notes.append("orbit branches not connected to a Hopf point of straight rolling "
+                     "were not sought (isolated=False)")
+    if attractor:
+        at = _unstable_point(eq, parameter, lo, hi)
+        if at is not None:
+            found, more = attractor_branches(model, gear, parameter, lo, hi, at=at[0],
+                                             x_eq=at[1], known=branches[1:], counts=counts,
+                                             **kw)
+            branches += found
+            notes += more
+    eq.attrs["notes"] = notes
     return branches
+
+
+def search_range(parameter: str, lower: float, upper: float) -> tuple[float, float] | None:
+    """The range of ``parameter`` searched for the Hopf points whose orbit branches pass
+    through the window ``[lower, upper]``: the window joined with the paper's range (V in
+    [0.5, 180] m/s, Fz in [1, 1000] kN) or, for a gear parameter, with its allowed range
+    where that is bounded (the rake angle: [0°, 45°)); None where it is not bounded."""
+    base = _SEARCH.get(parameter)
+    spec = _spec(parameter)
+    if (base is None and spec is not None and np.isfinite(spec.lower)
+            and np.isfinite(spec.upper)):
+        inset = 1e-6 * (spec.upper - spec.lower)
+        base = (spec.lower + (0.0 if spec.lower_inclusive else inset),
+                spec.upper - (0.0 if spec.upper_inclusive else inset))
+    if base is None:
+        return None
+    return min(lower, base[0]), max(upper, base[1])
+
+
+_SEARCH = {"V": (0.5, 180.0), "Fz": (1e3, 1e6)}
+
+
+def _si_key(parameter: str) -> str:
+    """The JSON key of a value of ``parameter`` in SI units, e.g. ``V_m_s``."""
+    from shimmylab.results import _UNIT_SUFFIX
+
+    return f"{parameter}_{_UNIT_SUFFIX.get(parameter, 'SI')}"
+
+
+def _describe(parameter: str, value: float) -> str:
+    spec = _spec(parameter)
+    return f"{parameter} = " + (spec.format(value, digits=6) if spec is not None
+                                else f"{value:.6g}")
+
+
+def _outside_hopf_points(model: Model, gear: Gear, parameter: str,
+                         scan: tuple[float, float], lo: float, hi: float, V: float,
+                         Fz: float, fixed: dict[str, float] | None) -> list[SpecialPoint]:
+    """The Hopf points of straight rolling in ``scan`` outside ``[lo, hi]`` (continued
+    from the window's bounds outwards, so their own labels are not those of the window)."""
+    counts: dict[str, int] = {}
+    found: list[SpecialPoint] = []
+    for a, b in ((lo, scan[0]), (hi, scan[1])):
+        if a != b:
+            piece = equilibrium_branch(model, gear, parameter, a, b, V=V, Fz=Fz,
+                                       counts=counts, fixed=fixed)
+            found += [h for h in piece.of_kind("H") if not lo <= h.values[parameter] <= hi]
+    return found
+
+
+def _orbits_from_outside(model: Model, gear: Gear, outside: list[SpecialPoint],
+                         parameter: str, scan: tuple[float, float], lo: float, hi: float,
+                         whole: list[Branch], branches: list[Branch], notes: list[str],
+                         counts: dict[str, int], kw: dict[str, Any]) -> list[Branch]:
+    """The parts in ``[lo, hi]`` of the orbit branches born at the ``outside`` Hopf points,
+    each branch followed over ``scan`` (``whole`` gets the complete branches)."""
+    out: list[Branch] = []
+    done: set[str] = set()
+    for h in outside:
+        if h.label in done:
+            continue
+        done.add(h.label)
+        mode = h.data.get("mode")
+        born = f"the {mode} Hopf point at {_describe(parameter, h.values[parameter])}"
+        full = orbit_branch(model, gear, h, parameter, lower=scan[0], upper=scan[1],
+                            counts={}, **kw)
+        whole.append(full)
+        end = float(full[parameter][-1])
+        if full.stop == "end condition" and "equilibrium" in full.message:
+            near = min((g for g in outside if g.label not in done),
+                       key=lambda g: abs(g.values[parameter] - end), default=None)
+            if near is not None and abs(near.values[parameter] - end) < 1e-3 * (
+                    scan[1] - scan[0]):
+                done.add(near.label)
+        elif full.stop in ("minimum step", "point limit"):
+            notes.append(f"the orbit branch born at {born} (outside the window) ended at "
+                         f"{_describe(parameter, end)}: {full.message}; any part of it in "
+                         f"the window beyond that point is missing")
+        for part in _window_parts(model, gear, full, lo, hi, branches[1:] + out, counts, kw):
+            part.attrs["born_outside"] = {"parameter": parameter,
+                                          _si_key(parameter): float(h.values[parameter]),
+                                          "mode": mode or "",
+                                          "frequency_Hz": float(h.frequency_Hz)}
+            part.attrs["notes"] = [f"part of the orbit branch born at {born}, outside the "
+                                   f"window (followed over [{scan[0]:.6g}, {scan[1]:.6g}])"]
+            out.append(part)
+    return out
+
+
+def _passages(mu: np.ndarray, lo: float, hi: float) -> list[tuple[int, int]]:
+    """The passages of a branch through ``[lo, hi]``: index ranges ``(a, b)`` of
+    consecutive points inside it, or ``(i, i + 1)``, both outside, for one step that
+    jumps over the whole window."""
+    inside = (mu >= lo) & (mu <= hi)
+    out: list[tuple[int, int]] = []
+    i = 0
+    while i < mu.size:
+        if inside[i]:
+            j = i
+            while j + 1 < mu.size and inside[j + 1]:
+                j += 1
+            out.append((i, j))
+            i = j + 1
+            continue
+        if (i + 1 < mu.size and not inside[i + 1] and min(mu[i], mu[i + 1]) < lo
+                and max(mu[i], mu[i + 1]) > hi):
+            out.append((i, i + 1))
+        i += 1
+    return out
+
+
+def _window_parts(model: Model, gear: Gear, full: Branch, lo: float, hi: float,
+                  known: list[Branch], counts: dict[str, int],
+                  kw: dict[str, Any]) -> list[Branch]:
+    """The parts of the orbit branch ``full`` inside ``[lo, hi]``, each continued afresh
+    within the window from one of its orbits in both directions, so that it ends on the
+    window's bounds (or where the branch ends inside it); parts that lie on a ``known``
+    branch are left out."""
+    parameter = full.parameter
+    mu = full[parameter]
+    mode = str(full.attrs.get("mode") or "") or None
+    parts: list[Branch] = []
+    for a, b in _passages(mu, lo, hi):
+        src, rows = full, list(range(a, b + 1))
+        if not lo <= mu[a] <= hi:  # one step over the whole window: approach it in short ones
+            width = (hi - lo) / mu_scale(parameter)
+            src = orbit_branch(model, gear, (full, a), parameter, lower=min(lo, mu[a]),
+                               upper=max(hi, mu[a]), direction=int(np.sign(mu[b] - mu[a])),
+                               settings=Settings(ds=width / 20, ds_max=width / 4,
+                                                 ds_min=1e-8, max_points=400,
+                                                 newton_tol=1e-8),
+                               through=(lo, hi), counts={}, mode=mode, **kw)
+            rows = [i for i in range(len(src)) if lo <= src[parameter][i] <= hi]
+            if not rows:
+                continue
+        if _on_known(src, sorted({rows[0], rows[len(rows) // 2]}), known + parts):
+            continue
+        j = _regular_row(src, rows)
+        parts.append(_both_ways(model, gear, (src, j), parameter, lo, hi, counts=counts,
+                                mode=mode, **kw))
+    return parts
+
+
+def _regular_row(branch: Branch, rows: list[int]) -> int:
+    """The row of ``rows`` nearest their middle that is no special point and no end of the
+    branch (the first orbit of a branch from a Hopf point is tiny)."""
+    special = {sp.index for sp in branch.special_points}
+    mid = rows[len(rows) // 2]
+    good = [r for r in rows if r not in special and 0 < r < len(branch) - 1] or rows
+    return min(good, key=lambda r: abs(r - mid))
+
+
+def _both_ways(model: Model, gear: Gear, start: Any, parameter: str, lo: float, hi: float,
+               **kw: Any) -> Branch:
+    """The orbit branch through ``start`` (an orbit) within ``[lo, hi]``, continued in both
+    directions and joined (once, if it closes on itself).  The first step is larger than
+    off a Hopf point (the orbit is no small one), the largest an eighth of the window at
+    most (a narrow window still gets several points)."""
+    width = (hi - lo) / mu_scale(parameter)
+    kw.setdefault("settings", Settings(ds=min(0.2, width / 20), ds_max=min(2.0, width / 8),
+                                       ds_min=1e-8, max_points=2000, newton_tol=1e-8))
+    fwd = orbit_branch(model, gear, start, parameter, lower=lo, upper=hi, direction=1, **kw)
+    if fwd.stop == "closed loop" or "closed" in fwd.message:
+        return fwd
+    back = orbit_branch(model, gear, start, parameter, lower=lo, upper=hi, direction=-1,
+                        **kw)
+    return join_branches(back, fwd)
+
+
+def window_orbits(
+    model: Model | None = None,
+    gear: Gear | None = None,
+    start: SpecialPoint | Any = None,
+    parameter: str = "V",
+    lower: float = 0.5,
+    upper: float = 180.0,
+    *,
+    V: float = 40.0,
+    Fz: float = 150e3,
+    mode: str | None = None,
+    ntst: int = 40,
+    ncol: int = 4,
+    progress: Progress | None = None,
+    counts: dict[str, int] | None = None,
+    fixed: dict[str, float] | None = None,
+) -> tuple[list[Branch], list[str]]:
+    """The orbit branch through ``start`` within the window ``[lower, upper]``.
+
+    ``start`` is as for :func:`orbit_branch` (a Hopf point, a trajectory, or a point of a
+    stored orbit branch).  From a start inside the window the branch is continued within
+    it: away from a Hopf point, in both directions from an orbit.  From a start outside,
+    the branch is first followed from it (away from a Hopf point, both ways from an orbit)
+    over the window joined with :func:`search_range`, until it has passed through the
+    window and left it, or ends; each passage through the window is then continued afresh
+    within it.
+
+    Returns
+    -------
+    branches, notes
+        The branches inside the window (one per passage; none if the branch does not reach
+        it) and, when there are none, a note that says why.
+    """
+    model = model or _default_model()
+    gear = gear or preset("thota2009")
+    lo, hi = _check_range(parameter, lower, upper)
+    lo, hi = min(lo, hi), max(lo, hi)
+    kw: dict[str, Any] = {"V": V, "Fz": Fz, "ntst": ntst, "ncol": ncol, "progress": progress,
+                          "fixed": fixed}
+    counts = {} if counts is None else counts
+    here = _start_value(start, model, parameter, V, Fz, dict(fixed or {}))
+    hopf = isinstance(start, SpecialPoint)
+    if lo <= here <= hi:
+        if hopf:
+            return [orbit_branch(model, gear, start, parameter, lower=lo, upper=hi,
+                                 mode=mode, counts=counts, **kw)], []
+        return [_both_ways(model, gear, start, parameter, lo, hi, mode=mode, counts=counts,
+                           **kw)], []
+    scan = search_range(parameter, lo, hi) or (lo, hi)
+    scan = (min(scan[0], here), max(scan[1], here))
+    runs = [orbit_branch(model, gear, start, parameter, lower=scan[0], upper=scan[1],
+                         mode=mode, direction=d, counts={}, through=(lo, hi), **kw)
+            for d in ((1,) if hopf else (1, -1))]
+    parts: list[Branch] = []
+    for run in runs:
+        parts += _window_parts(model, gear, run, lo, hi, parts, counts, kw)
+    for part in parts:
+        part.attrs["notes"] = [f"the orbit branch through the start point "
+                               f"({_describe(parameter, here)}, outside the window), followed "
+                               f"from it into the window"]
+    if parts:
+        return parts, []
+    reach = ", ".join(f"[{r[parameter].min():.6g}, {r[parameter].max():.6g}] ({r.message})"
+                      for r in runs)
+    return [], [f"the orbit branch through the start point ({_describe(parameter, here)}) "
+                f"does not reach {parameter} in [{lo:.6g}, {hi:.6g}]: followed from it, it "
+                f"spans {parameter} in {reach}"]
+
+
+def _unstable_point(eq: Branch, parameter: str, lo: float, hi: float
+                    ) -> tuple[float, np.ndarray] | None:
+    """The point of the equilibrium branch nearest the window's middle where it is
+    unstable (parameter value and state), or None if it is stable throughout."""
+    mu = eq[parameter]
+    rows = np.nonzero((eq["n_unstable"] > 0) & (mu >= lo) & (mu <= hi))[0]
+    if rows.size == 0:
+        return None
+    i = int(rows[np.argmin(np.abs(mu[rows] - 0.5 * (lo + hi)))])
+    return float(mu[i]), np.asarray(eq["x"][i], dtype=float)
+
+
+def attractor_branches(
+    model: Model | None = None,
+    gear: Gear | None = None,
+    parameter: str = "V",
+    lower: float = 0.5,
+    upper: float = 180.0,
+    *,
+    at: float,
+    x_eq: np.ndarray | None = None,
+    known: list[Branch] | None = None,
+    V: float = 40.0,
+    Fz: float = 150e3,
+    ntst: int = 40,
+    ncol: int = 4,
+    progress: Progress | None = None,
+    counts: dict[str, int] | None = None,
+    fixed: dict[str, float] | None = None,
+) -> tuple[list[Branch], list[str]]:
+    """The orbit branch through the motion a long simulation settles on at ``parameter =
+    at``, continued in both directions within ``[lower, upper]``.
+
+    The simulation starts from the equilibrium ``x_eq`` (default straight rolling, x = 0)
+    displaced by 10⁻³ along its most unstable eigenvector, and runs until that
+    displacement has had time to grow a thousandfold twice over and 300 periods of the
+    oscillation more (at most 300 s).  Nothing is simulated where the equilibrium is
+    stable at ``at`` or a ``known`` branch has a stable orbit there.
+
+    Returns
+    -------
+    branches, notes
+        The branch found (none if the motion is a known orbit, or no periodic orbit) and
+        notes on what was found instead of a periodic orbit.
+    """
+    from shimmylab.analyses.simulation import STRAIGHT_ROLLING, simulate, summarize
+
+    model = model or _default_model()
+    gear = gear or preset("thota2009")
+    lo, hi = _check_range(parameter, lower, upper)
+    lo, hi = min(lo, hi), max(lo, hi)
+    known = list(known or [])
+    if any(_stable_at(b, parameter, at) for b in known):
+        return [], []
+    ops = {"V": V, "Fz": Fz}
+    over = {k: v for k, v in (fixed or {}).items() if k not in ops}
+    if parameter in ops:
+        ops[parameter] = at
+    else:
+        over[parameter] = at
+    p = model.param_vector(gear, ops["V"], ops["Fz"], **over)
+    x_eq = np.zeros(model.n_states) if x_eq is None else np.asarray(x_eq, dtype=float)
+    lam, vecs = np.linalg.eig(model.compiled().jac(x_eq, p))
+    k = int(np.argmax(lam.real))
+    if lam[k].real <= 0:
+        return [], []
+    v = np.real(vecs[:, k]) if np.any(np.real(vecs[:, k])) else np.imag(vecs[:, k])
+    x0 = x_eq + 1e-3 * v / np.max(np.abs(v))
+    period = 2 * np.pi / abs(lam[k].imag) if lam[k].imag != 0 else 1.0 / lam[k].real
+    t_end = float(min(2 * np.log(1e3) / lam[k].real + 300 * period, 300.0))
+    where = _describe(parameter, at)
+    traj = simulate(ops["V"], ops["Fz"], gear=gear.replace(**over) if over else gear,
+                    model=model, x0=x0, t_end=t_end, dt_out=period / 50)
+    if traj.status != "success":
+        return [], [f"a simulation at {where} from straight rolling (unstable there) did not "
+                    f"finish ({traj.message}): no orbit branch was continued from it"]
+    motion = summarize(traj).motion
+    if motion == STRAIGHT_ROLLING or not motion.endswith("shimmy"):
+        return [], [f"straight rolling is unstable at {where}, but a simulation of "
+                    f"{t_end:.3g} s from it settles on no periodic orbit ({motion}): no orbit "
+                    f"branch was continued from it"]
+    found = _both_ways(model, gear, traj, parameter, lo, hi, counts=counts, ntst=ntst,
+                       ncol=ncol, progress=progress, fixed=fixed, V=ops["V"], Fz=ops["Fz"])
+    if _on_known(found, sorted({0, len(found) // 2}), known):
+        return [], []
+    found.attrs["found_by"] = {"simulation": motion, "parameter": parameter,
+                               _si_key(parameter): at, "t_end_s": t_end}
+    found.attrs["notes"] = [f"continued from the {motion} a simulation at {where} settles on "
+                            f"(no orbit branch from a Hopf point passes there stable)"]
+    return [found], []
+
+
+def _stable_at(b: Branch, parameter: str, at: float) -> bool:
+    """Whether orbit branch ``b`` has a stable orbit at ``parameter = at`` (both points of
+    a step across it stable)."""
+    if b.kind != "periodic" or b.parameter != parameter:
+        return False
+    mu, st = b[parameter], np.asarray(b["stable"], dtype=bool)
+    across = (mu[:-1] - at) * (mu[1:] - at) <= 0
+    return bool(np.any(across & st[:-1] & st[1:]))
 
 
 def isolated_branches(
@@ -763,20 +1189,30 @@ def _duplicate(branch: Branch, known: list[Branch], rtol: float = 2e-3) -> bool:
     """True if a known orbit branch at the same force passes through the orbits of
     ``branch`` at its first and middle points: at the same V (interpolated along the known
     branch) with the same period and size to ``rtol``."""
-    probes = sorted({0, len(branch) // 2})
+    return _on_known(branch, sorted({0, len(branch) // 2}), known, rtol)
+
+
+def _on_known(branch: Branch, rows: list[int], known: list[Branch],
+              rtol: float = 2e-3) -> bool:
+    """True if one ``known`` orbit branch in the same parameter, at the same other
+    operating values (V, Fz), passes through the orbits of ``branch`` at ``rows``."""
+    par = branch.parameter
     for b in known:
-        if b.kind != "periodic" or abs(b["Fz"][0] - branch["Fz"][0]) > 1e-6 * branch["Fz"][0]:
+        if b.kind != "periodic" or b.parameter != par or not len(b):
             continue
-        if all(_passes_through(b, float(branch["V"][i]), float(branch["period_s"][i]),
-                               float(np.max(branch["max_abs"][i])), rtol) for i in probes):
+        if any(abs(b[q][0] - branch[q][0]) > 1e-6 * max(abs(branch[q][0]), 1.0)
+               for q in ("V", "Fz") if q != par and q in b.columns and q in branch.columns):
+            continue
+        if all(_passes_through(b, float(branch[par][i]), float(branch["period_s"][i]),
+                               float(np.max(branch["max_abs"][i])), rtol) for i in rows):
             return True
     return False
 
 
 def _passes_through(b: Branch, v: float, period: float, size: float, rtol: float) -> bool:
-    """Whether branch ``b`` has an orbit at speed ``v`` (linear interpolation between its
-    points) with this period and largest state amplitude, to ``rtol``."""
-    vs, ts = b["V"], b["period_s"]
+    """Whether branch ``b`` has an orbit at ``b.parameter = v`` (linear interpolation
+    between its points) with this period and largest state amplitude, to ``rtol``."""
+    vs, ts = b[b.parameter], b["period_s"]
     sizes = np.max(b["max_abs"], axis=1)
     for i in np.nonzero((vs[:-1] - v) * (vs[1:] - v) <= 0)[0]:
         dv = vs[i + 1] - vs[i]
