@@ -877,7 +877,7 @@ def _window_parts(model: Model, gear: Gear, full: Branch, lo: float, hi: float,
             width = (hi - lo) / mu_scale(parameter)
             src = orbit_branch(model, gear, (full, a), parameter, lower=min(lo, mu[a]),
                                upper=max(hi, mu[a]), direction=int(np.sign(mu[b] - mu[a])),
-                               settings=Settings(ds=width / 20, ds_max=width / 4,
+                               settings=Settings(ds=width / 4, ds_max=width / 4,
                                                  ds_min=1e-8, max_points=400,
                                                  newton_tol=1e-8),
                                through=(lo, hi), counts={}, mode=mode, **kw)
@@ -908,7 +908,7 @@ def _both_ways(model: Model, gear: Gear, start: Any, parameter: str, lo: float, 
     off a Hopf point (the orbit is no small one), the largest an eighth of the window at
     most (a narrow window still gets several points)."""
     width = (hi - lo) / mu_scale(parameter)
-    kw.setdefault("settings", Settings(ds=min(0.2, width / 20), ds_max=min(2.0, width / 8),
+    kw.setdefault("settings", Settings(ds=min(0.5, width / 8), ds_max=min(2.0, width / 8),
                                        ds_min=1e-8, max_points=2000, newton_tol=1e-8))
     fwd = orbit_branch(model, gear, start, parameter, lower=lo, upper=hi, direction=1, **kw)
     if fwd.stop == "closed loop" or "closed" in fwd.message:
@@ -968,8 +968,12 @@ def window_orbits(
                            **kw)], []
     scan = search_range(parameter, lo, hi) or (lo, hi)
     scan = (min(scan[0], here), max(scan[1], here))
+    # from an orbit (no small one, as off a Hopf point) the first step can be larger
+    first = None if hopf else Settings(ds=0.2, ds_max=2.0, ds_min=1e-8, max_points=2000,
+                                       newton_tol=1e-8)
     runs = [orbit_branch(model, gear, start, parameter, lower=scan[0], upper=scan[1],
-                         mode=mode, direction=d, counts={}, through=(lo, hi), **kw)
+                         mode=mode, direction=d, counts={}, through=(lo, hi), settings=first,
+                         **kw)
             for d in ((1,) if hopf else (1, -1))]
     parts: list[Branch] = []
     for run in runs:
