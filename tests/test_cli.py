@@ -262,6 +262,11 @@ def test_rake_json(capsys, tmp_path):
     assert data["Hmax_t"]["slope_m_s_per_deg"] < 0
     assert abs(data["Hmin_t"]["slope_m_s_per_deg"]) < 1.0
     assert data["Hmax_t"]["r_squared"] > 0.99 and data["Hmin_t"]["r_squared"] > 0.99
+    # on 0°–10° both are graphs over φ: fitted on the whole range, nothing to warn about
+    assert data["warnings"] == []
+    for d in (data["Hmin_t"], data["Hmax_t"]):
+        assert d["turning_points"] == [] and d["fit_points"] == len(d["phi_rad"])
+        assert d["fit_phi_range_rad"] == pytest.approx([0.0, np.radians(10.0)])
     assert (tmp_path / "fig6b.png").stat().st_size > 0
     code, _, err = run(capsys, "rake", "--phi", "0deg:60deg")
     assert code == 2 and "phi" in err

@@ -851,11 +851,13 @@ def rake(
     as_json: JsonOpt = False,
 ) -> None:
     """Hmin_t and Hmax_t, the leftmost and rightmost points of the torsional Hopf isola,
-    continued in the rake angle φ (Fig. 6b)."""
+    continued in the rake angle φ (Fig. 6b), each with a straight-line fit of V(φ) over the
+    part that is a graph over φ: a curve that turns back in φ ends there (a turning point,
+    reported with the range fitted), and a poor fit (R² < 0.99) is warned about."""
     import numpy as np
 
     from shimmylab.analyses.one_param import equilibrium_branch
-    from shimmylab.analyses.two_param import hopf_curve, hopf_extremum_curve
+    from shimmylab.analyses.two_param import extremum_fit, hopf_curve, hopf_extremum_curve
     from shimmylab.units import parse_range
 
     m = _model(model)
@@ -872,24 +874,39 @@ def rake(
     ht = hopf_curve(m, g, tors[-1])
     out: dict[str, dict[str, Any]] = {}
     for name, label in (("Hmin_t", "Vmin1"), ("Hmax_t", "Vmax1")):
-        e = hopf_extremum_curve(m, g, ht, label, "phi", lo, hi)
-        fit = np.polyfit(np.degrees(e["phi"]), e["V"], 1)
-        r2 = float(np.corrcoef(e["phi"], e["V"])[0, 1] ** 2)
+        # beyond a turning point in φ the curve is no graph over φ: it is not followed
+        e = hopf_extremum_curve(m, g, ht, label, "phi", lo, hi, stop_at_turn=True)
         out[name] = {"phi_rad": e["phi"], "V_m_s": e["V"], "Fz_N": e["Fz"],
-                     "slope_m_s_per_deg": float(fit[0]), "r_squared": r2}
+                     **extremum_fit(e, name)}
+    warnings = [w for d in out.values() for w in d["warnings"]]
+    turns = [d["turning_points"] for d in out.values()]
+    if all(turns) and np.allclose([t[0]["phi_rad"] for t in turns], turns[0][0]["phi_rad"],
+                                  rtol=1e-6) and np.allclose(
+            [t[0]["V_m_s"] for t in turns], turns[0][0]["V_m_s"], rtol=1e-6):
+        t0 = turns[0][0]
+        warnings.append(f"Hmin_t and Hmax_t meet at φ = {np.degrees(t0['phi_rad']):.4f}° (V = "
+                        f"{t0['V_m_s']:.4f} m/s, Fz = {t0['Fz_N'] / 1e3:.4g} kN): there the "
+                        f"torsional Hopf isola has shrunk to zero width in V")
     if plot is not None:
         from shimmylab import plot as plots
 
         plots.save(plots.rake_study(out), plot)
     if as_json:
-        _print_json(out)
+        _print_json({**out, "warnings": warnings})
         return
+    from rich.markup import escape
+
+    con = _console()
     for name, d in out.items():
-        _console().print(f"{name}: V = {d['V_m_s'][0]:.3f} m/s at φ = "
-                         f"{np.degrees(d['phi_rad'][0]):.2f}° to {d['V_m_s'][-1]:.3f} m/s at "
-                         f"{np.degrees(d['phi_rad'][-1]):.2f}°, slope "
-                         f"{d['slope_m_s_per_deg']:.3f} m/s per degree, R² "
-                         f"{d['r_squared']:.4f}")
+        a, b = d["fit_phi_range_rad"]
+        fit = (f"slope {d['slope_m_s_per_deg']:.3f} m/s per degree, R² {d['r_squared']:.4f}"
+               if d["r_squared"] is not None else "no fit")
+        # (followed up to its turning points, the curve is the graph that was fitted)
+        con.print(f"{name}: V = {d['V_m_s'][0]:.3f} m/s at φ = {np.degrees(a):.2f}° to "
+                  f"{d['V_m_s'][-1]:.3f} m/s at {np.degrees(b):.2f}°, {fit} (fitted on φ in "
+                  f"[{np.degrees(a):.2f}°, {np.degrees(b):.2f}°], {d['fit_points']} points)")
+    for w in warnings:
+        con.print(escape(f"warning: {w}"))
 
 
 @app.command()

@@ -117,6 +117,55 @@ def test_rake_extreme_at_zero_agrees_with_the_curve_at_zero(rake):
     assert vmax.values["Fz"] == pytest.approx(e["Fz"][i], rel=1e-3)
 
 
+@pytest.fixture(scope="module")
+def turn(ht, gear):
+    """Hmin_t followed from the Table 1 rake angle towards 30° up to its turning point."""
+    from shimmylab.analyses.two_param import hopf_extremum_curve
+
+    return hopf_extremum_curve(curve=ht, label="Vmin1", start=gear.phi,
+                               stop=np.radians(30.0), stop_at_turn=True)
+
+
+def test_rake_extreme_turns_back_where_the_torsional_isola_vanishes(turn, thota, gear):
+    """Hmin_t reaches φ* ≈ 22.69° and turns back (a fold in φ).  Independently, the linear
+    Hopf points of straight rolling at the turning point's force: two torsional ones
+    straddling its speed just below φ*, none just above (the isola shrinks to a point),
+    and their distance grows like √(φ* − φ), as at a quadratic extremum."""
+    (lp,) = turn.of_kind("LP")
+    assert lp.data["turn"] == "max" and turn.stop == "turning point"
+    phi_star, v_star, fz_star = lp.values["phi"], lp.values["V"], lp.values["Fz"]
+    assert np.degrees(phi_star) == pytest.approx(22.69, abs=0.01)
+    assert turn["phi"].max() == pytest.approx(phi_star, abs=1e-12)
+    assert turn.attrs["graph"] == [0, len(turn) - 1]
+    assert np.all(np.diff(turn["phi"]) > 0)  # a graph over φ up to the turning point
+
+    def torsional(dphi_deg):
+        g = gear.replace(phi=phi_star + np.radians(dphi_deg))
+        return [h.V for h in linear_hopf_points(thota, g, fz_star, v_star - 10.0, v_star + 10.0)
+                if h.mode == "torsional"]
+
+    assert torsional(+0.01) == []
+    near = torsional(-0.01)
+    assert len(near) == 2 and near[0] < v_star < near[1]
+    wide = torsional(-0.05)
+    assert (wide[1] - wide[0]) / (near[1] - near[0]) == pytest.approx(np.sqrt(5.0), rel=0.02)
+
+
+def test_rake_fit_stops_at_the_turning_point_and_warns(turn):
+    from shimmylab.analyses.two_param import R2_MIN, extremum_fit
+
+    fit = extremum_fit(turn, "Hmin_t")
+    (lp,) = turn.of_kind("LP")
+    assert fit["fit_phi_range_rad"] == pytest.approx([turn["phi"][0], lp.values["phi"]])
+    assert fit["fit_points"] == len(turn)
+    assert [t["label"] for t in fit["turning_points"]] == ["LP1"]
+    # V(φ) has a vertical tangent at the turning point: no straight line
+    assert fit["r_squared"] < R2_MIN
+    assert len(fit["warnings"]) == 2
+    assert "turns back at phi = 22.69" in fit["warnings"][0]
+    assert "poor linear fit" in fit["warnings"][1]
+
+
 def test_torsion_only_model_has_a_single_open_torsional_curve(torsion, gear):
     """Without lateral bending there is no lateral curve, no double Hopf point, and the
     torsional Hopf curve does not close within the window: the lateral coupling closes

@@ -334,15 +334,27 @@ def hopf_extremum_curve(
     stop: float | None = None,
     *,
     progress: Progress | None = None,
+    stop_at_turn: bool = False,
 ) -> Branch:
     """Continue an extremal point of a Hopf curve (e.g. ``Vmin1``/``Vmax1`` of Ht, the
     paper's Hmin_t and Hmax_t) in a third parameter, from ``start`` to ``stop`` (default
     φ from 0° to 10°; the curve's own value must lie in the range).
 
+    The continued curve need not be a graph over the third parameter: where that
+    parameter reaches an extremum along it and the curve turns back (a fold, located as
+    the zero of the parameter's component of the tangent), a special point ``LP`` is
+    labelled, with ``data["turn"]`` ``"max"`` or ``"min"`` (for Hmin_t and Hmax_t of the
+    Table 1 gear at φ ≈ 22.7°, where the two extremes meet: the torsional Hopf isola
+    shrinks to a point).  With ``stop_at_turn`` each direction of the run ends at its first
+    turning point.
+
     Returns
     -------
     Branch
-        ``kind="hopf_extremum"``, columns ``<parameter>``, ``V``, ``Fz``, ``omega_rad_s``.
+        ``kind="hopf_extremum"``, columns ``<parameter>``, ``V``, ``Fz``, ``omega_rad_s``;
+        special points ``LP``; ``attrs["graph"]``: the first and last row of the part that
+        is a graph over the parameter and holds the start (the curve's own extremum),
+        bounded by the turning points next to it or the ends of the curve.
     """
     from dataclasses import replace
 
@@ -380,22 +392,35 @@ def hopf_extremum_curve(
     m = prob.m
 
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
+        # the tangent's component along the continued parameter vanishes where the curve
+        # turns back in it
         return {"V": float(u[m + 1]), "Fz": float(u[m]), "omega": float(u[3 * n]),
-                "mu": float(u[-1])}
+                "mu": float(u[-1]), "tests": {"turn": float(t[-1])}}
 
-    runs = []
+    runs: list[tuple[str, list[Point] | None]] = []
     for sign in (1, -1):
+        if (here >= hi) if sign > 0 else (here <= lo):  # the start is that end of the range
+            runs.append(("boundary", None))
+            continue
         direction = np.zeros(u0.size)
         direction[-1] = sign
         prob.from_curve(u_curve, here)
         run = Continuation(prob, u0.copy(), direction, settings, observe)
         pts = []
+        stop_value = ""
         for point in run:
             pts.append(point)
             if progress is not None:
                 progress(point)
-        runs.append((run, pts))
+            if stop_at_turn and point.data.get("event") == "turn":
+                stop_value = "turning point"
+                break
+        if not stop_value:
+            stop_value = run.stop.value if run.stop is not None else ""
+        runs.append((stop_value, pts))
     back, fwd = runs[1][1], runs[0][1]
+    back = back if back is not None else (fwd or [])[:1]
+    fwd = fwd if fwd is not None else back[:1]
     pts = back[::-1] + fwd[1:]
     cols = {parameter: np.array([q.data["mu"] for q in pts]),
             "V": np.array([q.data["V"] for q in pts]),
@@ -403,11 +428,87 @@ def hopf_extremum_curve(
             "omega_rad_s": np.array([q.data["omega"] for q in pts])}
     cols["arclength"] = np.concatenate([[0.0], np.cumsum(np.hypot(
         np.diff(cols[parameter]) / mu_scale(parameter), np.diff(cols["V"])))])
-    stops = [r.stop.value if r.stop is not None else "" for r, _ in runs]
+    counts: dict[str, int] = {}
+    turns: list[SpecialPoint] = []
+    for i, q in enumerate(pts):
+        if q.data.get("event") != "turn":
+            continue
+        nb = [pts[j].data["mu"] for j in (i - 1, i + 1) if 0 <= j < len(pts)]
+        values = {"V": q.data["V"], "Fz": q.data["Fz"], parameter: q.data["mu"]}
+        turns.append(SpecialPoint("LP", _label("LP", None, counts), i, values,
+                                  2 * np.pi / q.data["omega"],
+                                  data={"omega_rad_s": q.data["omega"],
+                                        "turn": "max" if all(q.data["mu"] >= x for x in nb)
+                                        else "min"}))
+    first = len(back) - 1  # the start: the curve's own extremum
+    graph = [max([sp.index for sp in turns if sp.index <= first], default=0),
+             min([sp.index for sp in turns if sp.index >= first], default=len(pts) - 1)]
+    stops = [value for value, _ in runs]
     message = f"backward: {stops[1]}; forward: {stops[0]}"
-    return Branch("hopf_extremum", model.name, gear.name, parameter, cols, [],
+    return Branch("hopf_extremum", model.name, gear.name, parameter, cols, turns,
                   stops[0], message,
-                  {"params": [p1, p2, parameter], "extremum": label})
+                  {"params": [p1, p2, parameter], "extremum": label, "graph": graph})
+
+
+R2_MIN = 0.99
+"""Smallest R² of a straight-line fit reported as a result: the line then explains 99 % of
+the variance of the fitted quantity over the range, i.e. the rms deviation from it is at
+most 10 % of the quantity's standard deviation there.  Below it the quantity is not linear
+on that range and a slope is no summary of it."""
+
+
+def extremum_fit(curve: Branch, name: str | None = None, r2_min: float = R2_MIN
+                 ) -> dict[str, Any]:
+    """A straight line V(parameter) through the part of an extremum curve (from
+    :func:`hopf_extremum_curve`) that is a graph over its parameter, and how good it is.
+
+    Only the rows of ``attrs["graph"]`` are fitted: beyond a turning point the curve gives
+    two values of V at one parameter value, and a line through both is meaningless.
+
+    Returns
+    -------
+    dict
+        ``slope_m_s_per_<unit>`` (per display unit of the parameter, e.g. per degree),
+        ``intercept_m_s``, ``r_squared``, ``fit_<parameter>_range_<suffix>`` (the fitted
+        range, SI), ``fit_points``, ``turning_points`` (label, parameter, V, Fz of each),
+        and ``warnings``: one sentence for each turning point (where the curve turns back,
+        and that the fit stops there) and for a poor fit (R² below ``r_squared_min``).
+    """
+    from shimmylab.analyses.one_param import _describe, _si_key, _spec
+
+    par = curve.parameter
+    graph: Any = curve.attrs.get("graph", [0, len(curve) - 1])
+    a, b = int(graph[0]), int(graph[1])
+    x = np.asarray(curve[par][a:b + 1], dtype=float) / mu_scale(par)
+    y = np.asarray(curve["V"][a:b + 1], dtype=float)
+    unit = getattr(_spec(par), "display_unit", None) or "SI"
+    who = name or f"the {curve.attrs.get('extremum', 'extremum')} curve"
+    lo, hi = float(x.min() * mu_scale(par)), float(x.max() * mu_scale(par))
+    span = f"{_describe(par, lo)} to {_describe(par, hi)}"
+    warnings: list[str] = []
+    turns = []
+    for sp in curve.of_kind("LP"):
+        turns.append({"label": sp.label, _si_key(par): sp.values[par],
+                      "V_m_s": sp.values["V"], "Fz_N": sp.values["Fz"]})
+        warnings.append(f"{who} turns back at {_describe(par, sp.values[par])} (V = "
+                        f"{sp.values['V']:.4f} m/s, Fz = {sp.values['Fz'] / 1e3:.4g} kN): "
+                        f"the fit uses only {span}, where it is a graph over {par}")
+    out: dict[str, Any] = {f"fit_{par}_range_{_si_key(par).split('_', 1)[1]}": [lo, hi],
+                           "fit_points": int(x.size), "turning_points": turns,
+                           "r_squared_min": r2_min}
+    if x.size < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        out.update({f"slope_m_s_per_{unit}": None, "intercept_m_s": None, "r_squared": None})
+        warnings.append(f"{who}: too few distinct points from {span} for a linear fit")
+    else:
+        slope, intercept = np.polyfit(x, y, 1)
+        r2 = float(np.corrcoef(x, y)[0, 1] ** 2)
+        out.update({f"slope_m_s_per_{unit}": float(slope), "intercept_m_s": float(intercept),
+                    "r_squared": r2})
+        if r2 < r2_min:
+            warnings.append(f"{who}: poor linear fit from {span} (R² = {r2:.4f} < {r2_min}): "
+                            f"V is not linear in {par} there, and the slope is no result")
+    out["warnings"] = warnings
+    return out
 
 
 def fold_of_cycles_curve(
