@@ -157,6 +157,27 @@ def test_continue_in_another_parameter(capsys):
     assert hopf and all(h["V_m_s"] == 60.0 for h in hopf)
 
 
+def test_continue_window_without_hopf_point_delivers_or_says_why(capsys):
+    """In c_psi at (100 m/s, 150 kN), 200–220 N m s/rad holds no Hopf point (the torsional
+    one is near 282) while straight rolling is unstable: the shimmy orbits through the
+    window are delivered, their origin given, and every note is printed and in --json."""
+    args = ("continue", "--param", "c_psi", "--range", "200:220", "--V", "100",
+            "--Fz", "150kN")
+    code, text, _ = run(capsys, *args, "--json")
+    assert code == 0
+    data = json.loads(text)
+    assert not [sp for sp in data["special_points"] if sp["type"] == "H"]
+    (orbits,) = [b for b in data["branches"] if b["kind"] == "periodic"]
+    assert orbits["c_psi_range_N_m_s_rad"] == pytest.approx([200.0, 220.0], abs=1e-6)
+    assert orbits["mode"] == "torsional"
+    assert "born_outside" in orbits or "found_by" in orbits
+    assert data["notes"] and all(isinstance(n, str) for n in data["notes"])
+    code, text, _ = run(capsys, *args)
+    flat = " ".join(text.split())
+    for note in data["notes"] + orbits["notes"]:
+        assert " ".join(note.split()) in flat
+
+
 @pytest.mark.parametrize(("args", "needle"), [
     (("continue", "--V", "180:180"), "V"),
     (("continue", "--V", "40"), "--V"),

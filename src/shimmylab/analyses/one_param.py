@@ -1025,7 +1025,8 @@ def attractor_branches(
     at``, continued in both directions within ``[lower, upper]``.
 
     The simulation starts from the equilibrium ``x_eq`` (default straight rolling, x = 0)
-    displaced by 10⁻³ along its most unstable eigenvector, and runs until that
+    displaced along its most unstable eigenvector by 10⁻³ in the largest position
+    coordinate of an oscillatory group, and runs until that
     displacement has had time to grow a thousandfold twice over and 300 periods of the
     oscillation more (at most 300 s).  Nothing is simulated where the equilibrium is
     stable at ``at`` or a ``known`` branch has a stable orbit there.
@@ -1058,12 +1059,16 @@ def attractor_branches(
     if lam[k].real <= 0:
         return [], []
     v = np.real(vecs[:, k]) if np.any(np.real(vecs[:, k])) else np.imag(vecs[:, k])
-    x0 = x_eq + 1e-3 * v / np.max(np.abs(v))
+    # 10⁻³ in the largest position of an oscillatory group (its first state; velocities
+    # are ω times larger and would make the displacement tiny)
+    where_pos = [idx[0] for g, idx in model.groups.items() if g in model.oscillatory_groups]
+    size = float(np.max(np.abs(v[where_pos]))) if where_pos else 0.0
+    x0 = x_eq + 1e-3 * v / (size if size > 0 else float(np.max(np.abs(v))))
     period = 2 * np.pi / abs(lam[k].imag) if lam[k].imag != 0 else 1.0 / lam[k].real
     t_end = float(min(2 * np.log(1e3) / lam[k].real + 300 * period, 300.0))
     where = _describe(parameter, at)
     traj = simulate(ops["V"], ops["Fz"], gear=gear.replace(**over) if over else gear,
-                    model=model, x0=x0, t_end=t_end, dt_out=period / 50)
+                    model=model, x0=x0, t_end=t_end, dt_out=period / 25)
     if traj.status != "success":
         return [], [f"a simulation at {where} from straight rolling (unstable there) did not "
                     f"finish ({traj.message}): no orbit branch was continued from it"]
@@ -1078,8 +1083,9 @@ def attractor_branches(
         return [], []
     found.attrs["found_by"] = {"simulation": motion, "parameter": parameter,
                                _si_key(parameter): at, "t_end_s": t_end}
-    found.attrs["notes"] = [f"continued from the {motion} a simulation at {where} settles on "
-                            f"(no orbit branch from a Hopf point passes there stable)"]
+    found.attrs["notes"] = [f"found by a simulation at {where}, which settles on {motion} (no "
+                            f"orbit branch found before passes there stable), and continued "
+                            f"from it"]
     return [found], []
 
 

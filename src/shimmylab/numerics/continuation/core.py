@@ -408,6 +408,9 @@ class Continuation:
                     new = self._point(u_b, tangent(self.problem, u_b, prev.tangent, s),
                                       float(np.sqrt(np.sum(w * (u_b - prev.u) ** 2))), its_b)
                 except NewtonFailure:
+                    if ds > s.ds_min:  # from a shorter step the boundary is nearer: retry
+                        ds = max(ds * s.shrink, s.ds_min)
+                        continue
                     new = None  # type: ignore[assignment]
             reason = self.until(new) if new is not None else None
             if new is not None:
