@@ -420,7 +420,7 @@ def continue_(
                       f"{sp.frequency_Hz:.4f}" if sp.frequency_Hz == sp.frequency_Hz else "",
                       sp.stability, detail)
     con = _console()
-    con.print(table)
+    con.print(table if specials else "no special points")
     from rich.markup import escape
 
     for b in branches:

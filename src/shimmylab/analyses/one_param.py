@@ -729,9 +729,15 @@ def diagram(
                 whole.append(f)
                 parts = (_window_parts(model, gear, f, lo, hi, branches[1:], counts, kw)
                          if wide else [f])
+                came: Any = f.attrs.get("reached_from") or {}
                 for part in parts:
-                    part.attrs["reached_from"] = f.attrs.get("reached_from")
+                    part.attrs["reached_from"] = came
                     part.attrs.setdefault("mode", group)
+                    if came:
+                        part.attrs["notes"] = [
+                            f"not connected to straight rolling at this force: reached from "
+                            f"the {group} orbits at Fz = {came['Fz_N'] / 1e3:.6g} kN, V = "
+                            f"{came['V_m_s']:.6g} m/s (followed in Fz at fixed V, then in V)"]
                 branches += parts
     elif isolated:
         notes.append("orbit branches not connected to a Hopf point of straight rolling "
