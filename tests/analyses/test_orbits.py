@@ -279,3 +279,11 @@ def test_attractor_of_a_simulation_is_continued_when_no_branch_is_known(thota, g
     # the delivered branch's orbits, interpolated between its points (steps ≤ 2 m/s)
     period = np.interp(b["V"], ref["V"], ref["period_s"])
     np.testing.assert_allclose(b["period_s"], period, rtol=1e-5)
+
+
+def test_orbit_branch_refuses_a_start_outside_its_range(thota, gear, d500):
+    """Tt1 lies at 4.3 m/s: a run bounded to 13–40 m/s would stop at once on the bound."""
+    from shimmylab.errors import InputError
+
+    with pytest.raises(InputError, match="window_orbits"):
+        orbit_branch(thota, gear, (d500[1], "Tt1"), "V", lower=13.0, upper=40.0)

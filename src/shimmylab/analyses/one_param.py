@@ -340,6 +340,13 @@ def orbit_branch(
         here = _start_value(start, model, parameter, V, Fz, fixed)
         lo, hi = (lo, stop) if stop > here else (stop, hi)
     _check_range(parameter, lo, hi)
+    # a start outside the range would end the run at once, on the bound (2 points)
+    known = not isinstance(start, SpecialPoint) or parameter in start.values
+    here = _start_value(start, model, parameter, V, Fz, fixed) if known else float("nan")
+    if np.isfinite(here) and not lo - 1e-9 * (hi - lo) <= here <= hi + 1e-9 * (hi - lo):
+        raise InputError("start", _describe(parameter, here),
+                         f"a start inside the range {parameter} in [{lo:.6g}, {hi:.6g}] "
+                         f"(window_orbits follows a branch from outside into a window)")
 
     p, u0, heading, prob, mode = _orbit_start(model, gear, c, start, idx, n, parameter,
                                               V, Fz, fixed, mode, ntst, ncol, amplitude)
