@@ -118,11 +118,12 @@ def test_rake_extreme_at_zero_agrees_with_the_curve_at_zero(rake):
 
 
 @pytest.fixture(scope="module")
-def turn(ht, gear):
-    """Hmin_t followed from the Table 1 rake angle towards 30° up to its turning point."""
+def turn(ht):
+    """Hmin_t on φ in [20°, 30°], up to its turning point: continued from the Table 1 rake
+    angle (9°) onto 20° first."""
     from shimmylab.analyses.two_param import hopf_extremum_curve
 
-    return hopf_extremum_curve(curve=ht, label="Vmin1", start=gear.phi,
+    return hopf_extremum_curve(curve=ht, label="Vmin1", start=np.radians(20.0),
                                stop=np.radians(30.0), stop_at_turn=True)
 
 
@@ -136,6 +137,7 @@ def test_rake_extreme_turns_back_where_the_torsional_isola_vanishes(turn, thota,
     phi_star, v_star, fz_star = lp.values["phi"], lp.values["V"], lp.values["Fz"]
     assert np.degrees(phi_star) == pytest.approx(22.69, abs=0.01)
     assert turn["phi"].max() == pytest.approx(phi_star, abs=1e-12)
+    assert turn["phi"][0] == np.radians(20.0)  # the range's near end, landed on exactly
     assert turn.attrs["graph"] == [0, len(turn) - 1]
     assert np.all(np.diff(turn["phi"]) > 0)  # a graph over φ up to the turning point
 
@@ -164,6 +166,16 @@ def test_rake_fit_stops_at_the_turning_point_and_warns(turn):
     assert len(fit["warnings"]) == 2
     assert "turns back at phi = 22.69" in fit["warnings"][0]
     assert "poor linear fit" in fit["warnings"][1]
+
+
+def test_a_rake_range_the_extreme_does_not_reach_is_refused(ht):
+    """Hmin_t turns back at 22.69° on its way from 9°: 25°–30° holds none of it."""
+    from shimmylab.analyses.two_param import hopf_extremum_curve
+    from shimmylab.errors import InputError
+
+    with pytest.raises(InputError, match=r"turns back at phi = 22\.69"):
+        hopf_extremum_curve(curve=ht, label="Vmin1", start=np.radians(25.0),
+                            stop=np.radians(30.0))
 
 
 def test_torsion_only_model_has_a_single_open_torsional_curve(torsion, gear):

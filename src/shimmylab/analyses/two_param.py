@@ -338,7 +338,9 @@ def hopf_extremum_curve(
 ) -> Branch:
     """Continue an extremal point of a Hopf curve (e.g. ``Vmin1``/``Vmax1`` of Ht, the
     paper's Hmin_t and Hmax_t) in a third parameter, from ``start`` to ``stop`` (default
-    φ from 0° to 10°; the curve's own value must lie in the range).
+    φ from 0° to 10°).  It starts at the curve's own value of the parameter (the gear's);
+    from outside the range it is first continued to the range's near end, and a range it
+    does not reach (it turns back before) is refused.
 
     The continued curve need not be a graph over the third parameter: where that
     parameter reaches an extremum along it and the curve turns back (a fold, located as
@@ -371,6 +373,7 @@ def hopf_extremum_curve(
     p1, p2 = (str(x) for x in curve.attrs["params"])  # type: ignore[attr-defined]
     lo, hi = (0.0, np.radians(10.0)) if start is None or stop is None else (start, stop)
     _check_range(parameter, lo, hi)
+    lo, hi = min(lo, hi), max(lo, hi)
     p = model.param_vector(gear, sp.values["V"], sp.values["Fz"])
     here = float(p[model.param_index(parameter)])
     c = model.compiled()
@@ -396,6 +399,34 @@ def hopf_extremum_curve(
         # turns back in it
         return {"V": float(u[m + 1]), "Fz": float(u[m]), "omega": float(u[3 * n]),
                 "mu": float(u[-1]), "tests": {"turn": float(t[-1])}}
+
+    if not lo <= here <= hi:  # reach the range first, landing on its near end
+        near = lo if here < lo else hi
+        toward = np.zeros(u0.size)
+        toward[-1] = np.sign(near - here)
+        run = Continuation(prob, u0.copy(), toward, replace(
+            settings, mu_min=min(here, near), mu_max=max(here, near)), observe)
+        last = None
+        for point in run:
+            last = point
+            if progress is not None:
+                progress(point)
+            if point.data.get("event") == "turn":
+                break
+        if last is None or run.stop is not Stop.BOUNDARY or last.data["mu"] != near:
+            from shimmylab.analyses.one_param import _describe
+            from shimmylab.errors import InputError
+
+            end = "it turns back at" if last is not None and last.data.get(
+                "event") == "turn" else f"its continuation ({run.stop}) ended at"
+            reached = float(last.data["mu"]) if last is not None else here
+            ends = [_describe(parameter, x).split(" = ", 1)[1] for x in (lo, hi)]
+            raise InputError(parameter, ":".join(ends),
+                             f"a range that the extremum {label} reaches from the gear's "
+                             f"own {_describe(parameter, here)}: {end} "
+                             f"{_describe(parameter, reached)}")
+        u0, here = last.u.copy(), near
+        u_curve = prob._curve_u(u0)
 
     runs: list[tuple[str, list[Point] | None]] = []
     for sign in (1, -1):
