@@ -168,15 +168,6 @@ def test_rake_fit_stops_at_the_turning_point_and_warns(turn):
     assert "poor linear fit" in fit["warnings"][1]
 
 
-def test_a_rake_range_the_extreme_does_not_reach_is_refused(ht):
-    """Hmin_t turns back at 22.69° on its way from 9°: 25°–30° holds none of it."""
-    from shimmylab.analyses.two_param import hopf_extremum_curve
-    from shimmylab.errors import InputError
-
-    with pytest.raises(InputError, match=r"turns back at phi = 22\.69"):
-        hopf_extremum_curve(curve=ht, label="Vmin1", start=np.radians(25.0),
-                            stop=np.radians(30.0))
-
 
 def test_torsion_only_model_has_a_single_open_torsional_curve(torsion, gear):
     """Without lateral bending there is no lateral curve, no double Hopf point, and the

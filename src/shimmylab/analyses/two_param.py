@@ -407,7 +407,9 @@ def hopf_extremum_curve(
         run = Continuation(prob, u0.copy(), toward, replace(
             settings, mu_min=min(here, near), mu_max=max(here, near)), observe)
         last = None
+        step = settings.ds
         for point in run:
+            step = last.ds if last is not None and last.ds > 0 else step
             last = point
             if progress is not None:
                 progress(point)
@@ -427,6 +429,8 @@ def hopf_extremum_curve(
                              f"{_describe(parameter, reached)}")
         u0, here = last.u.copy(), near
         u_curve = prob._curve_u(u0)
+        # go on with the step the approach had reached (its last full step before landing)
+        settings = replace(settings, ds=min(settings.ds_max, max(step, settings.ds)))
 
     runs: list[tuple[str, list[Point] | None]] = []
     for sign in (1, -1):
