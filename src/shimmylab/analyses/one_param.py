@@ -343,7 +343,9 @@ def orbit_branch(
     # a start outside the range would end the run at once, on the bound (2 points)
     known = not isinstance(start, SpecialPoint) or parameter in start.values
     here = _start_value(start, model, parameter, V, Fz, fixed) if known else float("nan")
-    if np.isfinite(here) and not lo - 1e-9 * (hi - lo) <= here <= hi + 1e-9 * (hi - lo):
+    # (1e-6 of the range: an orbit landed on a bound is polished afterwards and may move
+    # off it by ~1e-8)
+    if np.isfinite(here) and not lo - 1e-6 * (hi - lo) <= here <= hi + 1e-6 * (hi - lo):
         raise InputError("start", _describe(parameter, here),
                          f"a start inside the range {parameter} in [{lo:.6g}, {hi:.6g}] "
                          f"(window_orbits follows a branch from outside into a window)")
@@ -953,16 +955,16 @@ def window_orbits(
     ``start`` is as for :func:`orbit_branch` (a Hopf point, a trajectory, or a point of a
     stored orbit branch).  From a start inside the window the branch is continued within
     it: away from a Hopf point, in both directions from an orbit.  From a start outside,
-    the branch is first followed from it (away from a Hopf point, both ways from an orbit)
-    over the window joined with :func:`search_range`, until it has passed through the
-    window and left it, or ends; each passage through the window is then continued afresh
-    within it.
+    the branch is first followed from it (away from a Hopf point; from an orbit towards the
+    window, and the other way only if that does not reach it) over :func:`search_range` up
+    to the window's near end, where it first arrives and lands; from there it is continued
+    within the window until it leaves it again (or ends): one passage.
 
     Returns
     -------
     branches, notes
-        The branches inside the window (one per passage; none if the branch does not reach
-        it) and, when there are none, a note that says why.
+        The branch inside the window (none if the branch does not reach it) and, when there
+        is none, a note that says why.
     """
     model = model or _default_model()
     gear = gear or preset("thota2009")
@@ -984,13 +986,26 @@ def window_orbits(
     # from an orbit (no small one, as off a Hopf point) the first step can be larger
     first = None if hopf else Settings(ds=0.2, ds_max=2.0, ds_min=1e-8, max_points=2000,
                                        newton_tol=1e-8)
-    runs = [orbit_branch(model, gear, start, parameter, lower=scan[0], upper=scan[1],
-                         mode=mode, direction=d, counts={}, through=(lo, hi), settings=first,
-                         **kw)
-            for d in ((1,) if hopf else (1, -1))]
+    # towards the window first, the other way only if that does not reach it; the first
+    # arrival is on the window's near end (the branch is continuous in the parameter), so
+    # the run is bounded there and lands on it, and from there continued within the window
+    near, toward = (lo, 1) if here < lo else (hi, -1)
+    bounds = (scan[0], near) if here < lo else (near, scan[1])
+    width = (hi - lo) / mu_scale(parameter)
+    inside = Settings(ds=min(0.5, width / 8), ds_max=min(2.0, width / 8), ds_min=1e-8,
+                      max_points=2000, newton_tol=1e-8)
+    runs: list[Branch] = []
     parts: list[Branch] = []
-    for run in runs:
-        parts += _window_parts(model, gear, run, lo, hi, parts, counts, kw)
+    for d in ((1,) if hopf else (toward, -toward)):
+        run = orbit_branch(model, gear, start, parameter, lower=bounds[0], upper=bounds[1],
+                           mode=mode, direction=d, counts={}, settings=first, **kw)
+        runs.append(run)
+        if run.stop == "boundary" and abs(run[parameter][-1] - near) < 1e-6 * (hi - lo):
+            parts.append(orbit_branch(model, gear, (run, len(run) - 1), parameter, lower=lo,
+                                      upper=hi, direction=toward, counts=counts,
+                                      mode=mode or str(run.attrs.get("mode") or "") or None,
+                                      settings=inside, **kw))
+            break
     for part in parts:
         part.attrs["notes"] = [f"the orbit branch through the start point "
                                f"({_describe(parameter, here)}, outside the window), followed "
