@@ -733,11 +733,12 @@ def diagram(
             if not found:
                 notes.append(f"no {group} orbit branch: straight rolling has no {group} Hopf "
                              f"point for V in [{scan[0]:.6g}, {scan[1]:.6g}] m/s at this "
-                             f"force, and none was reached from Hopf points at other forces")
+                             f"force, and no new branch was reached from Hopf points at other "
+                             f"forces")
             for f in found:
                 whole.append(f)
-                parts = (_window_parts(model, gear, f, lo, hi, branches[1:], counts, kw)
-                         if wide else [f])
+                parts = (_window_parts(model, gear, f, lo, hi, branches[1:], counts, kw,
+                                       notes) if wide else [f])
                 came: Any = f.attrs.get("reached_from") or {}
                 for part in parts:
                     part.attrs["reached_from"] = came
@@ -828,8 +829,13 @@ def _orbits_from_outside(model: Model, gear: Gear, outside: list[SpecialPoint],
         done.add(h.label)
         mode = h.data.get("mode")
         born = f"the {mode} Hopf point at {_describe(parameter, h.values[parameter])}"
-        full = orbit_branch(model, gear, h, parameter, lower=scan[0], upper=scan[1],
-                            counts={}, **kw)
+        try:
+            full = orbit_branch(model, gear, h, parameter, lower=scan[0], upper=scan[1],
+                                counts={}, **kw)
+        except InputError as err:
+            notes.append(f"the orbit branch born at {born} (outside the window) could not be "
+                         f"started: {err}")
+            continue
         whole.append(full)
         end = float(full[parameter][-1])
         if full.stop == "end condition" and "equilibrium" in full.message:
@@ -842,7 +848,8 @@ def _orbits_from_outside(model: Model, gear: Gear, outside: list[SpecialPoint],
             notes.append(f"the orbit branch born at {born} (outside the window) ended at "
                          f"{_describe(parameter, end)}: {full.message}; any part of it in "
                          f"the window beyond that point is missing")
-        for part in _window_parts(model, gear, full, lo, hi, branches[1:] + out, counts, kw):
+        for part in _window_parts(model, gear, full, lo, hi, branches[1:] + out, counts, kw,
+                                  notes):
             part.attrs["born_outside"] = {"parameter": parameter,
                                           _si_key(parameter): float(h.values[parameter]),
                                           "mode": mode or "",
@@ -877,34 +884,54 @@ def _passages(mu: np.ndarray, lo: float, hi: float) -> list[tuple[int, int]]:
 
 def _window_parts(model: Model, gear: Gear, full: Branch, lo: float, hi: float,
                   known: list[Branch], counts: dict[str, int],
-                  kw: dict[str, Any]) -> list[Branch]:
+                  kw: dict[str, Any], notes: list[str] | None = None) -> list[Branch]:
     """The parts of the orbit branch ``full`` inside ``[lo, hi]``, each continued afresh
     within the window from one of its orbits in both directions, so that it ends on the
     window's bounds (or where the branch ends inside it); parts that lie on a ``known``
-    branch are left out."""
+    branch are left out, and a part that cannot be restarted is a sentence in ``notes``."""
     parameter = full.parameter
     mu = full[parameter]
     mode = str(full.attrs.get("mode") or "") or None
     parts: list[Branch] = []
     for a, b in _passages(mu, lo, hi):
-        src, rows = full, list(range(a, b + 1))
-        if not lo <= mu[a] <= hi:  # one step over the whole window: approach it in short ones
-            width = (hi - lo) / mu_scale(parameter)
-            src = orbit_branch(model, gear, (full, a), parameter, lower=min(lo, mu[a]),
-                               upper=max(hi, mu[a]), direction=int(np.sign(mu[b] - mu[a])),
-                               settings=Settings(ds=width / 4, ds_max=width / 4,
-                                                 ds_min=1e-8, max_points=400,
-                                                 newton_tol=1e-8),
-                               through=(lo, hi), counts={}, mode=mode, **kw)
-            rows = [i for i in range(len(src)) if lo <= src[parameter][i] <= hi]
-            if not rows:
-                continue
-        if _on_known(src, sorted({rows[0], rows[len(rows) // 2]}), known + parts):
+        try:
+            part = _window_part(model, gear, full, a, b, lo, hi, known + parts, counts, kw)
+        except InputError as err:  # no orbit to restart from: say so, go on
+            if notes is not None:
+                notes.append(f"a passage of the {mode + ' ' if mode else ''}orbit branch "
+                             f"through the window near {_describe(parameter, float(mu[a]))} "
+                             f"was not continued: {err}")
             continue
-        j = _regular_row(src, rows)
-        parts.append(_both_ways(model, gear, (src, j), parameter, lo, hi, counts=counts,
-                                mode=mode, **kw))
+        if part is not None:
+            parts.append(part)
     return parts
+
+
+def _window_part(model: Model, gear: Gear, full: Branch, a: int, b: int, lo: float,
+                 hi: float, known: list[Branch], counts: dict[str, int],
+                 kw: dict[str, Any]) -> Branch | None:
+    """The passage ``(a, b)`` of ``full`` (see :func:`_passages`) continued within
+    ``[lo, hi]``, or None if it is not there or lies on a ``known`` branch."""
+    parameter = full.parameter
+    mu = full[parameter]
+    mode = str(full.attrs.get("mode") or "") or None
+    src, rows = full, list(range(a, b + 1))
+    if not lo <= mu[a] <= hi:  # one step over the whole window: approach it in short ones
+        width = (hi - lo) / mu_scale(parameter)
+        src = orbit_branch(model, gear, (full, a), parameter, lower=min(lo, mu[a]),
+                           upper=max(hi, mu[a]), direction=int(np.sign(mu[b] - mu[a])),
+                           settings=Settings(ds=width / 4, ds_max=width / 4,
+                                             ds_min=1e-8, max_points=400,
+                                             newton_tol=1e-8),
+                           through=(lo, hi), counts={}, mode=mode, **kw)
+        rows = [i for i in range(len(src)) if lo <= src[parameter][i] <= hi]
+        if not rows:
+            return None
+    if _on_known(src, sorted({rows[0], rows[len(rows) // 2]}), known):
+        return None
+    j = _regular_row(src, rows)
+    return _both_ways(model, gear, (src, j), parameter, lo, hi, counts=counts, mode=mode,
+                      **kw)
 
 
 def _regular_row(branch: Branch, rows: list[int]) -> int:
@@ -1105,8 +1132,12 @@ def attractor_branches(
         return [], [f"straight rolling is unstable at {where}, but a simulation of "
                     f"{t_end:.3g} s from it settles on no periodic orbit ({motion}): no orbit "
                     f"branch was continued from it"]
-    found = _both_ways(model, gear, traj, parameter, lo, hi, counts=counts, ntst=ntst,
-                       ncol=ncol, progress=progress, fixed=fixed, V=ops["V"], Fz=ops["Fz"])
+    try:
+        found = _both_ways(model, gear, traj, parameter, lo, hi, counts=counts, ntst=ntst,
+                           ncol=ncol, progress=progress, fixed=fixed, V=ops["V"], Fz=ops["Fz"])
+    except InputError as err:
+        return [], [f"a simulation at {where} settles on {motion}, but no periodic orbit "
+                    f"could be started from its last period: {err}"]
     if _on_known(found, sorted({0, len(found) // 2}), known):
         return [], []
     found.attrs["found_by"] = {"simulation": motion, "parameter": parameter,
