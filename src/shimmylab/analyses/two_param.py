@@ -68,8 +68,10 @@ def hopf_curve(
     -------
     Branch
         ``kind="hopf"``, columns ``V``, ``Fz`` (and the free parameters), ``omega_rad_s``,
-        ``frequency_Hz``, ``l1``, ``mode_code`` (index into ``attrs["modes"]``); special
-        points HH, DH, ZH, BT and the extremes ``<p1>min``, ``<p1>max``.
+        ``frequency_Hz``, ``l1``, ``mode_code`` (index into ``attrs["modes"]``, one name for
+        the whole curve: ``attrs["mode"]``, :func:`_curve_name`; ``attrs["mode_certain"]``
+        False if no point of the curve names its mode unambiguously); special points HH,
+        DH, ZH, BT and the extremes ``<p1>min``, ``<p1>max``.
     """
     from shimmylab.analyses.stability import LinearHopf
 
@@ -112,26 +114,21 @@ def hopf_curve(
 
     run_settings = replace(base, mu_min=window[p2][0], mu_max=window[p2][1],
                            mu_scale=mu_scale(p2))
-    modes_seen: list[str] = []
-
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-        from shimmylab.analyses.stability import _order_modes
+        from shimmylab.analyses.stability import _point_name
         from shimmylab.numerics.normal_forms import lyapunov_at
 
         x, _, _, om, m1, m2 = prob.split(u)
         pp = prob.params(m1, m2)
         lam_all, v = np.linalg.eig(c.jac(x, pp))
-        named = _order_modes(model, lam_all, v, pp)
-        jc = int(np.argmin(np.abs(named.eigenvalues - 1j * om)))
-        mode = named.labels[named.codes[jc]].rstrip("*")
-        if mode not in modes_seen:
-            modes_seen.append(mode)
+        jc = int(np.argmin(np.abs(lam_all - 1j * om)))
+        clear, local = _point_name(model, lam_all, v, pp, jc)
         nf = lyapunov_at(model, pp, x, om)
         tests = remaining_tests(lam_all, om)
         tests["gh"] = nf.l1
         tests["extreme"] = float(t[3 * n + 1])
         return {"tests": tests, "p": pp, "omega": om, "mu": (m1, m2), "l1": nf.l1,
-                "mode": mode, "eigenvalues": lam_all}
+                "name_here": (clear, local), "eigenvalues": lam_all}
 
     def make_until() -> Any:
         state: dict[str, Any] = {}
@@ -172,13 +169,34 @@ def hopf_curve(
         if "closed" in run.reason or run.stop is Stop.CLOSED_LOOP:
             break
         prob.start(x0, float(w[k].imag), vecs[:, k], p[i1], p[i2])  # reset normalisation
+    name, certain = _curve_name([pt for _, pts in runs for pt in pts])
+    for _, pts in runs:
+        for pt in pts:
+            pt.data["mode"] = name
+    modes_seen = [name]
     branches = [_curve_result(model, gear, params, pts, run, modes_seen, counts)
                 for run, pts in runs]
     curve = branches[0] if len(branches) == 1 else join_branches(branches[1], branches[0])
     curve.attrs["closed"] = "closed" in runs[0][0].reason or runs[0][0].stop is Stop.CLOSED_LOOP
     curve.attrs["modes"] = modes_seen
     curve.attrs["mode"] = _dominant(curve, modes_seen)
+    curve.attrs["mode_certain"] = certain
     return curve
+
+
+def _curve_name(points: list[Point]) -> tuple[str, bool]:
+    """The one name of a Hopf curve: its critical eigenvalue is continuous along it (it is
+    part of the continued solution), so the curve is named once, by energy share at its
+    points where the naming is unambiguous (:data:`~shimmylab.analyses.stability.
+    SHARE_THRESHOLD`) — by the most frequent such name (all agree on the curves of the
+    Thota model).  Certain (``True``) if there are such points and they agree; otherwise,
+    with no unambiguous point, the most frequent energy-share name over the curve."""
+    clear = [pt.data["name_here"][0] for pt in points if pt.data["name_here"][0]]
+    names = clear or [pt.data["name_here"][1] for pt in points]
+    if not names:
+        return "", False
+    values, counts = np.unique(names, return_counts=True)
+    return str(values[int(np.argmax(counts))]), len(values) == 1 and bool(clear)
 
 
 def _dominant(curve: Branch, modes: list[str]) -> str:
