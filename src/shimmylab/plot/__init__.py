@@ -78,8 +78,6 @@ def stability_map(ds: xr.Dataset, hopf: list[LinearHopf] | None = None,
     for name in names:
         colour = MODE_COLOURS.get(name, "k")
         real = ds[f"{name}_real"].values
-        if f"{name}_cut" in ds:  # no contour across a jump of the mode's name
-            real = np.where(ds[f"{name}_cut"].values, np.nan, real)
         ax.contour(V, Fz, real, levels=[0.0], colors=colour, linewidths=1.6)
         ax.plot([], [], color=colour, label=f"H ({name}): Re λ = 0")
     for d in double_hopf or []:

@@ -16,8 +16,7 @@ if TYPE_CHECKING:
 def damping_ratios(ds: xr.Dataset, modes: tuple[str, ...]) -> Figure:
     """One panel per oscillatory mode: its damping ratio ζ = −Re λ / |λ| (dimensionless)
     over V (m/s) and Fz (kN) from :func:`shimmylab.analyses.stability.stability_map`, a
-    diverging scale centred on ζ = 0 (negative: the mode grows), the zero contour black
-    (not drawn across a jump of the mode's name)."""
+    diverging scale centred on ζ = 0 (negative: the mode grows), the zero contour black."""
     n = max(len(modes), 1)
     fig, axes = _figure(1, n, figsize=(6.0 * n, 4.8), squeeze=False, sharey=True,
                         layout="constrained")
@@ -30,8 +29,6 @@ def damping_ratios(ds: xr.Dataset, modes: tuple[str, ...]) -> Figure:
                              rasterized=True)
         fig.colorbar(mesh, ax=ax, label=f"ζ {mode} (clipped at ±{lim:.2g})")
         real = ds[f"{mode}_real"].values
-        if f"{mode}_cut" in ds:
-            real = np.where(ds[f"{mode}_cut"].values, np.nan, real)
         if np.nanmin(real) < 0 < np.nanmax(real):
             ax.contour(V, Fz, real, levels=[0.0], colors="k", linewidths=1.2)
         ax.set_title(f"{mode} mode: damping ratio ζ (black: ζ = 0)", fontsize=10)
