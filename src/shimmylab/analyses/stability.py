@@ -290,8 +290,9 @@ class ModeTracking:
     disagreements
         Unambiguous points whose share naming differs from the tracked name of the branch.
     unresolved
-        Points where a name could not be tracked from an unambiguous point (named there by
-        energy share alone) or two branches claimed one name.
+        Points where a name could not be tracked from an unambiguous point (a branch no
+        seed reaches, named by elimination among the names its neighbours do not hold, or
+        by mean energy share) or where two branches claimed one name.
     """
 
     cut_inner: np.ndarray
@@ -500,13 +501,20 @@ def _track(model: Model, w: np.ndarray, v: np.ndarray, p: np.ndarray
             drop = mine & dup[..., None] & (np.arange(k) != keep[..., None])
             slot_group[drop] = -1
             unresolved |= dup
-    # branches no seed reaches: named at each point by energy share, if that name is free
-    orphan = valid & (slot_group < 0) & ~np.isfinite(strength)
-    for gi in range(len(groups)):
-        free = ~(slot_group == gi).any(-1, keepdims=True)
-        put = orphan & (local == gi) & free
-        slot_group[put] = gi
-        unresolved |= put.any(-1)
+    # branches no seed reaches: the name, of those the branches beside them do not hold,
+    # in which they have the largest mean energy share (by elimination for two modes)
+    n_groups = len(groups)
+    if n_groups:
+        shares = np.stack([np.take_along_axis(share[g], slots, -1) for g in groups], -1)
+        for cb in np.unique(comp[valid & (name[comp] < 0)]):
+            here = valid & (comp == cb)
+            points = here.any(-1)
+            held = np.unique(slot_group[points][slot_group[points] >= 0])
+            mean = shares[here].mean(0)
+            mean[held] = -np.inf
+            if np.isfinite(mean).any():
+                slot_group[here] = int(np.argmax(mean))
+            unresolved |= points
     modes = _assemble(model, w, share, slots, valid, slot_group)
     return modes, ModeTracking(cut_v, cut_f, tuple(residues), clear, disagreements,
                                unresolved)
@@ -524,7 +532,7 @@ def tracked_modes(model: Model, p: np.ndarray, x: np.ndarray | None = None
     distinguishable (low matching quality), kept off Hopf curves (:data:`CUT_PENALTY`); names
     pass between eigenvalues only across the cuts.  Each tracked branch is named once, by
     energy share at its point of clearest naming among the unambiguous points
-    (:data:`SHARE_THRESHOLD`); a branch that reaches no such point is named point by point
+    (:data:`SHARE_THRESHOLD`); a branch that reaches no such point is named by elimination
     (flagged in :attr:`ModeTracking.unresolved`).
     """
     p = np.asarray(p, dtype=float)
@@ -611,8 +619,7 @@ def stability_map(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray) -> xr
 
     V = np.asarray(V, dtype=float)
     Fz = np.asarray(Fz, dtype=float)
-    p = model.param_vector(gear, V[None, :], Fz[:, None])
-    m, info = tracked_modes(model, p)
+    m, info = _map_modes(model, gear, V, Fz)
     coords = {"Fz": ("Fz", Fz, {"units": "N", "long_name": "vertical force"}),
               "V": ("V", V, {"units": "m/s", "long_name": "forward velocity"})}
     data = {
@@ -646,6 +653,31 @@ def stability_map(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray) -> xr
              "naming_unresolved_points": int(info.unresolved.sum()),
              "naming_disagreements": info.disagreements}
     return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _map_modes(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray
+               ) -> tuple[Modes, ModeTracking]:
+    """:func:`tracked_modes` on the (Fz, V) grid.  If some branch reaches no point of
+    unambiguous naming (a window wholly in the strongly coupled region, e.g. above 450 kN
+    for the Thota model), the grid is extended below its least force by up to 60 rows to
+    Fz = 0, where the tyre forces that couple the modes vanish, and the names are tracked
+    from there."""
+    m, info = tracked_modes(model, model.param_vector(gear, V[None, :], Fz[:, None]))
+    if not info.unresolved.any() or Fz.size < 2 or not np.all(np.diff(Fz) > 0) \
+            or Fz[0] <= 0:
+        return m, info
+    step = max(float(np.max(np.diff(Fz))), float(Fz[0]) / 60)
+    below = np.linspace(0.0, Fz[0], int(np.ceil(Fz[0] / step)) + 1)[:-1]
+    grid = np.concatenate([below, Fz])
+    m2, info2 = tracked_modes(model, model.param_vector(gear, V[None, :], grid[:, None]))
+    k = below.size
+    if info2.unresolved[k:].sum() >= info.unresolved.sum():
+        return m, info
+    crop = Modes(m2.eigenvalues[k:], m2.codes[k:], m2.labels,
+                 {g: s[k:] for g, s in m2.participation.items()})
+    residues = tuple((i - k, j) for i, j in info2.residues if i >= k and i - k < Fz.size - 1)
+    return crop, ModeTracking(info2.cut_inner[k:], info2.cut_outer[k:], residues,
+                              info2.seeds[k:], info2.disagreements, info2.unresolved[k:])
 
 
 def _exceptional_point(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray, i: int,
@@ -845,7 +877,7 @@ def hopf_mode(model: Model, p: np.ndarray, omega: float, *, max_steps: int = 100
     energy-share name at a point of it where the naming is unambiguous
     (:data:`SHARE_THRESHOLD`).  If ``p`` is such a point, that is the name.  Otherwise the
     zero level Re λ(V, Fz) = 0 of the critical eigenvalue is followed in both directions
-    (pseudo-arclength in display units, m/s and kN, steps up to 20; secant corrector along
+    (pseudo-arclength in display units, m/s and kN, steps up to 50; secant corrector along
     the gradient; the eigenvalue followed by its eigenvector, :class:`_Follower`)
     until such a point is reached — the curve the two-parameter continuation
     (:func:`~shimmylab.analyses.two_param.hopf_curve`) computes and names the same way.
@@ -885,7 +917,7 @@ def hopf_mode(model: Model, p: np.ndarray, omega: float, *, max_steps: int = 100
             self.z = z0.copy()
             self.g = gradient(self.f, self.z, self.f.lam.real)
             self.t = sign * np.array([-self.g[1], self.g[0]]) / np.linalg.norm(self.g)
-            self.h, self.travel, self.steps, self.done = 1.0, 0.0, 0, False
+            self.h, self.travel, self.steps, self.done = 4.0, 0.0, 0, False
 
         def step(self) -> str | None:
             while self.h > 1e-6:
@@ -922,7 +954,7 @@ def hopf_mode(model: Model, p: np.ndarray, omega: float, *, max_steps: int = 100
                 t = np.array([-self.g[1], self.g[0]]) / np.linalg.norm(self.g)
                 self.t = t if t @ self.t >= 0 else -t
                 self.travel += float(np.linalg.norm(z - self.z))
-                self.z, self.h = z, min(2 * self.h, 20.0)
+                self.z, self.h = z, min(2 * self.h, 50.0)
                 self.steps += 1
                 if self.steps > max_steps or (self.travel > 4 * self.h
                                               and np.linalg.norm(z - z0) < self.h):
@@ -1073,8 +1105,8 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
             re = follower(i, b)
             opt = minimize_scalar(lambda x, s=s, re=re: s * re(np.exp(x)), method="bounded",
                                   bounds=(np.log(V[i - 1]), np.log(V[i + 1])),
-                                  options={"xatol": 1e-12})
-            if s * opt.fun < 0:
+                                  options={"xatol": 1e-8})
+            if opt.fun < 0:  # the extremum lies on the other side of zero
                 vx = float(np.exp(opt.x))
                 brackets += [(i, V[i - 1], vx), (i, vx, V[i + 1])]
         for i, a, c in brackets:
