@@ -84,7 +84,7 @@ def test_against_eigenvalue_root_finder(request, thota, gear, which, index, name
     vs = []
     for sign in (1.0, -1.0):
         g = gear.replace(**{name: s.value * (1 + sign * h)})
-        pts = linear_hopf_points(thota, g, result.Fz, b.V - 2.0, b.V + 2.0, n_grid=9)
+        pts = linear_hopf_points(thota, g, result.Fz, b.V - 2.0, b.V + 2.0)
         (pt,) = [p for p in pts if p.mode == b.mode]
         vs.append(pt.V)
     fd = (vs[0] - vs[1]) / (2 * h * s.value)

@@ -31,6 +31,46 @@ def test_ht_is_a_closed_torsional_isola_below_650kN(ht, thota, gear):
         assert crit < 1e-7 * ht["omega_rad_s"][i]
 
 
+def test_ht_keeps_one_name_round_the_isola(ht, thota, gear):
+    """The critical eigenvalue is continuous along the curve; energy shares alone named
+    points at its top (500–546 kN, where both modes are over 90 % torsional) lateral."""
+    from shimmylab.analyses.stability import _order_modes
+
+    assert ht.attrs["modes"] == ["torsional"] and ht.attrs["mode_certain"]
+    assert set(np.asarray(ht["mode_code"]).tolist()) == {0}
+    assert all(sp.data["mode"] == "torsional" for sp in ht.special_points)
+    top = np.nonzero(ht["Fz"] > 500e3)[0]
+    local = []
+    for i in top:
+        p = thota.param_vector(gear, ht["V"][i], ht["Fz"][i])
+        w, v = np.linalg.eig(thota.compiled().jac(np.zeros(thota.n_states), p))
+        named = _order_modes(thota, w, v, p)
+        j = int(np.argmin(np.abs(named.eigenvalues - 1j * ht["omega_rad_s"][i])))
+        local.append(named.labels[named.codes[j]])
+    assert "lateral" in local and "torsional" in local
+
+
+def test_the_scan_at_540kN_agrees_with_the_continued_curve(ht, thota, gear):
+    """Two independent routes to the Hopf points of the isola's top: the eigenvalue scan
+    in V (Brent on Re λ), and the continued curve Ht crossing Fz = 540 kN (located between
+    its two bracketing points and refined on the extended Hopf system at that force)."""
+    from shimmylab.analyses.sensitivity import solve_hopf_point
+
+    scan = linear_hopf_points(thota, gear, 540e3)
+    fz = ht["Fz"]
+    edges = np.nonzero((fz[:-1] - 540e3) * (fz[1:] - 540e3) < 0)[0]
+    assert len(edges) == 2 == len(scan)
+    on_curve = []
+    for i in edges:
+        t = (540e3 - fz[i]) / (fz[i + 1] - fz[i])
+        sol = solve_hopf_point(thota, gear, 540e3, ht["V"][i] + t * (ht["V"][i + 1] - ht["V"][i]),
+                               ht["omega_rad_s"][i])
+        assert sol.converged
+        on_curve.append(sol.V)
+    assert sorted(on_curve) == pytest.approx([h.V for h in scan], abs=1e-6)
+    assert {h.mode for h in scan} == {ht.attrs["mode"]} == {"torsional"}
+
+
 def test_double_hopf_points_on_ht(ht):
     hh = sorted(ht.of_kind("HH"), key=lambda s: s.values["V"])
     assert len(hh) == 2
