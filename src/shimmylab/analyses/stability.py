@@ -1001,21 +1001,17 @@ def _branches(w: np.ndarray, v: np.ndarray) -> np.ndarray:
     cols, rows = _slot_bases(np.where(finite[:, None, None], v, 0), slots, valid)
     perm = _match(rows[:-1], cols[1:])[0] if n_pts > 1 else np.zeros((0, k), dtype=int)
     branch: list[np.ndarray] = []
-    live: list[int] = []
-    cur = np.arange(k)
-    for i in range(n_pts):
-        if not finite[i]:
-            live = []
-            continue
-        if not live:
-            live = list(range(len(branch), len(branch) + k))
-            branch += [np.full(n_pts, -1) for _ in range(k)]
-            cur = np.arange(k)
-        else:
-            cur = perm[i - 1][cur]
-        for bi, sl in zip(live, cur, strict=True):
-            if valid[i, sl]:
-                branch[bi][i] = slots[i, sl]
+    edges = np.nonzero(np.diff(np.concatenate([[0], finite.astype(int), [0]])))[0]
+    moved = np.nonzero((perm != np.arange(k)).any(-1))[0] + 1  # samples where slots move
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):  # runs of finite samples
+        mine = np.full((k, n_pts), -1)
+        cur = np.arange(k)
+        marks = [start, *moved[(moved > start) & (moved < stop)].tolist(), stop]
+        for a, b in zip(marks[:-1], marks[1:], strict=True):
+            if a != start:
+                cur = perm[a - 1][cur]
+            mine[:, a:b] = np.where(valid[a:b, cur].T, slots[a:b, cur].T, -1)
+        branch += list(mine)
     return np.array(branch) if branch else np.full((0, n_pts), -1)
 
 
@@ -1043,8 +1039,9 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
     crossings where the following of the eigenvalues fails (next to an exceptional point,
     where two eigenvalues nearly coalesce; their real parts are equal there, so a crossing
     is missed only if the exceptional point lies on the imaginary axis); extrema whose
-    sampled depth is at the level of rounding (1e-10 |λ|); and crossings by eigenvalues
-    that become complex between two samples.
+    sampled depth is at the level of rounding, 100 ε ‖J‖∞ (about 1e-10 1/s at 300 m/s for
+    the Thota model, but above 1e17 m/s the tyre's V/σ makes it larger than the real parts
+    themselves); and crossings by eigenvalues that become complex between two samples.
 
     Parameters
     ----------
@@ -1068,6 +1065,10 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
         w[finite], v[finite] = np.linalg.eig(jac[finite])  # the tyre's −V/σ at high V
     slots = _branches(w, v)
     ok = slots >= 0
+    # what rounding can do to an eigenvalue of J: 100 ε ‖J‖∞ (an extremum no deeper than
+    # that may be rounding noise, e.g. above 1e17 m/s, where ‖J‖ grows with V/σ)
+    noise = 100 * np.finfo(float).eps * np.where(finite, np.abs(np.where(
+        finite[:, None, None], jac, 0)).sum(-1).max(-1), np.inf)
     lam = np.where(ok, w[np.arange(V.size)[None, :], np.maximum(slots, 0)], np.nan + 0j)
     found: list[tuple[float, complex, int]] = []
 
@@ -1088,27 +1089,25 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
 
     for b in range(slots.shape[0]):
         r = lam[b].real
-        brackets: list[tuple[int, float, float]] = []
-        for i in range(V.size - 1):
-            if ok[b, i] and ok[b, i + 1] and (r[i] > 0) != (r[i + 1] > 0):
-                brackets.append((i, V[i], V[i + 1]))
-        for i in range(1, V.size - 1):
-            if not (ok[b, i - 1] and ok[b, i] and ok[b, i + 1]):
-                continue
-            left, right = r[i] - r[i - 1], r[i + 1] - r[i]
-            if left * right >= 0 or ((r[i - 1] > 0) != (r[i] > 0)) \
-                    or ((r[i] > 0) != (r[i + 1] > 0)):
-                continue
-            s = 1.0 if left < 0 else -1.0  # +1: a minimum, −1: a maximum
-            if s * r[i] < 0 or min(abs(left), abs(right)) <= 1e-10 * abs(lam[b, i]):
-                continue  # a minimum below zero or a maximum above: nothing hides
-            re = follower(i, b)
+        pos = r > 0
+        brackets: list[tuple[int, float, float]] = [
+            (int(i), V[i], V[i + 1])
+            for i in np.nonzero(ok[b, :-1] & ok[b, 1:] & (pos[:-1] != pos[1:]))[0]]
+        left, right = np.diff(r)[:-1], np.diff(r)[1:]  # at the samples 1 … N−2
+        mid = slice(1, -1)
+        hide = (ok[b, :-2] & ok[b, mid] & ok[b, 2:] & (left * right < 0)
+                & (pos[:-2] == pos[mid]) & (pos[mid] == pos[2:])
+                & ((left > 0) != pos[mid])  # a maximum below zero or a minimum above
+                & (np.minimum(np.abs(left), np.abs(right)) > noise[mid]))
+        for j in (np.nonzero(hide)[0] + 1).tolist():
+            s = 1.0 if left[j - 1] < 0 else -1.0  # +1: a minimum, −1: a maximum
+            re = follower(j, b)
             opt = minimize_scalar(lambda x, s=s, re=re: s * re(np.exp(x)), method="bounded",
-                                  bounds=(np.log(V[i - 1]), np.log(V[i + 1])),
+                                  bounds=(np.log(V[j - 1]), np.log(V[j + 1])),
                                   options={"xatol": 1e-8})
             if opt.fun < 0:  # the extremum lies on the other side of zero
                 vx = float(np.exp(opt.x))
-                brackets += [(i, V[i - 1], vx), (i, vx, V[i + 1])]
+                brackets += [(j, V[j - 1], vx), (j, vx, V[j + 1])]
         for i, a, c in brackets:
             re = follower(i, b)
             fa, fc = re(a), re(c)
