@@ -406,27 +406,22 @@ def _cuts(perm_v: np.ndarray, perm_f: np.ndarray, cost_v: np.ndarray, cost_f: np
     a[border & (a < 0)] = border_nodes[(a < 0)[border]]
     b[border & (b < 0)] = border_nodes[(b < 0)[border]]
     n_nodes = cells + n_border
-    graph = coo_matrix((np.concatenate([cost, cost]), (np.concatenate([a, b]),
-                                                       np.concatenate([b, a]))),
-                       shape=(n_nodes, n_nodes)).tocsr()
-    edge_id = coo_matrix((np.tile(np.arange(1, a.size + 1), 2),
-                          (np.concatenate([a, b]), np.concatenate([b, a]))),
-                         shape=(n_nodes, n_nodes)).tocsr()
+    graph = coo_matrix((cost, (a, b)), shape=(n_nodes, n_nodes)).tocsr()
+    keys = np.minimum(a, b).astype(np.int64) * n_nodes + np.maximum(a, b)
+    by_key = np.argsort(keys)
     nodes = np.array([cell(i0, j0) for i0, j0 in residues])
     dist, pred = dijkstra(graph, directed=False, indices=nodes, return_predecessors=True)
     to_border = border_nodes[np.argmin(dist[:, border_nodes], axis=1)]
     n_v = cost_v.size
     for r, s in _pairing(dist[:, nodes], dist[np.arange(len(nodes)), to_border]):
-        end = int(to_border[r]) if s < 0 else int(nodes[s])
-        node = end
-        while node != nodes[r]:
-            prev = int(pred[r, node])
-            e = int(edge_id[prev, node]) - 1
-            if e < n_v:
-                cut_v.ravel()[e] = True
-            else:
-                cut_f.ravel()[e - n_v] = True
-            node = prev
+        path = [int(to_border[r]) if s < 0 else int(nodes[s])]
+        while path[-1] != nodes[r]:
+            path.append(int(pred[r, path[-1]]))
+        x, y = np.array(path[:-1]), np.array(path[1:])
+        step = np.minimum(x, y).astype(np.int64) * n_nodes + np.maximum(x, y)
+        e = by_key[np.searchsorted(keys, step, sorter=by_key)]  # the grid edges crossed
+        cut_v.ravel()[e[e < n_v]] = True
+        cut_f.ravel()[e[e >= n_v] - n_v] = True
     return cut_v, cut_f, residues
 
 
@@ -503,10 +498,10 @@ def _track(model: Model, w: np.ndarray, v: np.ndarray, p: np.ndarray
             unresolved |= dup
     # branches no seed reaches: the name, of those the branches beside them do not hold,
     # in which they have the largest mean energy share (by elimination for two modes)
-    n_groups = len(groups)
-    if n_groups:
+    orphans = np.unique(comp[valid & (name[comp] < 0)])
+    if len(groups) and orphans.size:
         shares = np.stack([np.take_along_axis(share[g], slots, -1) for g in groups], -1)
-        for cb in np.unique(comp[valid & (name[comp] < 0)]):
+        for cb in orphans:
             here = valid & (comp == cb)
             points = here.any(-1)
             held = np.unique(slot_group[points][slot_group[points] >= 0])
