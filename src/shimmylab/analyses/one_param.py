@@ -151,7 +151,7 @@ def equilibrium_branch(
     fixed
         Other parameters to override, SI.
     """
-    from shimmylab.analyses.stability import _order_modes
+    from shimmylab.analyses.stability import _order_modes, hopf_mode
     from shimmylab.numerics.normal_forms import lyapunov_at
 
     model = model or _default_model()
@@ -204,10 +204,13 @@ def equilibrium_branch(
             if not (lam[crit].imag > 0 and abs(lam[crit].real) < 1e-6 * abs(lam[crit])):
                 continue  # a neutral saddle, not a Hopf point
             omega = float(lam[crit].imag)
-            w_all, vecs = np.linalg.eig(c.jac(pt.u[:-1], p))
-            named = _order_modes(model, w_all, vecs, p)
-            j = int(np.argmin(np.abs(named.eigenvalues - lam[crit])))
-            mode = named.labels[named.codes[j]].rstrip("*")
+            if not np.any(pt.u[:-1]):  # straight rolling: the name of the Hopf curve
+                mode = hopf_mode(model, p, omega)[0]
+            else:
+                w_all, vecs = np.linalg.eig(c.jac(pt.u[:-1], p))
+                named = _order_modes(model, w_all, vecs, p)
+                j = int(np.argmin(np.abs(named.eigenvalues - lam[crit])))
+                mode = named.labels[named.codes[j]].rstrip("*")
             nf = lyapunov_at(model, p, pt.u[:-1], omega)
             rest = _without(lam_all, [1j * omega, -1j * omega])
             specials.append(SpecialPoint(
