@@ -57,7 +57,8 @@ def test_hopf_json(capsys):
     assert [p["mode"] for p in points] == ["torsional", "torsional"]
     assert points[1]["V_m_s"] == pytest.approx(93.3, abs=0.5)
     assert set(points[0]) == {"V_m_s", "Fz_N", "frequency_Hz", "omega_rad_s", "mode",
-                              "crossing"}
+                              "crossing", "mode_certain"}
+    assert all(p["mode_certain"] is True for p in points)
 
 
 def test_stability_map_files(capsys, tmp_path):
