@@ -1044,10 +1044,14 @@ def shimmy_name(run: Settled, naming: str = "map",
         speed (below about 5 m/s, above 300 kN) carries up to 70 % torsional energy, so this
         names it torsional.
     ``"summary"``
-        as :func:`summarize` (the mode whose linear eigenfrequency is nearest).  Above about
-        500 kN the linear frequencies of the two modes cross (at 650 kN the "torsional"
-        mode is at 16.3 Hz, the "lateral" at 15.0 Hz), so this swaps the names of the large
-        torsional orbit (10.9 Hz) and of lateral shimmy (16.0 Hz) there.
+        as :func:`summarize` (the mode whose linear eigenfrequency is nearest, the modes
+        named at that point by energy share).  Above about 500 kN the two modes' shares
+        are nearly equal and that naming swaps them (at 650 kN its "torsional" mode is at
+        16.3 Hz, its "lateral" at 15.0 Hz), so this swaps the names of the large torsional
+        orbit (10.9 Hz) and of lateral shimmy (16.0 Hz) there.  Names that follow the modes
+        (:func:`~shimmylab.analyses.stability.tracked_modes`) do not cure it: around the
+        exceptional points (5–30 m/s, 494–556 kN) the lateral mode is the lower-frequency
+        one by up to 2.3 Hz, while the orbits keep to their families' frequencies.
     """
     if naming not in NAMINGS:
         raise InputError("naming", naming, f"one of {', '.join(NAMINGS)}")

@@ -7,7 +7,10 @@ shimmy, so that the sweep follows its attractor for as long as it exists; where 
 settles to something else, the next one starts from the disturbance again (and is given
 ``first_settle_s`` to settle instead of ``settle_s``).  At every point the last
 ``window_s`` seconds are analysed: the motion is named by its dominant frequency against
-the frequency bands of the two shimmy families, and its loads and the stresses at the
+the frequency bands of the two shimmy families (not by the nearest linear mode: around the
+exceptional points of the strongly coupled region, 5–30 m/s and 494–556 kN, the lateral
+mode of straight rolling is the lower-frequency one, by up to 2.3 Hz, while the orbits of
+the two families keep to their bands), and its loads and the stresses at the
 station are evaluated vectorised over time and fibre angle.  Fatigue is the
 Smith–Watson–Topper critical-plane measure (Socie & Marquis, *Multiaxial Fatigue*, SAE 2000,
 ch. 5) on the normal stress σ_n = σ cos²β + τ sin 2β of every material plane β
