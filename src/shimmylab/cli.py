@@ -272,9 +272,13 @@ def hopf(
     table = Table("V (m/s)", "frequency (Hz)", "mode", "crossing",
                   title=f"linear Hopf points at Fz = {fz / 1e3:g} kN")
     for h in points:
-        table.add_row(f"{h.V:.6f}", f"{h.frequency_Hz:.4f}", h.mode,
+        table.add_row(f"{h.V:.6f}", f"{h.frequency_Hz:.4f}", h.mode + ("" if h.mode_certain
+                                                                        else "?"),
                       "destabilising" if h.crossing > 0 else "stabilising")
     _console().print(table)
+    if not all(h.mode_certain for h in points):
+        _console().print("? no point of this Hopf curve names its mode unambiguously: named "
+                         "by energy share at the Hopf point")
 
 
 def _range_or_value(text: str, unit: str, name: str) -> tuple[float, float] | float:

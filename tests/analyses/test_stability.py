@@ -198,3 +198,14 @@ def test_a_window_without_unambiguous_points_takes_its_names_from_below(thota, g
     for g in ("torsional", "lateral"):
         np.testing.assert_allclose(part[f"{g}_real"].values[far],
                                    top_map[f"{g}_real"].values[far], rtol=1e-9, atol=1e-9)
+
+
+def test_hopf_mode_says_when_no_point_of_the_curve_was_reached(thota, gear):
+    """Without room to follow Ht to a point of unambiguous naming, the second Hopf point of
+    540 kN is named by its own energy shares — lateral — and flagged as not certain."""
+    from shimmylab.analyses.stability import hopf_mode
+
+    h = linear_hopf_points(thota, gear, 540e3)[1]
+    p = thota.param_vector(gear, h.V, 540e3)
+    assert hopf_mode(thota, p, h.omega) == ("torsional", True)
+    assert hopf_mode(thota, p, h.omega, max_steps=0) == ("lateral", False)
