@@ -871,11 +871,12 @@ def hopf_mode(model: Model, p: np.ndarray, omega: float, *, max_steps: int = 100
     The critical eigenvalue is continuous along a Hopf curve, so the curve has one name: the
     energy-share name at a point of it where the naming is unambiguous
     (:data:`SHARE_THRESHOLD`).  If ``p`` is such a point, that is the name.  Otherwise the
-    zero level Re λ(V, Fz) = 0 of the critical eigenvalue is followed in both directions
-    (pseudo-arclength in display units, m/s and kN, steps up to 50; secant corrector along
-    the gradient; the eigenvalue followed by its eigenvector, :class:`_Follower`)
-    until such a point is reached — the curve the two-parameter continuation
-    (:func:`~shimmylab.analyses.two_param.hopf_curve`) computes and names the same way.
+    zero level Re λ(V, Fz) = 0 of the critical eigenvalue is followed in both directions,
+    the one at the lower force first (pseudo-arclength in display units, m/s and kN, steps
+    up to 50; secant corrector along the gradient to |Re λ| ≤ 1e-6 |λ|; the eigenvalue
+    followed by its eigenvector, :class:`_Follower`) until such a point is reached — the
+    curve the two-parameter continuation (:func:`~shimmylab.analyses.two_param.hopf_curve`)
+    computes and names the same way.
 
     Returns
     -------
@@ -926,7 +927,7 @@ def hopf_mode(model: Model, p: np.ndarray, omega: float, *, max_steps: int = 100
                     if not (np.isfinite(lam.real) and quality > 0.3):
                         state = ()
                         break
-                    if abs(lam.real) <= 1e-8 * abs(lam):
+                    if abs(lam.real) <= 1e-6 * abs(lam):  # on the curve, for naming
                         break
                     if np.isfinite(s_prev) and s_now != s_prev and lam.real != f_prev:
                         slope = (lam.real - f_prev) / (s_now - s_prev)
@@ -960,11 +961,12 @@ def hopf_mode(model: Model, p: np.ndarray, omega: float, *, max_steps: int = 100
 
     arms = [Arm(1), Arm(-1)]
     while not all(a.done for a in arms):
-        for arm in arms:
-            if not arm.done:
-                name = arm.step()
-                if name is not None:
-                    return name, True
+        # the arm at the lower force first: the tyre forces that couple the modes grow with
+        # Fz, so the naming is clearer there
+        arm = min((a for a in arms if not a.done), key=lambda a: a.z[1])
+        name = arm.step()
+        if name is not None:
+            return name, True
     return local, False
 
 
