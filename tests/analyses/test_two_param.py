@@ -50,6 +50,18 @@ def test_ht_keeps_one_name_round_the_isola(ht, thota, gear):
     assert "lateral" in local and "torsional" in local
 
 
+def test_modes_tracked_along_ht_name_its_critical_eigenvalue_torsional(ht, thota, gear):
+    """Independently of the continuation's naming: the eigenpairs at the curve's points,
+    matched from point to point (tracked_modes along a path), name the eigenvalue on the
+    imaginary axis torsional at every point."""
+    from shimmylab.analyses.stability import tracked_modes
+
+    m, info = tracked_modes(thota, thota.param_vector(gear, ht["V"], ht["Fz"]))
+    crit = np.argmin(np.abs(m.eigenvalues - 1j * ht["omega_rad_s"][:, None]), axis=1)
+    assert set(m.names[np.arange(len(ht)), crit]) == {"torsional"}
+    assert not info.unresolved.any() and info.disagreements == 0
+
+
 def test_the_scan_at_540kN_agrees_with_the_continued_curve(ht, thota, gear):
     """Two independent routes to the Hopf points of the isola's top: the eigenvalue scan
     in V (Brent on Re λ), and the continued curve Ht crossing Fz = 540 kN (located between
