@@ -209,3 +209,15 @@ def test_hopf_mode_says_when_no_point_of_the_curve_was_reached(thota, gear):
     p = thota.param_vector(gear, h.V, 540e3)
     assert hopf_mode(thota, p, h.omega) == ("torsional", True)
     assert hopf_mode(thota, p, h.omega, max_steps=0) == ("lateral", False)
+
+
+def test_the_map_does_not_depend_on_the_order_of_its_axes(thota, gear):
+    """Names are tracked between neighbours, so the grid is sorted first: a map given its
+    axes reversed is the same map, reversed."""
+    V, Fz = np.linspace(2.0, 40.0, 20), np.linspace(450e3, 600e3, 16)
+    ahead = stability_map(thota, gear, V, Fz)
+    back = stability_map(thota, gear, V[::-1], Fz[::-1])
+    for name in ("torsional_real", "lateral_frequency", "naming_cut"):
+        np.testing.assert_array_equal(back[name].values[::-1, ::-1], ahead[name].values)
+    assert back.attrs["naming_unresolved_points"] == 0
+    assert back.attrs["exceptional_points"] == ahead.attrs["exceptional_points"]

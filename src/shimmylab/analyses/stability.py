@@ -1,10 +1,17 @@
 """Linear stability of straight rolling (the equilibrium x = 0).
 
-Eigenvalues of the Jacobian at x = 0, batched over any grid of parameter points; each
+Eigenvalues of the Jacobian at x = 0, batched over any grid of parameter points.  Each
 oscillatory eigenmode is named by the group of coordinates (torsional, lateral) that holds
-most of its energy, not by the ordering of frequencies, which cross at high Fz.  Linear Hopf
-points — a named mode's real part crossing zero — are located by a root finder on that real
-part, and double-Hopf points (two modes critical at once) by a two-dimensional Newton solve.
+most of its energy, not by the ordering of frequencies, which cross at high Fz; and where
+the two modes are so strongly coupled that their energy shares are nearly equal, a name
+follows its mode: along a path or over a grid the eigenpairs of neighbouring points are
+matched and each tracked branch is named once, where the shares are unambiguous
+(:func:`tracked_modes`; exceptional points, round which two eigenvalues exchange, are
+joined by documented cuts).  Linear Hopf points — a mode's real part crossing zero — are
+found by a scan in V on a fixed logarithmic lattice with a search for pairs of crossings
+between samples, refined by Brent's method and named by their Hopf curve
+(:func:`hopf_mode`); double-Hopf points (two modes critical at once) by a two-dimensional
+Newton solve.
 """
 
 from __future__ import annotations
@@ -448,9 +455,10 @@ def _track(model: Model, w: np.ndarray, v: np.ndarray, p: np.ndarray
         a = [slice(None)] * 2
         b = [slice(None)] * 2
         a[axis], b[axis] = slice(None, -1), slice(1, None)
-        re = np.where(valid, lam.real, np.nan)
-        both = np.concatenate([re[tuple(a)], re[tuple(b)]], axis=-1)
-        return (np.nanmax(both, axis=-1) > 0) & (np.nanmin(both, axis=-1) < 0)
+        hi = np.where(valid, lam.real, -np.inf)
+        lo = np.where(valid, lam.real, np.inf)
+        return ((np.maximum(hi[tuple(a)], hi[tuple(b)]).max(-1) > 0)
+                & (np.minimum(lo[tuple(a)], lo[tuple(b)]).min(-1) < 0))
 
     cost_v = 0.02 + q_v + CUT_PENALTY * mixed(1)
     cost_f = 0.02 + q_f + CUT_PENALTY * mixed(0)
@@ -498,18 +506,22 @@ def _track(model: Model, w: np.ndarray, v: np.ndarray, p: np.ndarray
             unresolved |= dup
     # branches no seed reaches: the name, of those the branches beside them do not hold,
     # in which they have the largest mean energy share (by elimination for two modes)
-    orphans = np.unique(comp[valid & (name[comp] < 0)])
-    if len(groups) and orphans.size:
-        shares = np.stack([np.take_along_axis(share[g], slots, -1) for g in groups], -1)
-        for cb in orphans:
-            here = valid & (comp == cb)
-            points = here.any(-1)
-            held = np.unique(slot_group[points][slot_group[points] >= 0])
+    lost = np.nonzero((valid & (name[comp] < 0)).ravel())[0]  # their (point, slot) nodes
+    if len(groups) and lost.size:
+        shares = np.stack([np.take_along_axis(share[g], slots, -1) for g in groups],
+                          -1).reshape(-1, len(groups))
+        flat_group = slot_group.reshape(-1)
+        order = lost[np.argsort(comp.ravel()[lost], kind="stable")]
+        starts = np.nonzero(np.diff(np.concatenate([[-1], comp.ravel()[order]])))[0]
+        for here in np.split(order, starts[1:]):
+            points = np.unique(here // k)
+            near = flat_group.reshape(-1, k)[points]
             mean = shares[here].mean(0)
-            mean[held] = -np.inf
+            mean[np.unique(near[near >= 0])] = -np.inf
             if np.isfinite(mean).any():
-                slot_group[here] = int(np.argmax(mean))
-            unresolved |= points
+                flat_group[here] = int(np.argmax(mean))
+            unresolved.ravel()[points] = True
+        slot_group = flat_group.reshape(slot_group.shape)
     modes = _assemble(model, w, share, slots, valid, slot_group)
     return modes, ModeTracking(cut_v, cut_f, tuple(residues), clear, disagreements,
                                unresolved)
@@ -614,7 +626,20 @@ def stability_map(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray) -> xr
 
     V = np.asarray(V, dtype=float)
     Fz = np.asarray(Fz, dtype=float)
-    m, info = _map_modes(model, gear, V, Fz)
+    # names are tracked between neighbours: on the grid sorted along both axes
+    sv, sf = np.argsort(V, kind="stable"), np.argsort(Fz, kind="stable")
+    m, info = _map_modes(model, gear, V[sv], Fz[sf])
+    cut = np.zeros(m.max_real.shape, dtype=bool)
+    cut[:, :-1] |= info.cut_inner
+    cut[:, 1:] |= info.cut_inner
+    cut[:-1, :] |= info.cut_outer
+    cut[1:, :] |= info.cut_outer
+    eps = [e for e in (_exceptional_point(model, gear, V[sv], Fz[sf], i, j)
+                       for i, j in info.residues) if e is not None]
+    back = np.ix_(np.argsort(sf), np.argsort(sv))
+    m = Modes(m.eigenvalues[back], m.codes[back], m.labels,
+              {g: x[back] for g, x in m.participation.items()})
+    cut, unresolved = cut[back], info.unresolved[back]
     coords = {"Fz": ("Fz", Fz, {"units": "N", "long_name": "vertical force"}),
               "V": ("V", V, {"units": "m/s", "long_name": "forward velocity"})}
     data = {
@@ -633,19 +658,12 @@ def stability_map(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray) -> xr
         zeta = -lam.real / np.abs(lam)
         data[f"{g}_damping_ratio"] = (("Fz", "V"), zeta,
                                       {"units": "1", "long_name": f"{g} mode damping ratio"})
-    cut = np.zeros(m.max_real.shape, dtype=bool)
-    cut[:, :-1] |= info.cut_inner
-    cut[:, 1:] |= info.cut_inner
-    cut[:-1, :] |= info.cut_outer
-    cut[1:, :] |= info.cut_outer
     data["naming_cut"] = (("Fz", "V"), cut, {
         "long_name": "mode names pass between eigenvalues next to this point (a cut between "
                      "exceptional points)"})
-    eps = [e for e in (_exceptional_point(model, gear, V, Fz, i, j) for i, j in info.residues)
-           if e is not None]
     attrs = {"model": model.name, "gear": gear.name, "exceptional_points": json.dumps(eps),
              "naming_residues": len(info.residues),
-             "naming_unresolved_points": int(info.unresolved.sum()),
+             "naming_unresolved_points": int(unresolved.sum()),
              "naming_disagreements": info.disagreements}
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
@@ -658,10 +676,9 @@ def _map_modes(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray
     Fz = 0, where the tyre forces that couple the modes vanish, and the names are tracked
     from there."""
     m, info = tracked_modes(model, model.param_vector(gear, V[None, :], Fz[:, None]))
-    if not info.unresolved.any() or Fz.size < 2 or not np.all(np.diff(Fz) > 0) \
-            or Fz[0] <= 0:
+    if not info.unresolved.any() or Fz.size < 2 or Fz[0] <= 0:  # (Fz sorted)
         return m, info
-    step = max(float(np.max(np.diff(Fz))), float(Fz[0]) / 60)
+    step = max(float(np.max(np.diff(Fz))), float(Fz[0]) / 60, 1e-300)
     below = np.linspace(0.0, Fz[0], int(np.ceil(Fz[0] / step)) + 1)[:-1]
     grid = np.concatenate([below, Fz])
     m2, info2 = tracked_modes(model, model.param_vector(gear, V[None, :], grid[:, None]))
