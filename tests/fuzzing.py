@@ -136,6 +136,9 @@ class Sandbox:
         (root / "deep_header.toml").write_text("[" + ".".join(["a"] * 2000) + "]\n")
         (root / "big.toml").write_text("# " + "x" * (5 << 20) + "\n")
         (root / "notnc.nc").write_text("this is not netCDF\n")
+        (root / "table.csv").write_text("t [s],V [m/s],Fz [kN]\n0,10,150\n1,10,150\n")
+        (root / "spec.toml").write_text('[sweep]\nanalysis = "stability"\n[fixed]\n'
+                                        'Fz = "150 kN"\n[grid]\nV = "5:150:4"\n')
         fifo = root / "fifo"
         if not fifo.exists():
             os.mkfifo(fifo)
@@ -173,6 +176,11 @@ FILES_BAD = {
     "plot_file": [".", "", "mydata", "p.txt", "userfile/p.png", "/proc/p.png",
                   "x" * 300 + ".png"],
     "out_folder": [".", "", "mydata", "userfile", "..", "/", "/proc/x", "x" * 300],
+}
+FILES_GOOD = {
+    "gear_file": ["notes.toml"], "table_file": ["table.csv"], "spec_file": ["spec.toml"],
+    "gear_or_preset": ["thota2009", "notes.toml"], "out_file": ["result.nc"],
+    "plot_file": ["plot.png"], "out_folder": ["new_folder"], "branch_file": [],
 }
 
 
@@ -230,9 +238,15 @@ class Case:
     files: dict[str, str] = field(default_factory=dict)  # name → text to write first
 
 
-def _value(draw: Callable, kind: str, bad: bool) -> tuple[str, dict[str, str]]:
-    """A value of ``kind``; with ``bad`` one no option of that kind accepts."""
+def _value(draw: Callable, kind: str, bad: bool, good: bool = False
+           ) -> tuple[str, dict[str, str]]:
+    """A value of ``kind``: with ``bad`` one no option of that kind accepts, with ``good``
+    a valid one (where the kind has one), else either."""
     files: dict[str, str] = {}
+    if good and not bad:
+        pool = FILES_GOOD.get(kind, GOOD.get(kind, []))
+        if pool:
+            return draw(st.sampled_from(pool)), files
     if kind in FILES_BAD:
         if kind in ("gear_file", "gear_or_preset") and draw(st.booleans()):
             files["gen_gear.toml"] = draw(gear_texts())
@@ -252,7 +266,9 @@ def _value(draw: Callable, kind: str, bad: bool) -> tuple[str, dict[str, str]]:
 
 @st.composite
 def cases(draw: Callable, commands: list[str] | None = None) -> Case:
-    """A command line with at least one value no option of its kind accepts."""
+    """A command line with at least one value no option of its kind accepts; in half of
+    them every other value given is a valid one, so that a bad value anywhere must be
+    caught before the command computes."""
     options = cli_options()
     name = draw(st.sampled_from(commands or sorted(options)))
     params = options[name]
@@ -261,6 +277,7 @@ def cases(draw: Callable, commands: list[str] | None = None) -> Case:
     argv: list[str] = [name]
     files: dict[str, str] = {}
     positional: list[str] = []
+    rest_good = draw(st.booleans())
     for label, is_flag, required, is_argument in params:
         kind = kind_of(name, label)
         if is_flag:
@@ -270,7 +287,7 @@ def cases(draw: Callable, commands: list[str] | None = None) -> Case:
         chosen = (label == forced[0]) or required or draw(st.integers(0, 3)) == 0
         if not chosen or kind is None:
             continue
-        value, more = _value(draw, kind, bad=label == forced[0])
+        value, more = _value(draw, kind, bad=label == forced[0], good=rest_good)
         files.update(more)
         if is_argument:
             positional.append(value)
