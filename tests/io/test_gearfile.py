@@ -46,12 +46,16 @@ def test_round_trip_preset_and_overwrite(tmp_path: Path) -> None:
     assert load_gear(str(target)) == preset("thota2009")
 
 
-finite = st.floats(min_value=1e-6, max_value=1e9, allow_nan=False)
+def _within(name: str) -> st.SearchStrategy[float]:
+    """Any float in the allowed range of a gear parameter."""
+    spec = PARAM_SPECS[name]
+    return st.floats(min_value=spec.lower, max_value=spec.upper, allow_nan=False)
 
 
 @settings(max_examples=50, deadline=None, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(c_psi=finite, k_psi=finite, phi=st.floats(min_value=0.0, max_value=0.78),
+@given(c_psi=_within("c_psi"), k_psi=_within("k_psi"),
+       phi=st.floats(min_value=0.0, max_value=0.78),
        name=st.text(max_size=20).filter(lambda s: not any(0xD800 <= ord(c) < 0xE000 for c in s)))
 def test_round_trip_random(tmp_path: Path, c_psi: float, k_psi: float, phi: float,
                            name: str) -> None:

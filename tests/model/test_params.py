@@ -163,14 +163,15 @@ def test_phi_upper_bound(value: object) -> None:
 def test_phi_message_wording() -> None:
     with pytest.raises(InputError) as info:
         preset("thota2009").replace(phi=0.9)
-    assert str(info.value) == "phi = 0.9 rad (51.57 deg): must be in [0 deg, 45 deg)"
+    assert str(info.value) == ("phi = 0.9 rad (51.57 deg): must be in [0 deg, 45 deg) (rake "
+                               "angles of real gears are a few degrees; e_eff grows with tan φ)")
 
 
-@pytest.mark.parametrize("value", ["90 deg", math.pi / 2, 0.0])
+@pytest.mark.parametrize("value", ["90 deg", math.pi / 2, 0.0, "0.9 deg", "45.1 deg"])
 def test_alpha_m_bounds(value: object) -> None:
     with pytest.raises(InputError) as info:
         preset("thota2009").replace(alpha_m=value)
-    assert "(0 deg, 90 deg)" in _check_message(info.value, "alpha_m")
+    assert "[1 deg, 45 deg]" in _check_message(info.value, "alpha_m")
 
 
 def test_wrong_unit() -> None:
@@ -244,8 +245,11 @@ def test_zero_speed_refused_with_reason(V: object) -> None:
 def test_zero_speed_message_wording() -> None:
     with pytest.raises(InputError) as info:
         check_operating_point(0, 150e3)
-    assert str(info.value) == ("V = 0 m/s: must be > 0 m/s (the tyre damping moment "
-                               "M_Dλ = cλ ψ̇ cos φ / V is proportional to 1/V)")
+    assert str(info.value) == ("V = 0 m/s: must be in [0.1 m/s, 1e4 m/s] (the tyre damping "
+                               "moment M_Dλ = cλ ψ̇ cos φ / V is proportional to 1/V, "
+                               "meaningless for a gear slower than 0.1 m/s; 1e4 m/s is far "
+                               "above any ground speed and leaves room for wide search "
+                               "windows)")
 
 
 @pytest.mark.parametrize("Fz", [-1.0, "-1 kN", float("nan"), "inf", "150 kg"])

@@ -3,9 +3,11 @@
 A :class:`Gear` holds the 16 parameters of the nose landing gear of Thota, Krauskopf &
 Lowenberg (2009), all in SI units.  Every value may be given as a number (SI) or as a string
 with a unit (``"9 deg"``, ``"3.8e5 N m/rad"``); it is checked for finiteness and for its
-bounds, listed in :data:`PARAM_SPECS`.  The operating point — forward velocity V and vertical
-force Fz — is not part of the gear; its rules are in :data:`OPERATING_SPECS`.  Every rejection
-raises :class:`shimmylab.errors.InputError` with a one-line message.
+bounds, listed in :data:`PARAM_SPECS`, and the gear as a whole for the rules between
+parameters in :data:`CONSISTENCY` (e.g. the contact patch against the wheel radius).  The
+operating point — forward velocity V and vertical force Fz — is not part of the gear; its
+rules are in :data:`OPERATING_SPECS`.  Every rejection raises
+:class:`shimmylab.errors.InputError` with a one-line message.
 """
 
 from __future__ import annotations
@@ -29,9 +31,11 @@ from shimmylab.units import (
 )
 
 __all__ = [
+    "CONSISTENCY",
     "OPERATING_SPECS",
     "PARAM_SPECS",
     "PRESETS",
+    "Consistency",
     "Gear",
     "ParamSpec",
     "check_forces",
@@ -190,52 +194,129 @@ def _label(name: str, index: tuple[int, ...]) -> str:
 
 
 _DEG = math.pi / 180.0
-_DAMPING = "negative damping would feed energy into the motion"
-_INERTIA = "the equation of motion is divided by the moment of inertia"
+# The ranges are wide envelopes round real gears, from light aircraft to the largest
+# transports, with a margin of about ten each way where the size of a gear sets the scale.
+# They refuse impossible input; they do not judge a design.
+_DAMPING = "0 is no damping; 1e7 N m s/rad is far above the critical damping 2√(k I) of real struts"
+_INERTIA = ("the equation of motion is divided by it; about {lo} on light aircraft to {hi} "
+            "for the bogies of the largest transports, with margin")
+_STIFFNESS = "struts of light aircraft to the largest transports, with margin"
 
 PARAM_SPECS: Mapping[str, ParamSpec] = MappingProxyType({
     s.name: s
     for s in (
-        ParamSpec("e", "e", "caster length", "m", lower=0.0),
-        ParamSpec("lg", "lg", "gear height", "m", lower=0.0, lower_inclusive=False),
+        ParamSpec("e", "e", "caster length", "m", lower=0.0, upper=1.0,
+                  reason="trails of real gears are centimetres to decimetres; 0 is no trail"),
+        ParamSpec("lg", "lg", "gear height", "m", lower=0.1, upper=10.0,
+                  reason="about 0.3 m on light aircraft to about 5 m on the largest "
+                         "transports, with margin"),
         ParamSpec("k_psi", "kψ", "torsional stiffness of strut", "N*m/rad",
-                  lower=0.0, lower_inclusive=False),
+                  lower=1e2, upper=1e9, reason=_STIFFNESS),
         ParamSpec("c_psi", "cψ", "torsional damping of strut", "N*m*s/rad",
-                  lower=0.0, reason=_DAMPING),
+                  lower=0.0, upper=1e7, reason=_DAMPING),
         ParamSpec("Iz", "Iz", "moment of inertia of strut about Z", "kg*m**2",
-                  lower=0.0, lower_inclusive=False, reason=_INERTIA),
+                  lower=1e-2, upper=1e5,
+                  reason=_INERTIA.format(lo="0.1 kg m²", hi="1e4 kg m²")),
         ParamSpec("k_delta", "kδ", "lateral bending stiffness of strut", "N*m/rad",
-                  lower=0.0, lower_inclusive=False),
+                  lower=1e3, upper=1e10, reason=_STIFFNESS),
         ParamSpec("c_delta", "cδ", "lateral bending damping of strut", "N*m*s/rad",
-                  lower=0.0, reason=_DAMPING),
+                  lower=0.0, upper=1e7, reason=_DAMPING),
         ParamSpec("Ix", "Ix", "moment of inertia of strut about X", "kg*m**2",
-                  lower=0.0, lower_inclusive=False, reason=_INERTIA),
+                  lower=1e-1, upper=1e6,
+                  reason=_INERTIA.format(lo="1 kg m²", hi="1e5 kg m²")),
         ParamSpec("phi", "φ", "rake angle", "rad", display_unit="deg",
-                  lower=0.0, upper=45.0 * _DEG, upper_inclusive=False),
-        ParamSpec("R", "R", "radius of nose wheel", "m", lower=0.0, lower_inclusive=False),
-        ParamSpec("h", "h", "contact patch length", "m", lower=0.0),
+                  lower=0.0, upper=45.0 * _DEG, upper_inclusive=False,
+                  reason="rake angles of real gears are a few degrees; e_eff grows with "
+                         "tan φ"),
+        ParamSpec("R", "R", "radius of nose wheel", "m", lower=0.05, upper=1.0,
+                  reason="tail wheels of about 0.1 m to the largest aircraft tyres, 0.7 m "
+                         "for a 1400×530R23"),
+        ParamSpec("h", "h", "contact patch length", "m", lower=0.0, upper=1.5,
+                  reason="patches of real tyres are centimetres to a few decimetres long; "
+                         "0 is a point contact"),
         ParamSpec("c_lambda", "cλ", "damping coefficient of elastic tyre", "N*m**2/rad",
-                  lower=0.0, reason=_DAMPING),
-        ParamSpec("k_alpha", "kα", "self-aligning coefficient of tyre", "m/rad", lower=0.0),
-        ParamSpec("k_lambda", "kλ", "restoring coefficient of tyre", "1/rad", lower=0.0),
-        ParamSpec("L", "L", "relaxation length", "m", lower=0.0, lower_inclusive=False,
-                  reason="the slip angle α = atan(λ/L) and the tyre lag V/L divide by L"),
+                  lower=0.0, upper=1e6,
+                  reason="0 is no tread damping; 1e6 is over 1000 times Table 1's nose tyre"),
+        ParamSpec("k_alpha", "kα", "self-aligning coefficient of tyre", "m/rad",
+                  lower=0.0, upper=10.0,
+                  reason="the largest aligning moment kα αm Fz/π is Fz times a pneumatic "
+                         "trail, 5.6 cm for Table 1; 10 m/rad allows trails of metres"),
+        ParamSpec("k_lambda", "kλ", "restoring coefficient of tyre", "1/rad",
+                  lower=0.0, upper=5.0,
+                  reason="the largest side force, 0.58 kλ Fz, cannot exceed the tyre's "
+                         "friction (μ about 1); 5 allows μ up to 2.9"),
+        ParamSpec("L", "L", "relaxation length", "m", lower=0.02, upper=5.0,
+                  reason="aircraft tyres relax over decimetres; the slip angle "
+                         "α = atan(λ/L) and the tyre lag V/L divide by L"),
         ParamSpec("alpha_m", "αm", "self-aligning moment limit", "rad", display_unit="deg",
-                  lower=0.0, lower_inclusive=False, upper=90.0 * _DEG, upper_inclusive=False,
-                  reason="M_Kα contains sin(α π/αm), and the slip angle α = atan(λ/L) "
-                         "never reaches 90 deg"),
+                  lower=1.0 * _DEG, upper=45.0 * _DEG,
+                  reason="the aligning moment of real tyres peaks at a few degrees of slip, "
+                         "at αm/2; M_Kα contains sin(α π/αm)"),
     )
 })
 """Gear parameters in field order: name -> :class:`ParamSpec`."""
 
 OPERATING_SPECS: Mapping[str, ParamSpec] = MappingProxyType({
-    "V": ParamSpec("V", "V", "forward velocity", "m/s", lower=0.0, lower_inclusive=False,
+    "V": ParamSpec("V", "V", "forward velocity", "m/s", lower=0.1, upper=1e4,
                    reason="the tyre damping moment M_Dλ = cλ ψ̇ cos φ / V is proportional "
-                          "to 1/V"),
+                          "to 1/V, meaningless for a gear slower than 0.1 m/s; 1e4 m/s is "
+                          "far above any ground speed and leaves room for wide search "
+                          "windows"),
     "Fz": ParamSpec("Fz", "Fz", "vertical force on the gear", "N", display_unit="kN",
-                    lower=0.0, reason="the ground can only push on the tyre"),
+                    lower=0.0, upper=1e7,
+                    reason="the ground can only push on the tyre, 0 being a tyre that "
+                           "touches unloaded; 10 MN exceeds the weight of the heaviest "
+                           "aircraft, the 640 t An-225"),
 })
 """Operating parameters: name -> :class:`ParamSpec`."""
+
+
+@dataclass(frozen=True)
+class Consistency:
+    """A rule between two gear parameters: ``value(first) <= factor * value(second)``.
+
+    Attributes
+    ----------
+    first, second
+        Parameter names, e.g. ``"h"`` and ``"R"``.
+    factor
+        The largest allowed ratio first/second.
+    relation
+        The rule as printed, e.g. ``"2 R"``.
+    reason
+        Why physics requires it.
+    """
+
+    first: str
+    second: str
+    factor: float
+    relation: str
+    reason: str
+
+    def check(self, values: Mapping[str, float]) -> None:
+        """Raise InputError naming both parameters if the rule is broken."""
+        a, b = values[self.first], values[self.second]
+        if a <= self.factor * b:
+            return
+        first, second = PARAM_SPECS[self.first], PARAM_SPECS[self.second]
+        limit = first.format(self.factor * b)
+        bound = (f"{self.relation} = {limit}" if self.factor == 1.0 else
+                 f"{self.relation} = {limit} with {self.second} = {second.format(b)}")
+        raise InputError(self.first, DisplayValue(first.format(a)),
+                         f"must be <= {bound} ({self.reason})")
+
+
+CONSISTENCY: tuple[Consistency, ...] = (
+    Consistency("h", "R", 2.0, "2 R", "half the contact patch, h/2, is a chord of the "
+                "deflected wheel and cannot exceed its radius"),
+    Consistency("L", "R", 2.0 * math.pi, "2π R", "the tyre's deflection relaxes within one "
+                "revolution of the wheel"),
+    Consistency("R", "lg", 1.0, "lg", "the wheel hangs below the strut's pivot, which is lg "
+                "above the ground"),
+    Consistency("e", "lg", 1.0, "lg", "the caster arm trails from the strut and is shorter "
+                "than the gear is tall"),
+)
+"""Rules between gear parameters, checked when a :class:`Gear` is built."""
 
 _GEAR_KEYS = ("name", *PARAM_SPECS)
 
@@ -266,6 +347,8 @@ def _checked_gear_data(data: Any) -> dict[str, Any]:
     out: dict[str, Any] = {"name": str(name)}
     for key, spec in PARAM_SPECS.items():
         out[key] = spec.check(data[key])
+    for rule in CONSISTENCY:
+        rule.check(out)
     return out
 
 
@@ -286,7 +369,8 @@ class Gear(BaseModel):
     ``Gear(e="12 cm", phi="9 deg", ...)`` or ``Gear.from_values(...)``; all 16 parameters are
     required (start from a preset with :func:`preset` and :meth:`replace` to change a few).
     Bad values raise :class:`~shimmylab.errors.InputError`.  The fields are listed in
-    :data:`PARAM_SPECS`, together with their units and bounds.
+    :data:`PARAM_SPECS`, together with their units and bounds; the rules between them
+    (h <= 2R, L <= 2πR, R <= lg, e <= lg) in :data:`CONSISTENCY`.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
@@ -431,9 +515,10 @@ def check_operating_point(V: Any, Fz: Any) -> tuple[float, float]:
     Parameters
     ----------
     V
-        Forward velocity, m/s (number) or string with a unit, e.g. ``"90 m/s"``; > 0.
+        Forward velocity, m/s (number) or string with a unit, e.g. ``"90 m/s"``; in
+        [0.1, 1e4] m/s.
     Fz
-        Vertical force, N (number) or string with a unit, e.g. ``"150 kN"``; >= 0.
+        Vertical force, N (number) or string with a unit, e.g. ``"150 kN"``; in [0, 10 MN].
 
     Returns
     -------
@@ -443,13 +528,15 @@ def check_operating_point(V: Any, Fz: Any) -> tuple[float, float]:
     Raises
     ------
     InputError
-        For bad values; V = 0 is refused because the tyre damping moment scales with 1/V.
+        For bad values; V below 0.1 m/s is refused because the tyre damping moment scales
+        with 1/V.
     """
     return OPERATING_SPECS["V"].check(V), OPERATING_SPECS["Fz"].check(Fz)
 
 
 def check_speeds(values: Any) -> np.ndarray:
-    """Validate an array of forward velocities (m/s, or strings with units); all > 0.
+    """Validate an array of forward velocities (m/s, or strings with units), each in
+    :data:`OPERATING_SPECS` ``["V"]``.
 
     Returns a new float array in m/s; raises InputError naming the first bad element.
     """
@@ -457,7 +544,8 @@ def check_speeds(values: Any) -> np.ndarray:
 
 
 def check_forces(values: Any) -> np.ndarray:
-    """Validate an array of vertical forces (N, or strings with units); all >= 0.
+    """Validate an array of vertical forces (N, or strings with units), each in
+    :data:`OPERATING_SPECS` ``["Fz"]``.
 
     Returns a new float array in N; raises InputError naming the first bad element.
     """
