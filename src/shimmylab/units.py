@@ -119,8 +119,10 @@ def describe_unit(unit: str) -> UnitInfo:
     """Description of an SI unit string; a generic one for units not in :data:`UNITS`."""
     info = UNITS.get(unit)
     if info is None:
-        text = unit.replace("**", "^").replace("*", " ")
-        return UnitInfo(f"a quantity in {text}", text, f"1 {text}")
+        text = unit.replace("**", "^").replace("*", " ").strip()
+        if text in ("", "1"):  # dimensionless
+            return UNITS["1"]
+        return UnitInfo("a quantity", text, f"1 {text}")
     return info
 
 
@@ -239,7 +241,8 @@ def _convert(number: float, unit_text: str, unit: str, name: str, value: str) ->
 
 
 def parse_range(
-    text: str, unit: str, name: str, *, default_num: int | None = None
+    text: str, unit: str, name: str, *, default_num: int | None = None,
+    max_num: int | None = None,
 ) -> tuple[float, float, int | None]:
     """Read a range ``"start:stop[:num]"``, each bound optionally with a unit.
 
@@ -253,6 +256,10 @@ def parse_range(
         Parameter name used in error messages.
     default_num
         Number of points returned when ``text`` gives none.
+    max_num
+        Largest number of points (a work limit); default
+        :data:`shimmylab.limits.MAX_RANGE_POINTS`.  It is checked on the text, before the
+        count is converted.
 
     Returns
     -------
@@ -264,11 +271,16 @@ def parse_range(
     ------
     InputError
         If there are not 2 or 3 fields, a bound is bad (see :func:`parse_quantity`),
-        ``start >= stop``, or ``num`` is not an integer >= 2.
+        ``start >= stop``, or ``num`` is not an integer in ``[2, max_num]``.
     """
+    from shimmylab.limits import MAX_RANGE_POINTS
+
     form = f"expected 'start:stop' or 'start:stop:num', e.g. {_range_example(unit)!r}"
     if not isinstance(text, str):
         raise InputError(name, text, form)
+    if len(text) > 2 * _MAX_TEXT:
+        shown = DisplayValue(f"{text[:40]!r}... ({len(text)} characters)")
+        raise InputError(name, shown, f"text too long; {form}")
     fields = text.split(":")
     if len(fields) not in (2, 3):
         raise InputError(name, text, form)
@@ -284,10 +296,17 @@ def parse_range(
         raise InputError(name, text, f"range start must be below stop; {form}")
     num = default_num
     if len(fields) == 3:
+        high = MAX_RANGE_POINTS if max_num is None else int(max_num)
         count = fields[2].strip()
-        if re.fullmatch(r"\+?\d{1,9}", count) is None or int(count) < 2:
-            raise InputError(name, text, f"number of points {count!r} must be an integer >= 2")
-        num = int(count)
+        allowed = f"number of points {count!r} must be an integer in [2, {high}]"
+        if re.fullmatch(r"\+?\d+", count) is None:
+            raise InputError(name, text, allowed)
+        digits = count.lstrip("+").lstrip("0") or "0"
+        if len(digits) > len(str(high)) or int(digits) > high:
+            raise InputError(name, text, f"{allowed} (at most {high} points: work limit)")
+        if int(digits) < 2:
+            raise InputError(name, text, allowed)
+        num = int(digits)
     return start, stop, num
 
 
