@@ -14,6 +14,7 @@ import numpy as np
 
 from shimmylab.errors import InputError
 from shimmylab.model.params import OPERATING_SPECS, Gear, preset
+from shimmylab.units import DisplayValue
 
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
@@ -47,11 +48,72 @@ def initial_state(model: Model, x0: dict[str, float] | np.ndarray | None) -> np.
             if not np.isfinite(v):
                 raise InputError(f"x0.{name}", value, "a finite number")
             out[model.index(name)] = v
+        model.check_state(out, "x0")
         return out
     arr = np.asarray(x0, dtype=float)
     if arr.shape != (model.n_states,) or not np.all(np.isfinite(arr)):
         raise InputError("x0", x0, f"{model.n_states} finite numbers")
+    model.check_state(arr, "x0")
     return arr
+
+
+def check_times(t_end: float, dt_out: float, max_samples: int, *, t_name: str = "t_end",
+                dt_name: str = "dt_out") -> int:
+    """Validate a simulated duration and output interval; the number of output samples.
+
+    ``t_end`` must be in (0, :data:`~shimmylab.limits.MAX_SIMULATED_TIME_S`], ``dt_out`` in
+    [1e-6 s, t_end] and ``t_end / dt_out + 1`` at most ``max_samples`` (work limits, checked
+    before anything is allocated).
+    """
+    from shimmylab.limits import MAX_SIMULATED_TIME_S
+
+    for name, value in ((t_name, t_end), (dt_name, dt_out)):
+        if isinstance(value, bool) or not isinstance(value, int | float | np.floating) \
+                or not np.isfinite(value) or value <= 0:
+            raise InputError(name, value, "must be a finite time > 0 s")
+    if t_end > MAX_SIMULATED_TIME_S:
+        raise InputError(t_name, float(t_end), f"a time in (0, {MAX_SIMULATED_TIME_S:g}] s "
+                         "(at most an hour of rolling: work limit)")
+    if dt_out < _DT_MIN:
+        raise InputError(dt_name, float(dt_out), f"an interval in [{_DT_MIN:g} s, {t_end:g} s] "
+                         "(a megahertz sampling is far finer than any gear vibration)")
+    if dt_out > t_end:
+        raise InputError(dt_name, float(dt_out), f"must not exceed {t_name} = {t_end:g} s")
+    n_out = int(round(t_end / dt_out)) + 1
+    if n_out > max_samples:
+        raise InputError(dt_name, float(dt_out), f"{t_name}/{dt_name} + 1 = {n_out} output "
+                         f"samples with {t_name} = {t_end:g} s: at most {max_samples} samples "
+                         "(work limit); give a larger interval or a shorter time")
+    return n_out
+
+
+_DT_MIN = 1e-6
+_STABILITY_RADIUS = 6.4  # |hλ| reached by DOP853's stability region (see check_stiffness)
+
+
+def check_stiffness(model: Model, p: np.ndarray, duration: float, max_steps: int,
+                    name: str = "t_end") -> None:
+    """Refuse a run the explicit integrator could not finish within ``max_steps`` steps.
+
+    An explicit method is stable only while h |λ| stays inside its stability region; that of
+    DOP853 reaches |hλ| = 6.39 on the negative real axis and 5.96 on the imaginary axis (from
+    its stability function 1 + z bᵀ(I − zA)⁻¹1), so a run of ``duration`` s needs at least
+    |λ|max duration / 6.4 steps, λ the eigenvalues of the Jacobian at straight rolling.
+    Checked before the run: a stiff corner of the parameter space is refused in one line
+    instead of running into the step limit.
+    """
+    jac = model.compiled().jac(np.zeros(model.n_states), np.asarray(p, dtype=float))
+    lam = np.linalg.eigvals(np.asarray(jac, dtype=float).reshape(model.n_states,
+                                                                   model.n_states))
+    fastest = float(np.max(np.abs(lam))) if lam.size else 0.0
+    if not np.isfinite(fastest):
+        raise InputError("parameters", DisplayValue("non-finite Jacobian"),
+                         "a gear and operating point with a finite linearisation")
+    needed = fastest * duration / _STABILITY_RADIUS
+    if needed > max_steps:
+        raise InputError(name, float(duration), f"the fastest mode here (|λ| = {fastest:.3g} "
+                         f"1/s) needs about {needed:.3g} integrator steps: at most "
+                         f"{max_steps} steps (work limit); simulate a shorter time")
 
 
 def simulate(
@@ -83,9 +145,10 @@ def simulate(
         Initial state: a mapping ``{state name: value}`` in SI (missing states are zero), or
         a full array; default ψ = 0.01 rad.
     t_end
-        Simulated time, s (> 0).
+        Simulated time, s, in (0, 3600] (:data:`~shimmylab.limits.MAX_SIMULATED_TIME_S`).
     dt_out
-        Output interval, s (values between integrator steps from the order-7 dense output).
+        Output interval, s, in [1e-6, t_end] (values between integrator steps from the
+        order-7 dense output); at most :data:`~shimmylab.limits.MAX_SAMPLES` samples.
     rtol, atol
         Relative tolerance in [1e-13, 1e-1]; absolute tolerance (scalar or per state, SI),
         default 1e-12.
@@ -100,19 +163,18 @@ def simulate(
 
     model = model or default_model()
     gear = gear or preset("thota2009")
+    from shimmylab.limits import MAX_SAMPLES, MAX_STEPS, check_count
+
     V = OPERATING_SPECS["V"].check(V)
     Fz = OPERATING_SPECS["Fz"].check(Fz)
-    for name, value, low in (("t_end", t_end, 0.0), ("dt_out", dt_out, 0.0)):
-        if not (np.isfinite(value) and value > low):
-            raise InputError(name, value, "must be a finite time > 0 s")
-    if dt_out > t_end:
-        raise InputError("dt_out", dt_out, f"must not exceed t_end = {t_end} s")
+    n_out = check_times(t_end, dt_out, MAX_SAMPLES)
+    max_steps = check_count("max_steps", max_steps, 1, MAX_STEPS, "steps")
     x_init = initial_state(model, x0)
     p = model.param_vector(gear, V, Fz)
+    check_stiffness(model, p, t_end, max_steps)
     compiled = model.compiled()
     # the kernel reads the parameters and their hoisted combinations from one vector
     solver = build_solver(compiled.kernel_module, "rhs_fast_k")
-    n_out = int(round(t_end / dt_out)) + 1
     t_eval = np.linspace(0.0, t_end, n_out)
     res = integrate(solver, x_init, compiled.module.rhs_extend(p), (0.0, t_end),
                     t_eval=t_eval, rtol=rtol, atol=atol, max_steps=max_steps)
@@ -206,7 +268,13 @@ def summarize(traj: Trajectory, settle_fraction: float = 0.5,
     model = traj.model
     t = traj.t
     if t.size < 16:
-        raise InputError("t_end", float(t[-1] - t[0]) if t.size else 0.0,
+        reached = float(t[-1] - t[0]) if t.size else 0.0
+        if traj.status != "success":  # the integrator gave up: say why, not "too short"
+            raise InputError("simulation", DisplayValue(
+                f"V = {traj.V:g} m/s, Fz = {traj.Fz:g} N"),
+                f"the integration failed after {reached:g} s of simulated time: "
+                f"{traj.message}")
+        raise InputError("t_end", reached,
                          "too short to summarise: need at least 16 output samples")
     start = int(t.size * (1 - settle_fraction))
     win = slice(start, None)

@@ -19,6 +19,7 @@ runs when a model changes.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -51,6 +52,11 @@ class Quantity:
     group
         For states: the mode the coordinate belongs to (``"torsional"``, ``"lateral"``,
         ``"tyre"``); used to name eigenmodes and classify motion.
+    bound
+        For states: the largest magnitude a given state (an initial state, a state after a
+        kick) may have, in ``unit``; beyond it the model no longer describes a gear.
+    bound_reason
+        Why, in a few words (shown when a value is refused).
     """
 
     name: str
@@ -58,6 +64,8 @@ class Quantity:
     unit: str
     description: str
     group: str = ""
+    bound: float = math.inf
+    bound_reason: str = ""
 
 
 class Model(ABC):
@@ -120,6 +128,27 @@ class Model(ABC):
     def index(self, name: str) -> int:
         """Index of a state by name."""
         return self.state_names.index(name)
+
+    def check_state(self, x: np.ndarray, name: str = "x0") -> None:
+        """Refuse a state with a component beyond its declared :attr:`Quantity.bound`.
+
+        Raises
+        ------
+        InputError
+            Naming the first such component, its value and the bound, e.g.
+            ``x0.psi = 1e+10 rad: |psi| must be <= 1.571 rad (...)``.
+        """
+        from shimmylab.errors import InputError
+        from shimmylab.units import DisplayValue, format_number, pretty_unit
+
+        for s, value in zip(self.states, np.asarray(x, dtype=float), strict=True):
+            if abs(value) <= s.bound:
+                continue
+            unit = pretty_unit(s.unit)
+            reason = f" ({s.bound_reason})" if s.bound_reason else ""
+            raise InputError(f"{name}.{s.name}", DisplayValue(f"{format_number(value, 6)} {unit}"),
+                             f"|{s.name}| must be <= {format_number(s.bound)} {unit} in model "
+                             f"{self.name}{reason}")
 
     def param_index(self, name: str) -> int:
         """Index of a parameter in the parameter vector."""

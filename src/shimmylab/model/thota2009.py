@@ -17,6 +17,11 @@ from shimmylab.model.base import Model, Quantity
 if TYPE_CHECKING:
     import sympy as sp
 
+# Largest magnitudes of given states (initial states, kicks): see Quantity.bound.
+_PSI_MAX = 0.5 * np.pi
+_RATE_MAX = 1000.0
+_RATE_REASON = "a 90° oscillation at 100 Hz, faster than any strut vibration"
+
 # sympy and the symbolic tyre terms are imported inside the methods: they are needed only
 # when the generated code is (re)built, not when it is loaded from the cache.
 
@@ -27,11 +32,18 @@ class Thota2009(Model):
     name = "thota2009"
     description = "torsion and lateral bending coupled through a stretched-string tyre"
     states = (
-        Quantity("psi", "ψ", "rad", "steering (torsion) angle of the strut", "torsional"),
-        Quantity("psi_dot", "ψ̇", "rad/s", "torsional angular velocity", "torsional"),
-        Quantity("delta", "δ", "rad", "lateral bending angle about the X axis", "lateral"),
-        Quantity("delta_dot", "δ̇", "rad/s", "lateral bending angular velocity", "lateral"),
-        Quantity("lam", "λ", "m", "lateral deformation of the tyre at the contact patch", "tyre"),
+        Quantity("psi", "ψ", "rad", "steering (torsion) angle of the strut", "torsional",
+                 bound=_PSI_MAX, bound_reason="a wheel steered beyond 90° rolls backwards"),
+        Quantity("psi_dot", "ψ̇", "rad/s", "torsional angular velocity", "torsional",
+                 bound=_RATE_MAX, bound_reason=_RATE_REASON),
+        Quantity("delta", "δ", "rad", "lateral bending angle about the X axis", "lateral",
+                 bound=0.5, bound_reason="real struts bend elastically by a few degrees at "
+                 "most; 0.5 rad is far beyond failure"),
+        Quantity("delta_dot", "δ̇", "rad/s", "lateral bending angular velocity", "lateral",
+                 bound=_RATE_MAX, bound_reason=_RATE_REASON),
+        Quantity("lam", "λ", "m", "lateral deformation of the tyre at the contact patch", "tyre",
+                 bound=0.5, bound_reason="more than half the width of the largest aircraft "
+                 "tyres"),
     )
     parameters = ("V", "Fz", "e", "lg", "k_psi", "c_psi", "Iz", "k_delta", "c_delta", "Ix",
                   "phi", "R", "h", "c_lambda", "k_alpha", "k_lambda", "L", "alpha_m")
