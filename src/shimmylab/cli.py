@@ -64,12 +64,11 @@ def _grid(text: str, unit: str, name: str, default_num: int) -> Any:
     from shimmylab.units import parse_range
 
     start, stop, num = parse_range(text, unit, name, default_num=default_num)
-    values = np.linspace(start, stop, num or default_num)
     spec = OPERATING_SPECS.get(name)
     if spec is not None:
         spec.check(start)
         spec.check(stop)
-    return values
+    return np.linspace(start, stop, num or default_num)
 
 
 def _print_json(data: object) -> None:
@@ -300,7 +299,7 @@ def _range_or_value(text: str, unit: str, name: str) -> tuple[float, float] | fl
 
     if ":" in text:
         lo, hi, _ = parse_range(text, unit, name)
-        return lo, hi
+        return _quantity(str(lo), unit, name), _quantity(str(hi), unit, name)
     return _quantity(text, unit, name)
 
 
@@ -544,12 +543,13 @@ def diagram(
     window: dict[str, tuple[float, float]] = {}
     operating: dict[str, float] = {}
     for name, text, unit in (("V", V, "m/s"), ("Fz", Fz, "N")):
-        value = _range_or_value(text, unit, name)
+        try:  # the same ranges as every command: V >= 0.1 m/s, Fz >= 0
+            value = _range_or_value(text, unit, name)
+        except InputError as err:
+            raise InputError(f"--{name}", text, err.allowed) from None
         if name in names:
             if not isinstance(value, tuple):
                 raise InputError(f"--{name}", text, "a window start:stop")
-            if value[0] <= 0:
-                raise InputError(f"--{name}", text, f"a window of values > 0 {unit}")
             window[name] = value
         elif isinstance(value, tuple):
             raise InputError(f"--{name}", text, f"one value ({name} is not one of --params)")

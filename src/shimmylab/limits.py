@@ -92,7 +92,7 @@ def check_count(name: str, value: Any, low: int, high: int, what: str = "") -> i
     return number
 
 
-def check_grid(name: str, counts: dict[str, int], high: int, note: str = "") -> int:
+def check_grid(counts: dict[str, int], high: int, note: str = "") -> int:
     """The product of the axis counts of a grid, at most ``high`` (a work limit).
 
     Raises InputError naming each axis and the limit, e.g. ``V × Fz = 2000 × 2000 =

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.analyses import two_param
-from shimmylab.model.params import Gear, preset
+from shimmylab.model.params import OPERATING_SPECS, Gear, check_window, preset
 from shimmylab.results import Branch, SpecialPoint, load_branches, save_branches
 
 if TYPE_CHECKING:
@@ -164,6 +164,9 @@ def bifurcation_set(
             from shimmylab.errors import InputError
 
             raise InputError("bounds", sorted(bounds or {}), f"a window for {name}")
+        window[name] = check_window(name, window[name])
+    for name, value in operating.items():
+        OPERATING_SPECS[name].check(value)
     say = report or (lambda line: None)
     path = Path(store) if store is not None else store_path(model, gear, params, operating)
     stored = load_branches(path) if reuse and path.exists() else []

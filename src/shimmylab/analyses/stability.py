@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shimmylab.errors import InputError
 from shimmylab.numerics.eig import eig as batched_eig
 
 if TYPE_CHECKING:
@@ -171,8 +172,14 @@ def stability_map(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray) -> xr
     """
     import xarray as xr
 
-    V = np.asarray(V, dtype=float)
-    Fz = np.asarray(Fz, dtype=float)
+    from shimmylab.limits import MAX_MAP_POINTS, check_grid
+    from shimmylab.model.params import check_forces, check_speeds
+
+    V = check_speeds(V)
+    Fz = check_forces(Fz)
+    if V.ndim != 1 or Fz.ndim != 1:
+        raise InputError("V, Fz", (V.shape, Fz.shape), "one-dimensional arrays")
+    check_grid({"V": V.size, "Fz": Fz.size}, MAX_MAP_POINTS, "about 15 s and 1.6 GB")
     p = model.param_vector(gear, V[None, :], Fz[:, None])
     m = modes(model, p)
     coords = {"Fz": ("Fz", Fz, {"units": "N", "long_name": "vertical force"}),
@@ -284,6 +291,12 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
     """
     from scipy.optimize import brentq
 
+    from shimmylab.limits import check_count
+    from shimmylab.model.params import OPERATING_SPECS, check_window
+
+    V_min, V_max = check_window("V", (V_min, V_max))
+    Fz = OPERATING_SPECS["Fz"].check(Fz)
+    n_grid = check_count("n_grid", n_grid, 2, 100_000, "velocities")
     V = np.linspace(V_min, V_max, n_grid)
     p = model.param_vector(gear, V, Fz)
     m = modes(model, p)

@@ -41,6 +41,7 @@ __all__ = [
     "check_forces",
     "check_operating_point",
     "check_speeds",
+    "check_window",
     "preset",
 ]
 
@@ -550,3 +551,24 @@ def check_forces(values: Any) -> np.ndarray:
     Returns a new float array in N; raises InputError naming the first bad element.
     """
     return OPERATING_SPECS["Fz"].check_array(values)
+
+
+def check_window(name: str, window: Any, what: str = "a window") -> tuple[float, float]:
+    """A window ``(start, stop)`` of a gear or operating parameter: both ends in the
+    parameter's range (:data:`PARAM_SPECS`, :data:`OPERATING_SPECS`), start below stop.
+
+    Returns the two ends as floats (in the SI unit); raises InputError naming ``name``.
+    """
+    spec = OPERATING_SPECS.get(name) or PARAM_SPECS.get(name)
+    try:
+        lo, hi = (float(x) for x in window)
+    except (TypeError, ValueError):
+        raise InputError(name, window, f"{what} (start, stop)") from None
+    if spec is not None:
+        spec.check(lo)
+        spec.check(hi)
+    elif not (math.isfinite(lo) and math.isfinite(hi)):
+        raise InputError(name, window, f"{what} of finite numbers")
+    if not lo < hi:
+        raise InputError(name, window, f"{what} with start below stop")
+    return lo, hi
