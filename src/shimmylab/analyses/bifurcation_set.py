@@ -167,6 +167,9 @@ def bifurcation_set(
         window[name] = check_window(name, window[name])
     for name, value in operating.items():
         OPERATING_SPECS[name].check(value)
+    from shimmylab.limits import MAX_WORKERS, check_count
+
+    workers = check_count("workers", workers, 1, MAX_WORKERS, "processes")
     say = report or (lambda line: None)
     path = Path(store) if store is not None else store_path(model, gear, params, operating)
     stored = load_branches(path) if reuse and path.exists() else []
@@ -242,6 +245,9 @@ def parallel_map(func: Callable[..., Any], arguments: list[tuple[Any, ...]],
     import multiprocessing
     from concurrent.futures.process import BrokenProcessPool
 
+    from shimmylab.limits import MAX_WORKERS, check_count
+
+    workers = check_count("workers", workers, 1, MAX_WORKERS, "processes")
     results: list[Any] = [None] * len(arguments)
     done = [False] * len(arguments)
     try:

@@ -49,6 +49,15 @@ def _check_range(name: str, start: float, stop: float) -> tuple[float, float]:
     return float(start), float(stop)
 
 
+def _check_mesh(ntst: int, ncol: int) -> None:
+    """The collocation mesh: ntst in [2, MAX_NTST] (a work limit), ncol in [1, 7]."""
+    from shimmylab.limits import MAX_NTST, check_count
+    from shimmylab.numerics.periodic.collocation import MAX_NCOL
+
+    check_count("ntst", ntst, 2, MAX_NTST, "mesh intervals")
+    check_count("ncol", ncol, 1, MAX_NCOL, "collocation points per interval")
+
+
 _DISPLAY_SCALE = {"kN": 1e3, "MN": 1e6, "deg": np.pi / 180, "mm": 1e-3}
 
 
@@ -330,6 +339,7 @@ def orbit_branch(
     gear = gear or preset("thota2009")
     fixed = dict(fixed or {})
     _check_parameter(model, parameter)
+    _check_mesh(ntst, ncol)
     c = model.compiled()
     idx = model.param_index(parameter)
     n = model.n_states
@@ -681,6 +691,7 @@ def diagram(
     """
     model = model or _default_model()
     gear = gear or preset("thota2009")
+    _check_mesh(ntst, ncol)
     counts: dict[str, int] = {}
     eq = equilibrium_branch(model, gear, parameter, start, stop, V=V, Fz=Fz,
                             progress=progress, counts=counts, fixed=fixed)
@@ -1189,6 +1200,7 @@ def isolated_branches(
     """
     from shimmylab.analyses.stability import linear_hopf_points
 
+    _check_mesh(ntst, ncol)
     for sign in (-1, 1):
         for k in range(1, 20):
             ref = Fz + sign * k * step

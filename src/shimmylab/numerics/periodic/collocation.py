@@ -156,9 +156,9 @@ class PeriodicProblem:
     # ------------------------------------------------------------------ sizes and layout
     @staticmethod
     def _check_ntst(ntst: int) -> int:
-        if int(ntst) < 2:
-            raise InputError("ntst", ntst, "an integer ≥ 2")
-        return int(ntst)
+        from shimmylab.limits import MAX_NTST, check_count
+
+        return check_count("ntst", ntst, 2, MAX_NTST, "mesh intervals")
 
     @staticmethod
     def _uniform(ntst: int) -> np.ndarray:
