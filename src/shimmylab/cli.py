@@ -732,6 +732,11 @@ def stress(
     section = _station(gear, station)
     limit_loads = _limit_loads(limit_axial, limit_bending, limit_torsion)
     _out_file(plot, "--plot", PLOT_SUFFIXES)
+    from shimmylab.structures.fatigue import check_mean_stress
+
+    note = check_mean_stress(method, gamma)  # refuses a bad --gamma whatever the method
+    if note:
+        typer.echo(f"warning: {note}", err=True)
     report = shimmy_stress(v, fz, model=m, gear=g, section=section, r_link_m=r,
                            limit_loads=limit_loads, method=method, gamma=gamma,
                            scatter=scatter)

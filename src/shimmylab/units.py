@@ -74,6 +74,7 @@ UNITS: dict[str, UnitInfo] = {
     "N*m**2/rad": UnitInfo("a tyre damping coefficient", "N m²/rad", "570 N m^2/rad"),
     "m/rad": UnitInfo("a length per angle", "m/rad", "1 m/rad"),
     "1/rad": UnitInfo("a coefficient per angle", "1/rad", "0.002 1/rad"),
+    "Pa": UnitInfo("a stress", "Pa", "1103 MPa"),
 }
 
 # Display units convertible without pint: display unit -> (SI unit, size in SI units).
@@ -86,6 +87,8 @@ _DISPLAY_FACTORS: dict[str, tuple[str, float]] = {
     "km/h": ("m/s", 1.0 / 3.6),
     "kN*m/rad": ("N*m/rad", 1e3),
     "kN*m": ("N*m", 1e3),
+    "MPa": ("Pa", 1e6),
+    "GPa": ("Pa", 1e9),
 }
 
 _NUMBER = re.compile(

@@ -280,7 +280,7 @@ BAD = [
     ('[[station]]\nname = "s"\nD = "100 mm"\nt = "5 mm"\nmaterial = "steel"\n',
      "[[station]] 's' material", "unknown material"),
     ('[[station]]\nname = "s"\nD = "100 mm"\nt = "5 mm"\nmaterial = "300M"\nKt = 0.5\n',
-     "[[station]] 's' Kt", "must be >= 1"),
+     "[[station]] 's' Kt", "must be in [1, 10]"),
     ('[[station]]\nname = "s"\nD = "100 mm"\nt = "5 mm"\nmaterial = "300M"\nfoo = 1\n',
      "[[station]] 1 foo", "unknown key"),
     ('[[station]]\nname = "s"\nD = "100 mm"\nmaterial = "300M"\n',
@@ -291,10 +291,10 @@ BAD = [
     ("station = 3\n", "station", "array of tables"),
     ('[material.x]\nE = "200 kg"\nsigma_y = "1 MPa"\nsigma_u = "2 MPa"\nsource = "s"\n',
      "[material.x] E", "expected a stress"),
-    ('[material.x]\nE = "200 GPa"\nsigma_y = "2 MPa"\nsigma_u = "1 MPa"\nsource = "s"\n',
+    ('[material.x]\nE = "200 GPa"\nsigma_y = "1100 MPa"\nsigma_u = "1000 MPa"\nsource = "s"\n',
      "[material.x] sigma_u", ">= sigma_y"),
-    ('[material.x]\nE = "200 GPa"\nsigma_y = "1 MPa"\nsigma_u = "2 MPa"\nb = 0.1\n'
-     'source = "s"\n', "[material.x] b", "(-1, 0)"),
+    ('[material.x]\nE = "200 GPa"\nsigma_y = "1000 MPa"\nsigma_u = "1100 MPa"\nb = 0.1\n'
+     'source = "s"\n', "[material.x] b", "[-0.3, -0.02]"),
     ('[material.x]\nE = "200 GPa"\nsigma_y = "1 MPa"\nsigma_u = "2 MPa"\n',
      "[material.x] source", "is required"),
     ('[material.x]\nE = "200 GPa"\nsigma_y = "1 MPa"\nsigma_u = "2 MPa"\nsource = "s"\n'

@@ -98,9 +98,11 @@ def shimmy_stress(
         ``{'N_axial': N, 'M_x': N m, 'M_t': N m}``; with it the margins against yield at limit
         and ultimate at 1.5 × limit, and a warning when a shimmy peak exceeds a limit.
     method, gamma
-        Mean-stress correction (``"swt"``, ``"walker"`` with γ, ``"goodman"``).
+        Mean-stress correction (``"swt"``, ``"walker"`` with γ, ``"goodman"``); γ, whenever
+        given, must be in (0, 1] (it has no effect unless the method is Walker; see
+        :func:`~shimmylab.structures.fatigue.check_mean_stress`).
     scatter
-        Life scatter factor of the safe life (≥ 1).
+        Life scatter factor of the safe life, in [1, 20].
     t_settle
         Simulated time, s, before the motion is classified.
     n_angles
@@ -114,6 +116,8 @@ def shimmy_stress(
     """
     from shimmylab.analyses.one_param import _last_period
     from shimmylab.analyses.simulation import default_model, simulate, summarize
+    from shimmylab.limits import check_count
+    from shimmylab.model.params import check_operating_point
     from shimmylab.numerics.shooting import (
         ShootingError,
         orbit_states,
@@ -121,13 +125,22 @@ def shimmy_stress(
     )
     from shimmylab.structures import default_section, internal_loads, margins, stresses
     from shimmylab.structures import fatigue as fat
-    from shimmylab.structures.sections import plane_angles, plane_normal_stress
+    from shimmylab.structures.loads import check_r_link
+    from shimmylab.structures.margins import check_limit_loads
+    from shimmylab.structures.sections import MAX_ANGLES, plane_angles, plane_normal_stress
 
     model = model or default_model()
     gear = gear or preset("thota2009")
     section = section or default_section()
-    if n_angles < 16:
-        raise InputError("n_angles", n_angles, "at least 16 fibre angles")
+    # every input checked before the simulation starts
+    V, Fz = check_operating_point(V, Fz)
+    r_link_m = check_r_link(r_link_m)
+    if limit_loads is not None:
+        limit_loads = check_limit_loads(limit_loads)
+    fat.check_mean_stress(method, gamma)
+    scatter = fat.check_scatter(scatter)
+    check_count("n_angles", n_angles, 16, MAX_ANGLES, "fibre angles")
+    check_count("n_planes", n_planes, 1, MAX_ANGLES, "planes")
     traj = simulate(V, Fz, gear=gear, model=model, t_end=t_settle,
                     x0=x0 or {"delta" if "delta" in model.state_names else "psi": 1e-3},
                     dt_out=1e-3)

@@ -82,24 +82,47 @@ def stress_map(
 
     from shimmylab.analyses.bifurcation_set import parallel_map
     from shimmylab.analyses.simulation import default_model
+    from shimmylab.limits import (
+        MAX_RANGE_POINTS,
+        MAX_SIMULATED_TIME_S,
+        MAX_STRESS_MAP_POINTS,
+        MAX_WORKERS,
+        check_count,
+        check_grid,
+    )
+    from shimmylab.model.params import check_window
     from shimmylab.structures import default_section
+    from shimmylab.structures.fatigue import check_scatter
+    from shimmylab.structures.margins import check_limit_loads
 
     model = model or default_model()
     gear = gear or preset("thota2009")
     section = section or default_section()
     section.material.require_fatigue()
     bands = bands or {"torsional": (9.0, 14.0), "lateral": (15.0, 17.5)}
-    for name, (lo, hi, count) in (("V", V), ("Fz", Fz)):
-        if not (0 < lo < hi and int(count) >= 2):
-            raise InputError(name, (lo, hi, count), "(start > 0, stop > start, count >= 2)")
+    # every input checked before any simulation
+    counts: dict[str, int] = {}
+    for name, axis in (("V", V), ("Fz", Fz)):
+        try:
+            lo, hi, count = axis
+        except (TypeError, ValueError):
+            raise InputError(name, axis, "a grid (start, stop, count)") from None
+        check_window(name, (lo, hi), "a grid")
+        counts[name] = check_count(f"{name} count", count, 2, MAX_RANGE_POINTS, "points")
+    check_grid(counts, MAX_STRESS_MAP_POINTS, "about an hour on one core")
+    scatter = check_scatter(scatter)
+    if limit_loads is not None:
+        limit_loads = check_limit_loads(limit_loads)
+    workers = check_count("workers", workers, 1, MAX_WORKERS, "processes")
     for name, value in (("settle_s", settle_s), ("first_settle_s", first_settle_s),
                         ("window_s", window_s)):
-        if not (np.isfinite(value) and value > 0):
-            raise InputError(name, value, "a time > 0 s")
+        if not (np.isfinite(value) and 0 < value <= MAX_SIMULATED_TIME_S):
+            raise InputError(name, value, f"a time in (0, {MAX_SIMULATED_TIME_S:g}] s "
+                             "(work limit)")
     if window_s >= settle_s:
         raise InputError("window_s", window_s, f"less than settle_s = {settle_s} s")
-    vs = np.linspace(V[0], V[1], int(V[2]))
-    fzs = np.linspace(Fz[0], Fz[1], int(Fz[2]))
+    vs = np.linspace(float(V[0]), float(V[1]), counts["V"])
+    fzs = np.linspace(float(Fz[0]), float(Fz[1]), counts["Fz"])
     tasks = [(model.name, gear, section, family, float(fz), vs, limit_loads, scatter,
               settle_s, first_settle_s, window_s, bands)
              for family in FAMILIES for fz in fzs]

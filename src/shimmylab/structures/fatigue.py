@@ -50,8 +50,12 @@ from numpy.typing import ArrayLike, NDArray
 from shimmylab.errors import InputError
 
 __all__ = [
+    "GAMMA_RANGE",
     "METHODS",
+    "SCATTER_RANGE",
     "Cycles",
+    "check_mean_stress",
+    "check_scatter",
     "count_cycles",
     "cycles_to_failure",
     "damage",
@@ -64,6 +68,12 @@ __all__ = [
 ]
 
 METHODS = ("swt", "walker", "goodman")
+
+GAMMA_RANGE = (0.0, 1.0)
+"""Walker exponent γ: 0 < γ ≤ 1 (γ = 0.5 is SWT, γ = 1 ignores the mean stress)."""
+
+SCATTER_RANGE = (1.0, 20.0)
+"""Life scatter factor: 1 gives the mean life; factors in use are about 3 to 5."""
 
 _FROM_GEAR_FILE = "this material has none: supply it in the gear file"
 
@@ -130,6 +140,39 @@ def _positive(name: str, value: object, allowed: str) -> float:
     if x <= 0.0:
         raise InputError(name, value, allowed)
     return x
+
+
+def check_mean_stress(method: object, gamma: object = None) -> str:
+    """Validate a mean-stress correction before any work: ``method`` one of :data:`METHODS`,
+    ``gamma`` (whenever given) in (0, 1], and required by ``"walker"``.
+
+    Returns a one-line note when ``gamma`` is given but has no effect (another method),
+    else ``""``.
+    """
+    if not isinstance(method, str) or method not in METHODS:
+        raise InputError("method", method, "one of " + ", ".join(repr(m) for m in METHODS))
+    allowed = ("a Walker exponent in (0, 1] (γ = 0.5 is SWT, γ = 1 ignores the mean stress; "
+               "a material constant)")
+    if gamma is None:
+        if method == "walker":
+            raise InputError("gamma", gamma, allowed + ", required by method 'walker'")
+        return ""
+    g = _finite("gamma", gamma, allowed)
+    if not GAMMA_RANGE[0] < g <= GAMMA_RANGE[1]:
+        raise InputError("gamma", gamma, allowed)
+    if method != "walker":
+        return f"gamma = {g:g} has no effect with method {method!r} (only 'walker' uses it)"
+    return ""
+
+
+def check_scatter(scatter: object) -> float:
+    """A life scatter factor in :data:`SCATTER_RANGE`, [1, 20]."""
+    allowed = (f"a life scatter factor in [{SCATTER_RANGE[0]:g}, {SCATTER_RANGE[1]:g}] (1 gives "
+               "the mean life; factors in use are about 3 to 5)")
+    k = _finite("scatter", scatter, allowed)
+    if not SCATTER_RANGE[0] <= k <= SCATTER_RANGE[1]:
+        raise InputError("scatter", scatter, allowed)
+    return k
 
 
 # ---------------------------------------------------------------------------------- counting
@@ -351,14 +394,12 @@ def damage_rate_harmonic(
 def time_to_failure_s(rate: float, scatter: float = 3.0) -> float:
     """Safe life 1/(rate · scatter) in s for a damage rate in 1/s; rate 0 gives ∞.
 
-    ``scatter`` is the life scatter factor (≥ 1; 1 gives the mean life), default 3.
+    ``scatter`` is the life scatter factor (in [1, 20]; 1 gives the mean life), default 3.
     """
     r = _finite("rate", rate, "a damage rate ≥ 0 per second")
     if r < 0.0:
         raise InputError("rate", rate, "a damage rate ≥ 0 per second")
-    k = _finite("scatter", scatter, "a life scatter factor ≥ 1")
-    if k < 1.0:
-        raise InputError("scatter", scatter, "a life scatter factor ≥ 1")
+    k = check_scatter(scatter)
     if r == 0.0:
         return math.inf
     return 1.0 / (r * k)

@@ -20,7 +20,7 @@ from shimmylab.units import parse_quantity
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
 
-__all__ = ["COMPONENTS", "InternalLoads", "internal_loads"]
+__all__ = ["COMPONENTS", "R_LINK_RANGE", "InternalLoads", "check_r_link", "internal_loads"]
 
 #: Load components of :class:`InternalLoads` with their SI units.
 COMPONENTS = {"M_t": "N*m", "M_x": "N*m", "F_link": "N", "F_K_lambda": "N",
@@ -106,6 +106,21 @@ def _source_arrays(model: Model, source: Any) -> tuple[np.ndarray, np.ndarray, n
     return t, x, p, None
 
 
+R_LINK_RANGE = (0.01, 2.0)
+"""Torque-link lever arm, m: centimetres on light aircraft, decimetres on large gears."""
+
+
+def check_r_link(r_link_m: float | str, name: str = "r_link_m") -> float:
+    """A torque-link lever arm (m, or a string with a unit) in :data:`R_LINK_RANGE`."""
+    r = parse_quantity(r_link_m, "m", name)
+    lo, hi = R_LINK_RANGE
+    if not lo <= r <= hi:
+        raise InputError(name, r_link_m, f"must be a length in [{lo:g} m, {hi:g} m] (the "
+                         "torque-link lever arm: centimetres on light aircraft, decimetres on "
+                         "large gears)")
+    return r
+
+
 def internal_loads(model: Model, source: Any, *, r_link_m: float | str) -> InternalLoads:
     """Internal loads over a trajectory or one period of a periodic orbit.
 
@@ -118,17 +133,15 @@ def internal_loads(model: Model, source: Any, *, r_link_m: float | str) -> Inter
         A :class:`~shimmylab.results.Trajectory`, or ``(t, x, p)``: times (N,), states
         (N, n) and the parameter vector (n_params,) of one period of an orbit.
     r_link_m
-        Lever arm of the torque links about the strut axis, m (> 0; a string with a unit
-        such as ``"150 mm"`` is accepted).
+        Lever arm of the torque links about the strut axis, m (in [0.01, 2] m; a string with
+        a unit such as ``"150 mm"`` is accepted).
 
     Raises
     ------
     InputError
         For a bad ``r_link_m``, a malformed source or a model without the needed outputs.
     """
-    r = parse_quantity(r_link_m, "m", "r_link_m")
-    if not r > 0:
-        raise InputError("r_link_m", r_link_m, "must be a length > 0 m (torque-link lever arm)")
+    r = check_r_link(r_link_m)
     names = [q.name for q in model.outputs]
     missing = [k for k in _NEEDED if k not in names]
     missing += [k for k in ("Fz", "phi") if k not in model.parameters]

@@ -14,8 +14,10 @@ from typing import Any
 
 from shimmylab.errors import InputError
 from shimmylab.structures.sections import TubeSection, stresses
+from shimmylab.units import DisplayValue, format_number
 
-__all__ = ["KEYS", "ULTIMATE_FACTOR", "Margins", "margins"]
+__all__ = ["KEYS", "LIMIT_LOAD_MAX", "ULTIMATE_FACTOR", "Margins", "check_limit_loads",
+           "margins"]
 
 KEYS = ("N_axial", "M_x", "M_t")
 ULTIMATE_FACTOR = 1.5
@@ -53,6 +55,30 @@ class Margins:
     warning: str = ""
 
 
+LIMIT_LOAD_MAX = {"N_axial": 1e8, "M_x": 1e9, "M_t": 1e9}
+"""Largest limit load of each component, SI (N, N m)."""
+
+_LIMIT_REASON = ("a limit load is the magnitude the station must carry, so > 0; 1e8 N and "
+                 "1e9 N m are ten times the largest gear force, 10 MN, and its moment at "
+                 "10 m")
+
+
+def check_limit_loads(limit_loads: Any) -> dict[str, float]:
+    """The three limit loads, each > 0 and at most :data:`LIMIT_LOAD_MAX` (SI).
+
+    A zero limit load would give infinite margins and a negative one was taken as its
+    magnitude; both are refused.  Raises InputError naming the component.
+    """
+    loads = _loads("limit_loads", limit_loads)
+    for key, value in loads.items():
+        high = LIMIT_LOAD_MAX[key]
+        unit = "N" if key == "N_axial" else "N m"
+        if not 0.0 < value <= high:
+            raise InputError(f"limit load {key}", DisplayValue(f"{format_number(value)} {unit}"),
+                             f"must be in (0, {format_number(high)}] {unit} ({_LIMIT_REASON})")
+    return loads
+
+
 def _loads(name: str, value: Any) -> dict[str, float]:
     if not isinstance(value, dict):
         raise InputError(name, value, f"must be a dict with keys {', '.join(KEYS)} (SI)")
@@ -81,8 +107,8 @@ def margins(section: TubeSection, limit_loads: dict[str, float],
     section
         The station.
     limit_loads
-        ``{'N_axial': N, 'M_x': N m, 'M_t': N m}``: the limit loads, SI (N_axial compression
-        positive).
+        ``{'N_axial': N, 'M_x': N m, 'M_t': N m}``: the limit loads, SI magnitudes > 0
+        (:func:`check_limit_loads`).
     shimmy_peaks
         The same keys: the peaks (max |·|) of the shimmy loads, e.g.
         :meth:`~shimmylab.structures.loads.InternalLoads.peaks`.
@@ -91,7 +117,7 @@ def margins(section: TubeSection, limit_loads: dict[str, float],
     """
     if not isinstance(section, TubeSection):
         raise InputError("section", section, "must be a TubeSection")
-    lim = _loads("limit_loads", limit_loads)
+    lim = check_limit_loads(limit_loads)
     peaks = _loads("shimmy_peaks", shimmy_peaks)
     res = stresses(section, lim["N_axial"], lim["M_x"], lim["M_t"], n_angles, kind="static")
     svm = res.von_mises_max

@@ -28,9 +28,10 @@ from importlib import resources
 from typing import Any
 
 from shimmylab.errors import InputError
+from shimmylab.model.params import ParamSpec
 from shimmylab.units import parse_quantity
 
-__all__ = ["Material", "material", "materials", "parse_material"]
+__all__ = ["MATERIAL_SPECS", "Material", "material", "materials", "parse_material"]
 
 _KEYS = ("E", "sigma_y", "sigma_u", "sigma_f", "b", "source")
 
@@ -80,16 +81,39 @@ class Material:
         return self.sigma_f_Pa, self.b
 
 
-def _stress(value: Any, where: str) -> float:
+MATERIAL_SPECS: dict[str, ParamSpec] = {
+    s.name: s for s in (
+        ParamSpec("E", "E", "Young's modulus", "Pa", display_unit="GPa", lower=10e9,
+                  upper=500e9, reason="glass-fibre legs of about 40 GPa to steels of "
+                  "about 210 GPa, with margin"),
+        ParamSpec("sigma_y", "σ_y", "yield strength", "Pa", display_unit="MPa", lower=50e6,
+                  upper=3e9, reason="soft aluminium alloys of about 100 MPa to the "
+                  "strongest gear steels, about 1.7 GPa, with margin"),
+        ParamSpec("sigma_u", "σ_u", "ultimate tensile strength", "Pa", display_unit="MPa",
+                  lower=50e6, upper=3.5e9, reason="soft aluminium alloys to the strongest "
+                  "gear steels, about 2 GPa, with margin; and σ_u >= σ_y"),
+        ParamSpec("sigma_f", "σ'_f", "fatigue strength coefficient", "Pa",
+                  display_unit="MPa", lower=50e6, upper=6e9, reason="σ'_f of metals is of "
+                  "the order of their σ_u, 1.5 σ_u for AISI 4340 in Dowling's Table 9.1"),
+        ParamSpec("b", "b", "Basquin exponent", "1", lower=-0.3, upper=-0.02,
+                  reason="Basquin exponents of metals are about −0.05 to −0.15, −0.0977 for "
+                  "AISI 4340 in Dowling's Table 9.1; N falls as σ rises, so b < 0"),
+    )
+}
+"""Ranges of the material constants of ``[material.NAME]`` tables (SI)."""
+
+
+def _stress(value: Any, where: str, key: str) -> float:
     try:
         number = parse_quantity(value, "Pa", where)
     except InputError as err:
         detail = err.allowed[err.allowed.find("(got"):] if "(got" in err.allowed else ""
         raise InputError(where, value, f"expected a stress, e.g. '1103 MPa' or '200 GPa' "
                                        f"{detail}".strip()) from None
-    if not number > 0:
-        raise InputError(where, value, "must be a stress > 0 Pa")
-    return number
+    try:
+        return MATERIAL_SPECS[key].check(number)
+    except InputError as err:
+        raise InputError(where, err.value, err.allowed) from None
 
 
 def parse_material(name: str, table: Any, where: str) -> Material:
@@ -102,7 +126,7 @@ def parse_material(name: str, table: Any, where: str) -> Material:
     table
         Mapping with ``E``, ``sigma_y``, ``sigma_u`` (stresses: numbers in Pa or strings with
         units, ``"1103 MPa"``), optional ``sigma_f`` (stress) and ``b`` (a negative number),
-        and ``source`` (text).
+        and ``source`` (text); the ranges are in :data:`MATERIAL_SPECS`.
     where
         Prefix for error messages, e.g. ``"gear.toml: [material.X]"``.
 
@@ -122,20 +146,23 @@ def parse_material(name: str, table: Any, where: str) -> Material:
     for key in ("E", "sigma_y", "sigma_u", "source"):
         if key not in table:
             raise InputError(f"{where} {key}", None, "is required")
-    E = _stress(table["E"], f"{where} E")
-    sy = _stress(table["sigma_y"], f"{where} sigma_y")
-    su = _stress(table["sigma_u"], f"{where} sigma_u")
+    E = _stress(table["E"], f"{where} E", "E")
+    sy = _stress(table["sigma_y"], f"{where} sigma_y", "sigma_y")
+    su = _stress(table["sigma_u"], f"{where} sigma_u", "sigma_u")
     if su < sy:
         raise InputError(f"{where} sigma_u", table["sigma_u"],
                          f"must be >= sigma_y ({table['sigma_y']})")
-    sf = _stress(table["sigma_f"], f"{where} sigma_f") if "sigma_f" in table else None
+    sf = (_stress(table["sigma_f"], f"{where} sigma_f", "sigma_f") if "sigma_f" in table
+          else None)
     b: float | None = None
     if "b" in table:
         raw = table["b"]
-        if isinstance(raw, bool) or not isinstance(raw, int | float) or not math.isfinite(raw) \
-                or not -1.0 < raw < 0.0:
-            raise InputError(f"{where} b", raw, "must be a number in (-1, 0) (Basquin exponent)")
-        b = float(raw)
+        if isinstance(raw, bool) or not isinstance(raw, int | float) or not math.isfinite(raw):
+            raise InputError(f"{where} b", raw, "must be a number (Basquin exponent)")
+        try:
+            b = MATERIAL_SPECS["b"].check(float(raw))
+        except InputError as err:
+            raise InputError(f"{where} b", raw, err.allowed) from None
     source = table["source"]
     if not isinstance(source, str) or not source.strip():
         raise InputError(f"{where} source", source, "must be a non-empty string")

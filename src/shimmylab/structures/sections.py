@@ -33,10 +33,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from shimmylab.errors import InputError
+from shimmylab.limits import check_count
+from shimmylab.model.params import ParamSpec
 from shimmylab.structures.materials import Material, material
 
-__all__ = ["DEFAULT_D_M", "DEFAULT_N_PLANES", "DEFAULT_T_M", "StressResult", "TubeSection",
-           "default_section", "plane_angles", "plane_normal_stress", "stresses"]
+__all__ = ["DEFAULT_D_M", "DEFAULT_N_PLANES", "DEFAULT_T_M", "STATION_SPECS", "StressResult",
+           "TubeSection", "default_section", "plane_angles", "plane_normal_stress", "stresses"]
 
 #: Outer diameter and wall of :func:`default_section`, m (derived, see the module text).
 DEFAULT_D_M = 0.1773
@@ -48,14 +50,41 @@ DEFAULT_T_M = 0.015
 #: grid up to 15 % (and misses 45°, the plane of pure torsion).
 DEFAULT_N_PLANES = 36
 
+#: Most fibre angles or material planes of one evaluation (a work limit: the stresses of a
+#: history of m samples take m × angles × planes values).
+MAX_ANGLES = 3600
 
-def _positive(name: str, value: object) -> float:
+
+STATION_SPECS: dict[str, ParamSpec] = {
+    s.name: s for s in (
+        ParamSpec("D", "D", "outer diameter of the tube", "m", display_unit="mm",
+                  lower=0.01, upper=2.0,
+                  reason="strut tubes of light aircraft are a few centimetres across, those "
+                         "of the largest transports about half a metre"),
+        ParamSpec("t", "t", "wall thickness of the tube", "m", display_unit="mm",
+                  lower=0.5e-3, upper=1.0,
+                  reason="a wall below 0.5 mm is a foil, not a strut; and t < D/2"),
+        ParamSpec("Kt", "Kt", "elastic stress concentration factor", "1",
+                  lower=1.0, upper=10.0,
+                  reason="1 is no notch; the factors of real details are a few, see "
+                         "Peterson's charts"),
+        ParamSpec("Kf", "Kf", "fatigue notch factor", "1", lower=1.0, upper=10.0,
+                  reason="Kf = 1 + q (Kt − 1) with the notch sensitivity q in [0, 1], so "
+                         "1 <= Kf <= Kt"),
+    )
+}
+"""Ranges of the station values of a gear file's ``[[station]]`` tables (SI)."""
+
+
+def _station_value(station: str, key: str, value: object) -> float:
+    """A station value checked against :data:`STATION_SPECS`; errors name the station."""
+    name = f"{station}: {key}"
     if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
         raise InputError(name, value, "must be a number")
-    number = float(value)
-    if not (math.isfinite(number) and number > 0):
-        raise InputError(name, value, "must be finite and > 0")
-    return number
+    try:
+        return STATION_SPECS[key].check(float(value))
+    except InputError as err:
+        raise InputError(name, err.value, err.allowed) from None
 
 
 @dataclass(frozen=True)
@@ -67,13 +96,13 @@ class TubeSection:
     name
         Station name, e.g. ``"strut root"``.
     D_m, t_m
-        Outer diameter and wall thickness, m; 0 < t < D/2.
+        Outer diameter and wall thickness, m; t < D/2 (ranges in :data:`STATION_SPECS`).
     material
         The tube's :class:`~shimmylab.structures.materials.Material`.
     Kt
-        Elastic stress concentration factor (≥ 1) for static stresses.
+        Elastic stress concentration factor (in [1, 10]) for static stresses.
     Kf
-        Fatigue notch factor (≥ 1) for fatigue stresses; ``None``: use Kt.
+        Fatigue notch factor (1 ≤ Kf ≤ Kt) for fatigue stresses; ``None``: use Kt.
     """
 
     name: str
@@ -86,21 +115,20 @@ class TubeSection:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise InputError("name", self.name, "must be a non-empty string")
-        D = _positive(f"{self.name}: D", self.D_m)
-        t = _positive(f"{self.name}: t", self.t_m)
+        D = _station_value(self.name, "D", self.D_m)
+        t = _station_value(self.name, "t", self.t_m)
         if not t < D / 2:
             raise InputError(f"{self.name}: t", self.t_m,
                              f"must be < D/2 = {D / 2:g} m (a tube has a bore)")
         if not isinstance(self.material, Material):
             raise InputError(f"{self.name}: material", self.material, "must be a Material")
-        kt = _positive(f"{self.name}: Kt", self.Kt)
-        if kt < 1.0:
-            raise InputError(f"{self.name}: Kt", self.Kt, "must be >= 1")
+        kt = _station_value(self.name, "Kt", self.Kt)
         kf = None
         if self.Kf is not None:
-            kf = _positive(f"{self.name}: Kf", self.Kf)
-            if kf < 1.0:
-                raise InputError(f"{self.name}: Kf", self.Kf, "must be >= 1")
+            kf = _station_value(self.name, "Kf", self.Kf)
+            if kf > kt:
+                raise InputError(f"{self.name}: Kf", self.Kf, f"must be <= Kt = {kt:g} "
+                                 "(Kf = 1 + q (Kt − 1) with the notch sensitivity q in [0, 1])")
         object.__setattr__(self, "D_m", D)
         object.__setattr__(self, "t_m", t)
         object.__setattr__(self, "Kt", kt)
@@ -193,8 +221,9 @@ def stresses(section: TubeSection, N_axial: object, M_x: object, M_t: object,
     """
     if not isinstance(section, TubeSection):
         raise InputError("section", section, "must be a TubeSection")
-    if isinstance(n_angles, bool) or not isinstance(n_angles, int | np.integer) or n_angles < 1:
+    if isinstance(n_angles, bool) or not isinstance(n_angles, int | np.integer):
         raise InputError("n_angles", n_angles, "must be an integer >= 1")
+    check_count("n_angles", n_angles, 1, MAX_ANGLES, "fibre angles")
     if kind == "static":
         factor = section.Kt
     elif kind == "fatigue":
@@ -226,9 +255,9 @@ def stresses(section: TubeSection, N_axial: object, M_x: object, M_t: object,
 
 
 def _n_planes(n_planes: object) -> int:
-    if isinstance(n_planes, bool) or not isinstance(n_planes, int | np.integer) or n_planes < 1:
+    if isinstance(n_planes, bool) or not isinstance(n_planes, int | np.integer):
         raise InputError("n_planes", n_planes, "must be an integer >= 1")
-    return int(n_planes)
+    return check_count("n_planes", n_planes, 1, MAX_ANGLES, "planes")
 
 
 def plane_angles(n_planes: int = DEFAULT_N_PLANES) -> np.ndarray:
