@@ -35,8 +35,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.errors import InputError
-from shimmylab.model.params import Gear, preset
+from shimmylab.model.params import OPERATING_SPECS, Gear, preset
 from shimmylab.results import StateHistory
+from shimmylab.units import DisplayValue
 
 if TYPE_CHECKING:
     import os
@@ -85,9 +86,10 @@ class Profile:
     t
         Times, s, strictly increasing, shape (N,), N ≥ 2.
     V
-        Forward velocity at ``t``, m/s (> 0).
+        Forward velocity at ``t``, m/s (the range of V in
+        :data:`~shimmylab.model.params.OPERATING_SPECS`).
     Fz
-        Vertical force at ``t``, N (≥ 0).
+        Vertical force at ``t``, N (the range of Fz, ≥ 0).
     settings
         The profile's parameters (SI), for the record.
     """
@@ -138,20 +140,78 @@ def _checked_table(t: Any, V: Any, Fz: Any) -> tuple[np.ndarray, np.ndarray, np.
                          "t, V and Fz need the same number of values")
     if t_arr.size < 2:
         raise InputError("scenario t", t_arr.tolist(), "at least two times")
+    if t_arr.size > MAX_TABLE_ROWS:
+        raise InputError("scenario table", DisplayValue(f"{t_arr.size} rows"),
+                         f"at most {MAX_TABLE_ROWS} rows (work limit)")
     steps = np.diff(t_arr)
     if np.any(steps <= 0):
         k = int(np.argmax(steps <= 0)) + 1
         raise InputError(f"scenario t[{k}]", float(t_arr[k]),
                          f"times must increase strictly (previous {t_arr[k - 1]:g} s)")
-    if np.any(v_arr <= 0):
-        k = int(np.argmax(v_arr <= 0))
-        raise InputError(f"scenario V[{k}]", float(v_arr[k]),
-                         "a forward velocity > 0 m/s (the tyre damping moment is ∝ 1/V)")
-    if np.any(f_arr < 0):
-        k = int(np.argmax(f_arr < 0))
-        raise InputError(f"scenario Fz[{k}]", float(f_arr[k]),
-                         "a vertical force >= 0 N (the ground can only push on the tyre)")
+    for name, arr in (("V", v_arr), ("Fz", f_arr)):
+        try:
+            OPERATING_SPECS[name].check_array(arr)
+        except InputError as err:
+            raise InputError(f"scenario {err.parameter}", err.value, err.allowed) from None
     return t_arr, v_arr, f_arr
+
+
+MAX_TABLE_ROWS = 1_000_000
+"""Rows of a scenario table (a work limit)."""
+
+_ACCEL_MAX = 50.0
+_ACCEL = {"accel": "an acceleration in [{lo:g}, {hi:g}] m/s² (take-off runs accelerate at a "
+                   "few m/s², catapults at about 4 g; below {lo:g} m/s² the run would last "
+                   "hours)",
+          "decel": "a deceleration in [{lo:g}, {hi:g}] m/s² (braking decelerates at a few "
+                   "m/s², arrested landings at about 4 g; below {lo:g} m/s² the run would "
+                   "last hours)"}
+_DURATION = "a duration in (0, {hi:g}] s (at most an hour of rolling: work limit)"
+
+
+def _speed(name: str, value: float, what: str) -> float:
+    """A speed of a profile, in the range of V (:data:`OPERATING_SPECS`)."""
+    _positive(name, value, f"{what} > 0 m/s")
+    try:
+        return OPERATING_SPECS["V"].check(float(value))
+    except InputError as err:
+        raise InputError(name, err.value, err.allowed) from None
+
+
+def _force(name: str, value: float, what: str) -> float:
+    """A force of a profile, in the range of Fz (:data:`OPERATING_SPECS`)."""
+    _nonnegative(name, value, f"{what} >= 0 N")
+    try:
+        return OPERATING_SPECS["Fz"].check(float(value))
+    except InputError as err:
+        raise InputError(name, err.value, err.allowed) from None
+
+
+def _duration(name: str, value: float) -> float:
+    from shimmylab.limits import MAX_SIMULATED_TIME_S
+
+    allowed = _DURATION.format(hi=MAX_SIMULATED_TIME_S)
+    d = _positive(name, value, allowed)
+    if d > MAX_SIMULATED_TIME_S:
+        raise InputError(name, value, allowed)
+    return d
+
+
+def _rate(name: str, value: float) -> float:
+    allowed = _ACCEL[name].format(lo=0.1, hi=_ACCEL_MAX)
+    a = _positive(name, value, allowed)
+    if not 0.1 <= a <= _ACCEL_MAX:
+        raise InputError(name, value, allowed)
+    return a
+
+
+def _run_time(name: str, value: float, total: float) -> None:
+    """The whole profile within the simulated-time limit."""
+    from shimmylab.limits import MAX_SIMULATED_TIME_S
+
+    if total > MAX_SIMULATED_TIME_S:
+        raise InputError(name, value, f"a profile of at most {MAX_SIMULATED_TIME_S:g} s "
+                         f"(this one lasts {total:.4g} s: work limit)")
 
 
 def _positive(name: str, value: float, allowed: str = "a finite number > 0") -> float:
@@ -169,15 +229,16 @@ def _nonnegative(name: str, value: float, allowed: str = "a finite number >= 0")
 
 
 def taxi(V: float = 10.0, Fz: float = 150e3, duration: float = 20.0) -> Profile:
-    """Taxiing: constant V (m/s) and static nose load Fz (N) for ``duration`` s.
+    """Taxiing: constant V (m/s) and static nose load Fz (N) for ``duration`` s (at most
+    3600 s).
 
     The defaults are illustrative, not from the paper.  With the Table 1 gear straight
     rolling at 10 m/s and 150 kN is linearly unstable (torsional shimmy); at 50 kN it is
     stable at every speed.
     """
-    V = _positive("V", V, "a forward velocity > 0 m/s")
-    Fz = _nonnegative("Fz", Fz, "a vertical force >= 0 N")
-    d = _positive("duration", duration, "a duration > 0 s")
+    V = _speed("V", V, "a forward velocity")
+    Fz = _force("Fz", Fz, "a vertical force")
+    d = _duration("duration", duration)
     return Profile("taxi", np.array([0.0, d]), np.array([V, V]), np.array([Fz, Fz]),
                    {"V_m_s": V, "Fz_N": Fz, "duration_s": d})
 
@@ -196,24 +257,28 @@ def takeoff(V0: float = 2.0, V_R: float = 80.0, accel: float = 2.5, Fz_static: f
     V0, V_R
         Start and rotation speed, m/s (0 < V0 < V_R).
     accel
-        Acceleration, m/s² (> 0).
+        Acceleration, m/s², in [0.1, 50]; the run lasts at most 3600 s.
     Fz_static, Fz_R
         Static nose load and the load left at rotation, N (0 ≤ Fz_R ≤ Fz_static).
     n
-        Table rows (≥ 2).
+        Table rows, in [2, 1e6].
     """
-    V0 = _positive("V0", V0, "a start speed > 0 m/s")
-    V_R = _positive("V_R", V_R, "a rotation speed > 0 m/s")
+    from shimmylab.limits import check_count
+
+    V0 = _speed("V0", V0, "a start speed")
+    V_R = _speed("V_R", V_R, "a rotation speed")
     if V_R <= V0:
         raise InputError("V_R", V_R, f"a rotation speed > V0 = {V0:g} m/s")
-    a = _positive("accel", accel, "an acceleration > 0 m/s²")
-    fs = _nonnegative("Fz_static", Fz_static, "a static nose load >= 0 N")
-    fr = _nonnegative("Fz_R", Fz_R, "a nose load >= 0 N at rotation")
+    a = _rate("accel", accel)
+    fs = _force("Fz_static", Fz_static, "a static nose load")
+    fr = _force("Fz_R", Fz_R, "a nose load at rotation")
     if fr > fs:
         raise InputError("Fz_R", Fz_R, f"a load <= Fz_static = {fs:g} N")
-    if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+    if isinstance(n, bool) or not isinstance(n, int):
         raise InputError("n", n, "an integer >= 2")
+    check_count("n", n, 2, MAX_TABLE_ROWS, "rows")
     t_R = (V_R - V0) / a
+    _run_time("accel", accel, t_R)
     t = np.linspace(0.0, t_R, n)
     V = V0 + a * t
     V[-1] = V_R
@@ -240,24 +305,28 @@ def landing(V_td: float = 70.0, V_taxi: float = 10.0, decel: float = 3.0,
     V_td, V_taxi
         Touchdown and taxi speed, m/s (0 < V_taxi < V_td).
     decel
-        Braking deceleration, m/s² (> 0).
+        Braking deceleration, m/s², in [0.1, 50]; the run lasts at most 3600 s.
     Fz_static, Fz_brake, Fz_td
         Static nose load, braking load transfer and load at touchdown, N (≥ 0).
     t_derotation, t_release, t_taxi
         Duration of the load build-up, of the brake release and of the final taxi, s (> 0).
     """
-    V_td = _positive("V_td", V_td, "a touchdown speed > 0 m/s")
-    V_taxi = _positive("V_taxi", V_taxi, "a taxi speed > 0 m/s")
+    V_td = _speed("V_td", V_td, "a touchdown speed")
+    V_taxi = _speed("V_taxi", V_taxi, "a taxi speed")
     if V_taxi >= V_td:
         raise InputError("V_taxi", V_taxi, f"a taxi speed < V_td = {V_td:g} m/s")
-    d = _positive("decel", decel, "a deceleration > 0 m/s²")
-    fs = _nonnegative("Fz_static", Fz_static, "a static nose load >= 0 N")
-    fb = _nonnegative("Fz_brake", Fz_brake, "a braking load transfer >= 0 N")
-    f0 = _nonnegative("Fz_td", Fz_td, "a nose load >= 0 N at touchdown")
-    t_d = _positive("t_derotation", t_derotation, "a duration > 0 s")
-    t_r = _positive("t_release", t_release, "a duration > 0 s")
-    t_x = _positive("t_taxi", t_taxi, "a duration > 0 s")
+    d = _rate("decel", decel)
+    fs = _force("Fz_static", Fz_static, "a static nose load")
+    fb = _force("Fz_brake", Fz_brake, "a braking load transfer")
+    f0 = _force("Fz_td", Fz_td, "a nose load at touchdown")
+    if fs + fb > OPERATING_SPECS["Fz"].upper:
+        raise InputError("Fz_brake", Fz_brake, f"Fz_static + Fz_brake within the range of Fz, "
+                         f"{OPERATING_SPECS['Fz'].allowed()}")
+    t_d = _duration("t_derotation", t_derotation)
+    t_r = _duration("t_release", t_release)
+    t_x = _duration("t_taxi", t_taxi)
     t_b = (V_td - V_taxi) / d
+    _run_time("decel", decel, t_b + t_r + t_x)
     if t_b <= t_d:
         raise InputError("t_derotation", t_derotation,
                          f"a load build-up shorter than the braking time {t_b:g} s")
@@ -759,9 +828,10 @@ def run_scenario(
     kicks
         Disturbances within [t_start, t_end) s; the integration restarts at each.
     t_end
-        End time, s (default the table's last time).
+        End time, s (default the table's last time); at most 3600 s after the start.
     dt_out
-        Output interval, s.
+        Output interval, s, at least 1e-6 s; at most
+        :data:`~shimmylab.limits.MAX_SCENARIO_SAMPLES` output samples.
     rtol, atol, max_steps
         Integrator settings as for :func:`~shimmylab.analyses.simulation.simulate`.
     psi_threshold
@@ -780,12 +850,18 @@ def run_scenario(
         ``"goodman"``), fibre angles of the section (≥ 1) and material planes of the
         critical-plane evaluation (≥ 1; default 36, every 5°).
     """
-    from shimmylab.analyses.simulation import default_model, initial_state
+    from shimmylab.analyses.simulation import (
+        check_stiffness,
+        check_times,
+        default_model,
+        initial_state,
+    )
+    from shimmylab.limits import MAX_SCENARIO_SAMPLES, MAX_STEPS, check_count
     from shimmylab.numerics.integrate import integrate
     from shimmylab.structures import default_section, stresses
     from shimmylab.structures import fatigue as fat
-    from shimmylab.structures.loads import InternalLoads
-    from shimmylab.structures.sections import plane_angles, plane_normal_stress
+    from shimmylab.structures.loads import InternalLoads, check_r_link
+    from shimmylab.structures.sections import MAX_ANGLES, plane_angles, plane_normal_stress
 
     start = time.perf_counter()
     model = model or default_model()
@@ -800,16 +876,34 @@ def run_scenario(
     t1 = profile.t_end if t_end is None else float(t_end)
     if not (math.isfinite(t1) and t1 > t0):
         raise InputError("t_end", t_end, f"a finite time > {t0:g} s (the table's start)")
-    if not (math.isfinite(dt_out) and 0 < dt_out <= t1 - t0):
-        raise InputError("dt_out", dt_out, f"an interval in (0, {t1 - t0:g}] s")
+    # durations, samples and steps are work limits, checked before anything is allocated
+    n_out = check_times(t1, dt_out, MAX_SCENARIO_SAMPLES, t_start=t0)
+    max_steps = check_count("max_steps", max_steps, 1, MAX_STEPS, "steps")
     if not (math.isfinite(stop_fraction) and 0 < stop_fraction <= 1):
         raise InputError("stop_fraction", stop_fraction, "a fraction in (0, 1]")
-    psi_th = _positive("psi_threshold", psi_threshold, "an angle > 0 rad")
+    psi_th = _positive("psi_threshold", psi_threshold, "an angle in (0, 90 deg]")
+    if psi_th > 0.5 * math.pi:
+        raise InputError("psi_threshold", psi_threshold, "an angle in (0, 90 deg] (the "
+                         "largest steering angle of the model)")
+    if delta_threshold is not None:
+        _positive("delta_threshold", delta_threshold, "an angle > 0 rad")
+    r_link_m = check_r_link(r_link_m)
+    fat.check_mean_stress(method, gamma)
+    check_count("n_angles", n_angles, 1, MAX_ANGLES, "fibre angles")
+    check_count("n_planes", n_planes, 1, MAX_ANGLES, "planes")
     kicks = tuple(sorted(kicks, key=lambda k: k.t))
     for k in kicks:
         if not t0 <= k.t < t1:
             raise InputError("kick t", k.t, f"a time in [{t0:g}, {t1:g}) s")
+        V_k, F_k = profile.at(k.t)
+        model.check_state(k.jump(model, model.param_vector(gear, float(V_k), float(F_k))),
+                          "kick jump")
     x = initial_state(model, DEFAULT_X0 if x0 is None else x0)
+    # the stiffness where the tyre lag V/L or the load is largest, and along the table
+    pick = np.unique(np.concatenate([np.linspace(0, profile.t.size - 1, 64).astype(int),
+                                     [np.argmax(profile.V), np.argmax(profile.Fz)]]))
+    check_stiffness(model, model.param_vector(gear, profile.V[pick], profile.Fz[pick]),
+                    t1 - t0, max_steps, "t_end")
 
     module, solver = _solver(model)
     V0, F0 = profile.at(t0)
@@ -817,7 +911,6 @@ def run_scenario(
     n = profile.t.size
     q = np.concatenate([module_extend(model, p0), [float(n)], profile.t, profile.V,
                         profile.Fz])
-    n_out = int(round((t1 - t0) / dt_out)) + 1
     t_eval = np.linspace(t0, t1, n_out)
     cuts = [t0] + sorted({k.t for k in kicks if k.t > t0}) + [t1]
     ys: list[np.ndarray] = []
@@ -872,7 +965,7 @@ def run_scenario(
 
     # loads, stresses, fatigue
     out = model.compiled().outputs(y, P)
-    r = _positive("r_link_m", r_link_m, "a torque-link lever arm > 0 m")
+    r = r_link_m
 
     def series(name: str) -> np.ndarray:
         if name not in out:

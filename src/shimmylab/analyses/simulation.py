@@ -57,33 +57,36 @@ def initial_state(model: Model, x0: dict[str, float] | np.ndarray | None) -> np.
     return arr
 
 
-def check_times(t_end: float, dt_out: float, max_samples: int, *, t_name: str = "t_end",
-                dt_name: str = "dt_out") -> int:
-    """Validate a simulated duration and output interval; the number of output samples.
+def check_times(t_end: float, dt_out: float, max_samples: int, *, t_start: float = 0.0,
+                t_name: str = "t_end", dt_name: str = "dt_out") -> int:
+    """Validate a simulated time span and output interval; the number of output samples.
 
-    ``t_end`` must be in (0, :data:`~shimmylab.limits.MAX_SIMULATED_TIME_S`], ``dt_out`` in
-    [1e-6 s, t_end] and ``t_end / dt_out + 1`` at most ``max_samples`` (work limits, checked
-    before anything is allocated).
+    The span ``t_end - t_start`` must be in (0, :data:`~shimmylab.limits.MAX_SIMULATED_TIME_S`],
+    ``dt_out`` in [1e-6 s, span] and ``span / dt_out + 1`` at most ``max_samples`` (work
+    limits, checked before anything is allocated).
     """
     from shimmylab.limits import MAX_SIMULATED_TIME_S
 
     for name, value in ((t_name, t_end), (dt_name, dt_out)):
         if isinstance(value, bool) or not isinstance(value, int | float | np.floating) \
-                or not np.isfinite(value) or value <= 0:
-            raise InputError(name, value, "must be a finite time > 0 s")
-    if t_end > MAX_SIMULATED_TIME_S:
-        raise InputError(t_name, float(t_end), f"a time in (0, {MAX_SIMULATED_TIME_S:g}] s "
-                         "(at most an hour of rolling: work limit)")
-    if dt_out < _DT_MIN:
-        raise InputError(dt_name, float(dt_out), f"an interval in [{_DT_MIN:g} s, {t_end:g} s] "
-                         "(a megahertz sampling is far finer than any gear vibration)")
-    if dt_out > t_end:
-        raise InputError(dt_name, float(dt_out), f"must not exceed {t_name} = {t_end:g} s")
-    n_out = int(round(t_end / dt_out)) + 1
+                or not np.isfinite(value):
+            raise InputError(name, value, "must be a finite time in s")
+    span = float(t_end) - float(t_start)
+    after = f" after the start at {t_start:g} s" if t_start else ""
+    if not 0 < span <= MAX_SIMULATED_TIME_S:
+        raise InputError(t_name, float(t_end), f"a simulated time in (0, "
+                         f"{MAX_SIMULATED_TIME_S:g}] s{after} (at most an hour of rolling: "
+                         "work limit)")
+    if not _DT_MIN <= dt_out <= span:
+        raise InputError(dt_name, float(dt_out), f"an interval in [{_DT_MIN:g} s, {span:g} s] "
+                         "(a megahertz sampling is far finer than any gear vibration; at most "
+                         f"the simulated time)")
+    n_out = int(round(span / dt_out)) + 1
     if n_out > max_samples:
-        raise InputError(dt_name, float(dt_out), f"{t_name}/{dt_name} + 1 = {n_out} output "
-                         f"samples with {t_name} = {t_end:g} s: at most {max_samples} samples "
-                         "(work limit); give a larger interval or a shorter time")
+        longest = (max_samples - 1) * dt_out
+        raise InputError(t_name, float(t_end), f"{n_out} output samples at {dt_name} = "
+                         f"{dt_out:g} s: at most {max_samples} samples (work limit), a "
+                         f"simulated time of at most {longest:g} s{after} at that interval")
     return n_out
 
 
@@ -98,17 +101,18 @@ def check_stiffness(model: Model, p: np.ndarray, duration: float, max_steps: int
     An explicit method is stable only while h |λ| stays inside its stability region; that of
     DOP853 reaches |hλ| = 6.39 on the negative real axis and 5.96 on the imaginary axis (from
     its stability function 1 + z bᵀ(I − zA)⁻¹1), so a run of ``duration`` s needs at least
-    |λ|max duration / 6.4 steps, λ the eigenvalues of the Jacobian at straight rolling.
-    Checked before the run: a stiff corner of the parameter space is refused in one line
-    instead of running into the step limit.
+    |λ|max duration / 6.4 steps, λ the eigenvalues of the Jacobian at straight rolling (for
+    ``p`` of shape ``(..., n_params)`` the largest over all).  Checked before the run: a
+    stiff corner of the parameter space is refused in one line instead of running into the
+    step limit.
     """
-    jac = model.compiled().jac(np.zeros(model.n_states), np.asarray(p, dtype=float))
-    lam = np.linalg.eigvals(np.asarray(jac, dtype=float).reshape(model.n_states,
-                                                                   model.n_states))
-    fastest = float(np.max(np.abs(lam))) if lam.size else 0.0
-    if not np.isfinite(fastest):
+    n = model.n_states
+    jac = np.asarray(model.compiled().jac(np.zeros(n), np.asarray(p, dtype=float)), dtype=float)
+    if not np.all(np.isfinite(jac)):
         raise InputError("parameters", DisplayValue("non-finite Jacobian"),
                          "a gear and operating point with a finite linearisation")
+    lam = np.linalg.eigvals(jac.reshape(-1, n, n))
+    fastest = float(np.max(np.abs(lam))) if lam.size else 0.0
     needed = fastest * duration / _STABILITY_RADIUS
     if needed > max_steps:
         raise InputError(name, float(duration), f"the fastest mode here (|λ| = {fastest:.3g} "
