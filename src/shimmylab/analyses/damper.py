@@ -448,6 +448,15 @@ def damper_study(
         raise InputError("model", model.name, "a model with the torsional damping c_psi")
     V = _check_envelope("V", V)
     Fz = _check_envelope("Fz", Fz)
+    from shimmylab.limits import check_count
+
+    try:
+        n_seed = (check_count("n_seed", n_seed[0], 3, 2000, "points"),
+                  check_count("n_seed", n_seed[1], 3, 2000, "points"))
+    except (TypeError, IndexError):
+        raise InputError("n_seed", n_seed, "two integers (edge points, c_psi points)") from None
+    levels = check_count("levels", levels, 0, 50, "levels")
+    n_test = check_count("n_test", n_test, 3, 1000, "points per side")
     if c_psi is None:
         c_psi = (0.0, max(20.0 * gear.c_psi, 1000.0))
     c_psi = _check_c_range(c_psi)
