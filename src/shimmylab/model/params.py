@@ -244,8 +244,8 @@ PARAM_SPECS: Mapping[str, ParamSpec] = MappingProxyType({
                          "trail, 5.6 cm for Table 1; 10 m/rad allows trails of metres"),
         ParamSpec("k_lambda", "kλ", "restoring coefficient of tyre", "1/rad",
                   lower=0.0, upper=5.0,
-                  reason="the largest side force, 0.58 kλ Fz, cannot exceed the tyre's "
-                         "friction (μ about 1); 5 allows μ up to 2.9"),
+                  reason="the largest side force, 0.59 kλ Fz, cannot exceed the tyre's "
+                         "friction, μ of about 1; 5 allows μ up to 3"),
         ParamSpec("L", "L", "relaxation length", "m", lower=0.02, upper=5.0,
                   reason="aircraft tyres relax over decimetres; the slip angle "
                          "α = atan(λ/L) and the tyre lag V/L divide by L"),
