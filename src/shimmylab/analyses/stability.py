@@ -289,14 +289,14 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
     V_min, V_max
         Velocity window, m/s (``0 < V_min < V_max``).
     """
-    from scipy.optimize import brentq
-
     from shimmylab.limits import check_count
     from shimmylab.model.params import OPERATING_SPECS, check_window
 
     V_min, V_max = check_window("V", (V_min, V_max))
     Fz = OPERATING_SPECS["Fz"].check(Fz)
     n_grid = check_count("n_grid", n_grid, 2, 100_000, "velocities")
+    from scipy.optimize import brentq
+
     V = np.linspace(V_min, V_max, n_grid)
     p = model.param_vector(gear, V, Fz)
     m = modes(model, p)

@@ -78,9 +78,6 @@ def stress_map(
         ``damage_per_s``, ``seconds_to_failure`` (safe life), and with ``limit_loads``
         ``MS_yield``; ``bistable`` (Fz, V) where the two sweeps settle to different shimmy.
     """
-    import xarray as xr
-
-    from shimmylab.analyses.bifurcation_set import parallel_map
     from shimmylab.analyses.simulation import default_model
     from shimmylab.limits import (
         MAX_RANGE_POINTS,
@@ -121,6 +118,10 @@ def stress_map(
                              "(work limit)")
     if window_s >= settle_s:
         raise InputError("window_s", window_s, f"less than settle_s = {settle_s} s")
+    import xarray as xr
+
+    from shimmylab.analyses.bifurcation_set import parallel_map
+
     vs = np.linspace(float(V[0]), float(V[1]), counts["V"])
     fzs = np.linspace(float(Fz[0]), float(Fz[1]), counts["Fz"])
     tasks = [(model.name, gear, section, family, float(fz), vs, limit_loads, scatter,

@@ -229,9 +229,9 @@ PARAM_SPECS: Mapping[str, ParamSpec] = MappingProxyType({
                   lower=0.0, upper=45.0 * _DEG, upper_inclusive=False,
                   reason="rake angles of real gears are a few degrees; e_eff grows with "
                          "tan φ"),
-        ParamSpec("R", "R", "radius of nose wheel", "m", lower=0.05, upper=1.0,
+        ParamSpec("R", "R", "radius of nose wheel", "m", lower=0.05, upper=1.5,
                   reason="tail wheels of about 0.1 m to the largest aircraft tyres, 0.7 m "
-                         "for a 1400×530R23"),
+                         "for a 1400×530R23, with margin"),
         ParamSpec("h", "h", "contact patch length", "m", lower=0.0, upper=1.5,
                   reason="patches of real tyres are centimetres to a few decimetres long; "
                          "0 is a point contact"),
