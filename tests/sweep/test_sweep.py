@@ -183,7 +183,7 @@ _ONE = _BASE + "[fixed]\nFz = 1\nV = 1\n"
     ("[sweep]\nanalysis = 'basin'\n[fixed]\nFz = 1\nV = 1\n[grid]\namplitude = [1]\n"
      "direction = [0]\n[options]\nt_max = 1e300", "options.t_max", ("at most 3600 s",)),
     ("[sweep]\nanalysis = 'continuation'\n[fixed]\nFz = 1\n[options]\nstart = -5",
-     "options.start", ("> 0",)),
+     "options.start", ("a value of V in [0.1 m/s, 1e4 m/s]",)),
     ("[sweep]\nanalysis = 'continuation'\n[fixed]\nFz = 1\n[options]\nstart = 300",
      "options.stop", ("other than start",)),
 ])

@@ -303,7 +303,7 @@ def _cont_consistent(options: Mapping[str, Any]) -> None:
     for key, default in zip(("start", "stop"), _CONT_RANGE[name], strict=True):
         value = options[key]
         if value is not None and not ps._in_bounds(value):
-            raise InputError(f"options.{key}", value, f"a value of {name} that "
+            raise InputError(f"options.{key}", value, f"a value of {name} "
                              f"{ps.allowed().removeprefix('must be ')}")
         bounds.append(default if value is None else value)
     if bounds[0] == bounds[1]:

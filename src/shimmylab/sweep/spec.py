@@ -310,7 +310,7 @@ def _axis_count(ps: ParamSpec, value: Any, name: str) -> tuple[int, Any]:
                     f"{value[:60]!r}... ({len(value)} characters)"),
                     f"{digits if len(digits) <= 12 else 'more than 10^12'} points; at most "
                     f"{MAX_POINTS} points along an axis and in a sweep")
-        start, stop, num = parse_range(value, ps.unit, name)
+        start, stop, num = parse_range(value, ps.unit, name, max_num=MAX_POINTS)
         if num is None:
             raise InputError(name, value, "a range with a number of points, start:stop:num")
         return num, (start, stop, num, value)
