@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shimmylab.errors import InputError
 from shimmylab.numerics.eig import eig as batched_eig
 
 if TYPE_CHECKING:
@@ -624,8 +625,14 @@ def stability_map(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray) -> xr
 
     import xarray as xr
 
-    V = np.asarray(V, dtype=float)
-    Fz = np.asarray(Fz, dtype=float)
+    from shimmylab.limits import MAX_MAP_POINTS, check_grid
+    from shimmylab.model.params import check_forces, check_speeds
+
+    V = check_speeds(V)
+    Fz = check_forces(Fz)
+    if V.ndim != 1 or Fz.ndim != 1:
+        raise InputError("V, Fz", (V.shape, Fz.shape), "one-dimensional arrays")
+    check_grid({"V": V.size, "Fz": Fz.size}, MAX_MAP_POINTS, "about 15 s and 1.6 GB")
     # names are tracked between neighbours: on the grid sorted along both axes
     sv, sf = np.argsort(V, kind="stable"), np.argsort(Fz, kind="stable")
     m, info = _map_modes(model, gear, V[sv], Fz[sf])
@@ -1067,6 +1074,13 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
         Samples per decade of V.
     """
     from scipy.optimize import brentq, minimize_scalar
+
+    from shimmylab.limits import check_count
+    from shimmylab.model.params import OPERATING_SPECS, check_window
+
+    V_min, V_max = check_window("V", (V_min, V_max))
+    Fz = OPERATING_SPECS["Fz"].check(Fz)
+    per_decade = check_count("per_decade", per_decade, 2, 10_000, "samples per decade")
 
     V = _scan_velocities(V_min, V_max, per_decade)
     p = model.param_vector(gear, V, Fz)
