@@ -10,8 +10,18 @@ bifurcation set and stress map, the workers of a local dask cluster) calls
 * on every POSIX system a daemon thread that polls :func:`os.getppid` and ends the worker
   when it has been re-parented (its parent died).
 
+:func:`worker_init` is the initializer of every process pool: it calls
+:func:`die_with_parent` and leaves Ctrl-C to the parent (the worker ignores SIGINT, so the
+terminal's Ctrl-C, which reaches the whole foreground process group, prints no traceback
+from the workers).  Pools are started within :func:`sigint_blocked_in_children`, so that
+their workers are immune from their first instruction, also while they import their
+modules.  When it is interrupted or fails, the parent stops its workers itself with
+:func:`stop_workers`, at once and without waiting for the tasks in progress.
+
 :func:`terminate_as_interrupt` makes SIGTERM (and SIGHUP) behave like Ctrl-C in the main
 process, so that ``finally`` blocks run: pools are stopped and temporary folders removed.
+multiprocessing's resource tracker (a process shared by the main process and every worker)
+ends by itself once all of them are gone.
 """
 
 from __future__ import annotations
@@ -20,11 +30,13 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import FrameType
 
-__all__ = ["die_with_parent", "terminate_as_interrupt"]
+__all__ = ["die_with_parent", "sigint_blocked_in_children", "stop_workers",
+           "terminate_as_interrupt", "worker_init"]
 
 _PR_SET_PDEATHSIG = 1
 _POLL_S = 0.5
@@ -39,6 +51,10 @@ def die_with_parent(parent_pid: int | None = None) -> None:
         Process id of the parent to watch; default :func:`os.getppid` now.  Passing the id
         the parent had when it started the child closes the gap where the parent died
         before this call.
+
+    The parent-death signal follows the *thread* that started the process: pools must be
+    started from a thread that outlives them (every shimmylab pool is created and joined in
+    the same call).
     """
     parent = os.getppid() if parent_pid is None else int(parent_pid)
     if sys.platform.startswith("linux"):
@@ -58,12 +74,89 @@ def die_with_parent(parent_pid: int | None = None) -> None:
 
 
 def _watch(parent: int) -> None:
-    import time
-
     while True:
         time.sleep(_POLL_S)
         if os.getppid() != parent:
             os.kill(os.getpid(), signal.SIGKILL)
+
+
+def worker_init(parent_pid: int) -> None:
+    """Initializer of a pool worker started by process ``parent_pid``.
+
+    The worker dies with its parent (:func:`die_with_parent`) and ignores SIGINT: Ctrl-C is
+    handled by the parent, which stops its workers (:func:`stop_workers`), so the workers
+    print no ``KeyboardInterrupt`` tracebacks.  Processes the worker starts inherit the
+    ignored SIGINT.
+    """
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextmanager
+def sigint_blocked_in_children() -> Iterator[None]:
+    """Processes started within the block (by this thread) start with SIGINT blocked.
+
+    A blocked signal mask is inherited across ``fork`` and ``exec``, so a worker is immune
+    to the terminal's Ctrl-C from its first instruction, also while it imports its
+    modules (before :func:`worker_init` runs).  A Ctrl-C meanwhile is not lost: it is
+    delivered to this process when the block ends (or at once, to another thread).
+    """
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def stop_workers(pool: object, *, groups: bool = False, timeout: float = 5.0) -> None:
+    """Kill the worker processes of a :class:`~concurrent.futures.ProcessPoolExecutor` now
+    (SIGKILL: the tasks in progress are abandoned) and wait, up to ``timeout`` seconds,
+    until they are gone, so that none of them writes anything after this call.
+
+    Parameters
+    ----------
+    pool
+        The executor (its ``_processes``, the live workers, are used).
+    groups
+        The workers lead their own process groups (they called ``os.setpgid(0, 0)``):
+        kill each group, i.e. also the processes the workers started, and wait until the
+        groups are empty.
+    timeout
+        Longest wait, s, for all of them together.
+    """
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    led = []
+    for proc in processes:
+        if groups and hasattr(os, "killpg"):
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+                led.append(proc.pid)
+                continue
+            except OSError:  # not (yet) a group leader: the worker alone
+                pass
+        try:
+            proc.kill()
+        except (OSError, ValueError):  # already gone
+            pass
+    shutdown = getattr(pool, "shutdown", None)
+    if shutdown is not None:
+        shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + timeout
+    for proc in processes:
+        proc.join(max(0.0, deadline - time.monotonic()))
+    # the processes the workers started are orphans now, reaped by init; a member left
+    # after a second can only be a zombie of an init that does not reap
+    deadline = min(deadline, time.monotonic() + 1.0)
+    for pgid in led:
+        while time.monotonic() < deadline:
+            try:
+                os.killpg(pgid, 0)
+            except OSError:
+                break
+            time.sleep(0.01)
 
 
 def _interrupt(signum: int, frame: FrameType | None) -> None:

@@ -235,21 +235,35 @@ def parallel_map(func: Callable[..., Any], arguments: list[tuple[Any, ...]],
                  workers: int) -> list[Any]:
     """``[func(*a) for a in arguments]`` in up to ``workers`` spawned processes (a clean
     interpreter each: forking a process that holds library threads is not safe).  If the
-    pool breaks (a worker dies), the calls without a result are made here, one by one."""
+    pool breaks (a worker dies), the calls without a result are made here, one by one.
+
+    The workers die with this process and leave Ctrl-C to it
+    (:func:`shimmylab._processes.worker_init`); on an interrupt, SIGTERM or an error of
+    ``func`` they are stopped at once, not after the calls in progress.
+    """
     import multiprocessing
+    import os
     from concurrent.futures.process import BrokenProcessPool
+
+    from shimmylab._processes import sigint_blocked_in_children, stop_workers, worker_init
 
     results: list[Any] = [None] * len(arguments)
     done = [False] * len(arguments)
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(arguments)),
+                               mp_context=multiprocessing.get_context("spawn"),
+                               initializer=worker_init, initargs=(os.getpid(),))
     try:
-        with ProcessPoolExecutor(max_workers=min(workers, len(arguments)),
-                                 mp_context=multiprocessing.get_context("spawn")) as pool:
+        with sigint_blocked_in_children():  # the workers start here
             futures = [pool.submit(func, *a) for a in arguments]
-            for k, fut in enumerate(futures):
-                results[k] = fut.result()
-                done[k] = True
+        for k, fut in enumerate(futures):
+            results[k] = fut.result()
+            done[k] = True
+        pool.shutdown(wait=True)
     except BrokenProcessPool:
-        pass
+        pool.shutdown(wait=True, cancel_futures=True)
+    except BaseException:
+        stop_workers(pool)
+        raise
     for k, a in enumerate(arguments):
         if not done[k]:
             results[k] = func(*a)

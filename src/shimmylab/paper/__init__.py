@@ -26,11 +26,17 @@ __all__ = ["run_paper", "STAGES"]
 _QUEUE: Any = None
 
 
-def _init_worker(queue: Any) -> None:
+def _init_worker(queue: Any, parent_pid: int) -> None:
+    """Stage worker: dies with the main process, ignores Ctrl-C (the main process stops
+    it) and leads its own process group, which the pools it starts join, so that the main
+    process can stop a stage with everything it started at once."""
+    from shimmylab._processes import worker_init
+
     global _QUEUE
+    worker_init(parent_pid)
     _QUEUE = queue
-    if hasattr(os, "setpgid"):  # its own process group, with the pools it starts: on
-        os.setpgid(0, 0)  # Ctrl-C the main process stops the group as a whole
+    if hasattr(os, "setpgid"):
+        os.setpgid(0, 0)
 
 
 def _send(message: tuple[Any, ...]) -> None:
@@ -197,13 +203,16 @@ def _run_pool(names: list[str], model: Model, gear: Gear, work: Path, workers: i
     import queue as queue_module
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
+    from shimmylab._processes import sigint_blocked_in_children, stop_workers
+
     ctx = multiprocessing.get_context("spawn")
     messages = ctx.Queue()
     pool = ProcessPoolExecutor(max_workers=min(workers, len(names)), mp_context=ctx,
-                               initializer=_init_worker, initargs=(messages,))
+                               initializer=_init_worker, initargs=(messages, os.getpid()))
     try:
-        pending = {pool.submit(run_stage, k, model.name, gear, work, workers, reuse)
-                   for k in names}
+        with sigint_blocked_in_children():  # the stage processes start here
+            pending = {pool.submit(run_stage, k, model.name, gear, work, workers, reuse)
+                       for k in names}
         while pending:
             finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             while True:
@@ -216,16 +225,10 @@ def _run_pool(names: list[str], model: Model, gear: Gear, work: Path, workers: i
                 done[name] = (result, seconds, error)
         pool.shutdown(wait=True)
     except BaseException:
-        # Ctrl-C or a broken pool: stop each stage process and the processes it started
-        # (its process group) now, not after their stage
-        import signal
-
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            try:
-                os.killpg(proc.pid, signal.SIGTERM)  # its group (POSIX)
-            except (AttributeError, OSError):  # no group yet, or not POSIX
-                proc.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
+        # Ctrl-C, SIGTERM or a broken pool: stop each stage process and the processes it
+        # started (its process group) now, not after their stage, and wait until they are
+        # gone, so that nothing writes into the folder while it is removed
+        stop_workers(pool, groups=True)
         raise
     finally:
         messages.close()
