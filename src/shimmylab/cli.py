@@ -16,7 +16,21 @@ import typer
 
 from shimmylab.errors import InputError
 
+
+class _Interrupted(Exception):
+    """Ctrl-C or SIGTERM during a command (typer would turn it into a silent exit 130)."""
+
+
+class _Commands(typer.core.TyperGroup):
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt as err:
+            raise _Interrupted(*err.args) from None
+
+
 app = typer.Typer(
+    cls=_Commands,
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -936,7 +950,7 @@ def main(argv: list[str] | None = None) -> int:
         _error(f"interrupted ({cause.args[0]})" if isinstance(cause, KeyboardInterrupt)
                and cause.args else "interrupted")
         return 130
-    except KeyboardInterrupt as err:
+    except (KeyboardInterrupt, _Interrupted) as err:
         _error(f"interrupted ({err.args[0]})" if err.args else "interrupted")
         return 130
     except typer.TyperException as err:  # usage errors of the command-line parser
