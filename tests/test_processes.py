@@ -197,8 +197,10 @@ def _run_and_kill(proc: subprocess.Popen[bytes], how: str, until, jitter_s: floa
 def _check_clean_exit(proc: subprocess.Popen[bytes], log: Path, out: Path) -> None:
     text = log.read_text(errors="replace")
     assert proc.returncode == 130, text[-3000:]
+    lines = [line for line in text.replace("\r", "\n").splitlines() if line.strip()]
     assert "Traceback" not in text and "KeyboardInterrupt" not in text, text[-3000:]
-    assert "interrupted" in text
+    assert lines[-1].startswith("interrupted"), text[-3000:]
+    assert "Warning" not in text, text[-3000:]  # e.g. the resource tracker's on leaks
     assert not _temporaries(out)  # removed at once
 
 

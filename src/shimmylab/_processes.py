@@ -21,7 +21,8 @@ modules.  When it is interrupted or fails, the parent stops its workers itself w
 :func:`terminate_as_interrupt` makes SIGTERM (and SIGHUP) behave like Ctrl-C in the main
 process, so that ``finally`` blocks run: pools are stopped and temporary folders removed.
 multiprocessing's resource tracker (a process shared by the main process and every worker)
-ends by itself once all of them are gone.
+ends by itself once all of them are gone; :func:`quiet_resource_tracker` starts it without
+its warning about the semaphores of killed workers.
 """
 
 from __future__ import annotations
@@ -35,8 +36,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from types import FrameType
 
-__all__ = ["die_with_parent", "sigint_blocked_in_children", "stop_workers",
-           "terminate_as_interrupt", "worker_init"]
+__all__ = ["die_with_parent", "quiet_resource_tracker", "sigint_blocked_in_children",
+           "stop_workers", "terminate_as_interrupt", "worker_init"]
 
 _PR_SET_PDEATHSIG = 1
 _POLL_S = 0.5
@@ -109,6 +110,31 @@ def sigint_blocked_in_children() -> Iterator[None]:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def quiet_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker, if it is not running, without its warning
+    about leaked semaphores.
+
+    A worker killed on purpose (Ctrl-C, SIGTERM, the death of its parent) cannot release
+    the semaphores of the queues it made; the tracker removes them when every process is
+    gone, as it should, but it would also print a warning on the user's terminal after the
+    one line "interrupted".  Only the tracker's own warnings (messages starting with
+    ``resource_tracker``) are silenced, and only in the tracker process.
+    """
+    if sys.platform == "win32":  # no resource tracker there
+        return
+    from multiprocessing import resource_tracker
+
+    option = "ignore:resource_tracker:UserWarning"
+    added = option not in sys.warnoptions
+    if added:  # the tracker is started with this process's -W options
+        sys.warnoptions.append(option)
+    try:
+        resource_tracker.ensure_running()
+    finally:
+        if added:
+            sys.warnoptions.remove(option)
 
 
 def stop_workers(pool: object, *, groups: bool = False, timeout: float = 5.0) -> None:

@@ -245,8 +245,14 @@ def parallel_map(func: Callable[..., Any], arguments: list[tuple[Any, ...]],
     import os
     from concurrent.futures.process import BrokenProcessPool
 
-    from shimmylab._processes import sigint_blocked_in_children, stop_workers, worker_init
+    from shimmylab._processes import (
+        quiet_resource_tracker,
+        sigint_blocked_in_children,
+        stop_workers,
+        worker_init,
+    )
 
+    quiet_resource_tracker()
     results: list[Any] = [None] * len(arguments)
     done = [False] * len(arguments)
     pool = ProcessPoolExecutor(max_workers=min(workers, len(arguments)),

@@ -203,8 +203,13 @@ def _run_pool(names: list[str], model: Model, gear: Gear, work: Path, workers: i
     import queue as queue_module
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    from shimmylab._processes import sigint_blocked_in_children, stop_workers
+    from shimmylab._processes import (
+        quiet_resource_tracker,
+        sigint_blocked_in_children,
+        stop_workers,
+    )
 
+    quiet_resource_tracker()
     ctx = multiprocessing.get_context("spawn")
     messages = ctx.Queue()
     pool = ProcessPoolExecutor(max_workers=min(workers, len(names)), mp_context=ctx,
