@@ -267,3 +267,29 @@ def test_ctrl_c_on_report_while_its_workers_start(tmp_path: Path) -> None:
     proc, log = _start(REPORT, tmp_path, out, 400)
     _run_and_kill(proc, "ctrl-c", lambda seen: _kinds(seen)[0] == 2, 0.3, out, foreign)
     _check_clean_exit(proc, log, out)
+
+
+class _InterruptedFinalizer:
+    """An object whose finalizer is interrupted, as Ctrl-C can land in any finalizer or
+    weak-reference callback (matplotlib's figures have many)."""
+
+    def __init__(self, *args: str) -> None:
+        self.args = args
+
+    def __del__(self) -> None:
+        raise KeyboardInterrupt(*self.args)
+
+
+@pytest.mark.parametrize("args", [(), ("signal SIGTERM",)])
+def test_interrupt_in_a_finalizer_is_raised_again_not_lost(capfd, args) -> None:
+    import threading
+
+    from shimmylab._processes import terminate_as_interrupt
+
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt) as caught:
+        with terminate_as_interrupt():
+            _InterruptedFinalizer(*args)  # dropped at once: interrupted in __del__
+            threading.Event().wait(10)  # a wait, as for a pool's result
+    assert caught.value.args == args and time.monotonic() - t0 < 2.0
+    assert "Exception ignored" not in capfd.readouterr().err

@@ -19,7 +19,8 @@ modules.  When it is interrupted or fails, the parent stops its workers itself w
 :func:`stop_workers`, at once and without waiting for the tasks in progress.
 
 :func:`terminate_as_interrupt` makes SIGTERM (and SIGHUP) behave like Ctrl-C in the main
-process, so that ``finally`` blocks run: pools are stopped and temporary folders removed.
+process, so that ``finally`` blocks run: pools are stopped and temporary folders removed;
+an interrupt that happens to land in a finalizer is not lost (nor printed as a traceback).
 multiprocessing's resource tracker (a process shared by the main process and every worker)
 ends by itself once all of them are gone; :func:`quiet_resource_tracker` starts it without
 its warning about the semaphores of killed workers.
@@ -27,14 +28,16 @@ its warning about the semaphores of killed workers.
 
 from __future__ import annotations
 
+import _thread
 import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from types import FrameType
+from typing import Any
 
 __all__ = ["die_with_parent", "quiet_resource_tracker", "sigint_blocked_in_children",
            "stop_workers", "terminate_as_interrupt", "worker_init"]
@@ -189,9 +192,50 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}")
 
 
+def _redeliver(previous: Any, active: threading.Event) -> Callable[[Any], None]:
+    """An ``sys.unraisablehook`` that delivers a lost interrupt again.
+
+    Python runs signal handlers between any two bytecodes, also inside a finalizer or a
+    weak-reference callback (matplotlib's callback registries, ``WeakKeyDictionary``); a
+    KeyboardInterrupt raised there cannot propagate: Python prints "Exception ignored in
+    ..." with a traceback and drops it, and the run goes on.  This hook prints nothing and
+    sends the signal to the main thread again a moment later (the finalizer has returned
+    by then), so the interrupt is raised in ordinary code, also while the main thread
+    waits (a real signal interrupts the wait)."""
+
+    def hook(unraisable: Any) -> None:
+        err = unraisable.exc_value
+        if not isinstance(err, KeyboardInterrupt):
+            previous(unraisable)
+            return
+        name = str(err.args[0]) if err.args else ""
+        signum = signal.SIGINT
+        if name.startswith("signal ") and name[7:] in signal.Signals.__members__:
+            signum = signal.Signals[name[7:]]
+
+        def again() -> None:
+            if not active.is_set() or not callable(signal.getsignal(signum)):
+                return  # the block has ended: the signal would not be an interrupt now
+            if hasattr(signal, "pthread_kill"):
+                signal.pthread_kill(threading.main_thread().ident or 0, signum)
+            else:
+                _thread.interrupt_main(signum)
+
+        try:
+            timer = threading.Timer(0.01, again)
+            timer.daemon = True
+            timer.start()
+        except RuntimeError:  # the interpreter is shutting down: nothing to interrupt
+            pass
+
+    return hook
+
+
 @contextmanager
 def terminate_as_interrupt() -> Iterator[None]:
-    """Within the block, SIGTERM and SIGHUP raise KeyboardInterrupt in the main thread.
+    """Within the block, SIGTERM and SIGHUP raise KeyboardInterrupt in the main thread,
+    and an interrupt (Ctrl-C included) that lands in a finalizer or callback, where Python
+    would print a traceback and drop it, is raised again in ordinary code.
 
     Outside the main thread (where signal handlers cannot be set) the block runs unchanged.
     """
@@ -200,8 +244,14 @@ def terminate_as_interrupt() -> Iterator[None]:
         return
     wanted = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
     previous = {s: signal.signal(s, _interrupt) for s in wanted}
+    unraisable = sys.unraisablehook
+    active = threading.Event()
+    active.set()
+    sys.unraisablehook = _redeliver(unraisable, active)
     try:
         yield
     finally:
+        active.clear()
+        sys.unraisablehook = unraisable
         for s, handler in previous.items():
             signal.signal(s, handler)
