@@ -45,25 +45,31 @@ def tick(folder, k, n):
         time.sleep(0.05)
     return k
 
-TICKS = int(os.environ["TICKS"])
+def ticking_pool(folder):
+    from shimmylab.analyses.bifurcation_set import parallel_map
+
+    os.environ["POOL_WORKER"] = "1"  # the pool's workers skip the imports below
+    return parallel_map(tick, [(folder, k, int(os.environ["TICKS"])) for k in range(2)], 2)
 """
 
 PAPER = COMMON + """
-from shimmylab._processes import terminate_as_interrupt
-from shimmylab.analyses.bifurcation_set import parallel_map
-from shimmylab.paper import figures, run_paper
-
 def ticking(ctx):
-    return {"n": len(parallel_map(tick, [(str(ctx.out), k, TICKS) for k in range(2)], 2))}
+    return {"n": len(ticking_pool(str(ctx.out)))}
 
 def waiting(ctx):
     time.sleep(60)
     return {}
 
-figures.STAGES["ticking"] = ("a stage with a pool of its own", ticking)
-figures.STAGES["waiting"] = ("a stage that waits", waiting)
+if not os.environ.get("POOL_WORKER"):
+    from shimmylab.paper import figures
+
+    figures.STAGES["ticking"] = ("a stage with a pool of its own", ticking)
+    figures.STAGES["waiting"] = ("a stage that waits", waiting)
 
 if __name__ == "__main__":
+    from shimmylab._processes import terminate_as_interrupt
+    from shimmylab.paper import run_paper
+
     try:
         with terminate_as_interrupt():
             run_paper(sys.argv[1], workers=2, stages=sys.argv[2].split(","))
@@ -73,25 +79,23 @@ if __name__ == "__main__":
 """
 
 REPORT = COMMON + """
-from shimmylab.analyses.bifurcation_set import parallel_map
-from shimmylab.report import build
-
 def ticking(ctx):
     from shimmylab.plot import _figure
+    from shimmylab.report.build import Section
 
     items = []
-    for i in range(4):
+    for i in range(2):
         fig, ax = _figure()
         ax.plot(range(2000))
         items.append(ctx.figure(fig, f"line{i}", "a line", "a line"))
-    parallel_map(tick, [(str(ctx.img), k, TICKS) for k in range(2)], 2)
-    return build.Section("ticking", "ticking", items)
-
-build.SECTIONS = (("ticking", "ticking", ticking),)
+    ticking_pool(str(ctx.img))
+    return Section("ticking", "ticking", items)
 
 if __name__ == "__main__":
     from shimmylab.cli import main
+    from shimmylab.report import build
 
+    build.SECTIONS = (("ticking", "ticking", ticking),)
     sys.exit(main(["report", "thota2009", "--out", sys.argv[1], "--quick", "--workers", "2"]))
 """
 
