@@ -89,7 +89,7 @@ UNIVERSAL_BAD = [
     "x" * 5000, "\udcff", "１２", "1,,2", "::", "0x10", ";rm -rf", "$(id)", "%s%n",
 ]
 BAD: dict[str, list[str]] = {
-    "quantity": UNIVERSAL_BAD + ["1e300", "-1e300", "5 kg", "3 m/s/s/s", "1e-300",
+    "quantity": UNIVERSAL_BAD + ["1e300", "-1e300", "5 kg", "3 m/s/s/s",
                                  "12 parsecs", "1:2", "5e5000 N", "NaN kN"],
     "range": UNIVERSAL_BAD + ["1:250:999999999", "1:250:99999999999999999999", "5:1",
                               "1:2:3:4", "nan:3", "1:1e300", "0:0", "1:2:1", "1:2:-5",

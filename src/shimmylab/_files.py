@@ -359,11 +359,13 @@ def atomic_folder(path: str | os.PathLike[str], parameter: str = "out") -> Itera
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
     except BaseException as err:
-        if isinstance(err, OutputError) and Path(os.fspath(err.value)).is_relative_to(tmp):
-            inner = Path(os.fspath(err.value)).relative_to(tmp)  # a file of the folder
-            reason = f"{inner}: {err.allowed}"
+        reason: str | None = None
+        if isinstance(err, OutputError):
+            where = Path(str(err.value))
+            if where.is_relative_to(tmp):  # a file of the folder
+                reason = f"{where.relative_to(tmp)}: {err.allowed}"
         else:
-            reason = None if isinstance(err, OutputError) else _failed_write(err, tmp)
+            reason = _failed_write(err, tmp)
         shutil.rmtree(tmp, ignore_errors=True)
         if reason is None:
             raise

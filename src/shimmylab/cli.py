@@ -123,6 +123,15 @@ def _out_folder(path: Path | None, option: str = "--out") -> Path | None:
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
 
+def _workers(value: int | None, option: str = "--workers") -> int | None:
+    """A worker count option: None (the default) or an integer in [1, MAX_WORKERS]."""
+    if value is None:
+        return None
+    from shimmylab.limits import MAX_WORKERS, check_count
+
+    return check_count(option, value, 1, MAX_WORKERS, "processes")
+
+
 # --------------------------------------------------------------------------- commands
 @app.command()
 def simulate(
@@ -357,6 +366,9 @@ def continue_(
     _out_file(plot, "--plot", PLOT_SUFFIXES)
     v = _range_or_value(V, "m/s", "V")
     fz = _range_or_value(Fz, "N", "Fz")
+    if param in ("V", "Fz") and range_ is not None:
+        raise InputError("--range", range_, f"only with a gear parameter as --param (the "
+                         f"range of {param} is given by --{param})")
     if param == "V":
         if not isinstance(v, tuple):
             raise InputError("--V", V, "a range start:stop when continuing in V")
@@ -584,10 +596,13 @@ def diagram(
     for name in names:
         if name not in window:
             raise InputError("--range", ranges, f"a window {name}=start:stop")
-    if workers < 1:
-        raise InputError("--workers", workers, "an integer >= 1")
+    _workers(workers)
     _out_file(out, "--out", (".nc",))
     _out_file(plot, "--plot", PLOT_SUFFIXES)
+    g = _gear(gear)  # every input is checked before the progress display starts
+    if regions and names != ("V", "Fz"):
+        raise InputError("--regions", True, "--params V,Fz (the region map is drawn in the "
+                         "(V, Fz) plane)")
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
@@ -597,7 +612,7 @@ def diagram(
         def report(line: str) -> None:
             bar.update(task, description=f"{line}; next: fold-of-cycles and torus curves")
 
-        result = bifurcation_set(m, _gear(gear), (names[0], names[1]), bounds=window,
+        result = bifurcation_set(m, g, (names[0], names[1]), bounds=window,
                                  fixed=operating, workers=workers, reuse=reuse,
                                  report=report)
     curves, points = result.curves, result.points
@@ -609,10 +624,7 @@ def diagram(
         from shimmylab.analyses.bifurcation_set import stored_region_map
         from shimmylab.analyses.regions import REGION_LABELS
 
-        if names != ("V", "Fz"):
-            raise InputError("--regions", True, "--params V,Fz (the region map is drawn "
-                             "in the (V, Fz) plane)")
-        ds = stored_region_map(m, _gear(gear), curves, window, workers=workers, reuse=reuse)
+        ds = stored_region_map(m, g, curves, window, workers=workers, reuse=reuse)
         codes, counts = np.unique(ds["region"].values, return_counts=True)
         region_summary = {REGION_LABELS[int(c)]: float(k / counts.sum())
                           for c, k in zip(codes, counts, strict=True)}
@@ -828,8 +840,7 @@ def stress_map_(
     g = _gear(gear)
     v_lo, v_hi, v_n = parse_range(V, "m/s", "V")
     f_lo, f_hi, f_n = parse_range(Fz, "N", "Fz")
-    if workers < 1:
-        raise InputError("--workers", workers, "an integer >= 1")
+    _workers(workers)
     _out_file(out, "--out", (".nc",))
     _out_file(plot, "--plot", PLOT_SUFFIXES)
     section = _station(gear, station)

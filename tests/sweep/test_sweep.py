@@ -220,7 +220,7 @@ def test_malformed_spec_on_the_command_line(tmp_path, capsys):
     assert err.count("\n") == 1 and err.startswith("error: grid.V = ")
     assert not (tmp_path / "s.nc").exists() and not parts_folder(tmp_path / "s.nc").exists()
     code = main(["sweep", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "s.nc")])
-    assert code == 2 and "an existing TOML file" in capsys.readouterr().err
+    assert code == 2 and "no such file" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------ local runs

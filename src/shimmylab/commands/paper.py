@@ -17,9 +17,9 @@ from shimmylab.cli import (
     _model,
     _out_folder,
     _print_json,
+    _workers,
     app,
 )
-from shimmylab.errors import InputError
 
 
 @app.command()
@@ -41,8 +41,7 @@ def paper(
     otherwise."""
     from shimmylab.paper import run_paper
 
-    if workers is not None and workers < 1:
-        raise InputError("--workers", workers, "an integer >= 1")
+    _workers(workers)
     _out_folder(out)
     console = _console()
     summary = run_paper(out, model=_model(model), gear=_gear(gear), workers=workers,

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from shimmylab.cli import ModelOpt, _console, _quantity, app
+from shimmylab.cli import ModelOpt, _console, _quantity, _workers, app
 from shimmylab.errors import InputError
 
 
@@ -53,8 +53,7 @@ def report(
 
     from shimmylab.report.build import SECTIONS, ReportOptions, build_report, check_inputs
 
-    if workers < 1:
-        raise InputError("--workers", workers, "an integer >= 1")
+    _workers(workers)
     options = ReportOptions(Fz_rows=_forces(Fz), quick=quick, workers=workers,
                             envelope_V=_envelope(envelope_V, "m/s", "--envelope-V"),
                             envelope_Fz=_envelope(envelope_Fz, "N", "--envelope-Fz"),

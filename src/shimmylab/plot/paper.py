@@ -5,6 +5,7 @@ PNG and SVG."""
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -22,13 +23,15 @@ def save_png_svg(fig: Figure, stem: str | os.PathLike[str], dpi: int = 130) -> l
 
     from shimmylab.results import atomic_write
 
-    out = []
-    for fmt in ("png", "svg"):
-        path = Path(f"{stem}.{fmt}")
-        out.append(atomic_write(path, lambda tmp, fmt=fmt: fig.savefig(
-            tmp, dpi=dpi, format=fmt, bbox_inches="tight")))
-    plt.close(fig)
-    return out
+    def writer(fmt: str) -> Callable[[Path], None]:
+        def write(tmp: Path) -> None:
+            fig.savefig(tmp, dpi=dpi, format=fmt, bbox_inches="tight")
+        return write
+
+    try:
+        return [atomic_write(Path(f"{stem}.{fmt}"), writer(fmt)) for fmt in ("png", "svg")]
+    finally:
+        plt.close(fig)
 
 
 def transient_spectrogram(traj: Any, spec: dict[str, Any], zoom_s: float = 2.0) -> Figure:
