@@ -74,7 +74,7 @@ def test_500kN_diagram_matches_fig2b(d500):
 
 def test_650kN_isolated_branch_matches_fig4(isola650):
     b = isola650
-    assert b.stop == "closed loop" or "closed" in b.message
+    assert b.stop == "closed loop" and "closed on itself" in b.message  # code and message agree
     sls = b.of_kind("SL")
     trs = b.of_kind("TR")
     assert len(sls) == 2 and len(trs) == 2

@@ -23,6 +23,7 @@ def hl(thota, gear):
 
 def test_ht_is_a_closed_torsional_isola_below_650kN(ht, thota, gear):
     assert ht.attrs["closed"] and ht.attrs["mode"] == "torsional"
+    assert ht.stop == "closed loop" and "closed on itself" in ht.message
     assert 500e3 < ht["Fz"].max() < 650e3
     # every point is a Hopf point: the critical eigenvalue sits on the imaginary axis
     for i in range(0, len(ht), 7):

@@ -17,7 +17,7 @@ import numpy as np
 
 from shimmylab.errors import InputError
 from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS, Gear, preset
-from shimmylab.numerics.continuation.core import Continuation, Point, Settings
+from shimmylab.numerics.continuation.core import Continuation, Point, Settings, Stop
 from shimmylab.numerics.continuation.equilibria import EquilibriumProblem, equilibrium_tests
 from shimmylab.results import Branch, SpecialPoint
 
@@ -398,7 +398,7 @@ def orbit_branch(
 
     last: dict[str, Any] = {}
 
-    def until(point: Point) -> str | None:
+    def until(point: Point) -> str | tuple[Stop, str] | None:
         # a closed loop (isola): back at the first orbit after having gone round
         # (the parameter passes its first value again, with the first orbit's amplitude)
         d = point.data
@@ -410,7 +410,8 @@ def orbit_branch(
                 and (mu_prev - first["mu"]) * (d["mu"] - first["mu"]) <= 0):
             a0, a1 = first["max_abs"], d["max_abs"]
             if np.all(np.abs(a1 - a0) <= 0.05 * np.maximum(a0, 1e-12)):
-                return "the branch closed on itself (an isola or a loop): complete"
+                return (Stop.CLOSED_LOOP,
+                        "the branch closed on itself (an isola or a loop): complete")
         # through zero amplitude (a Hopf point) the continuation would come back along the
         # same family.  The orbit's size, independent of its phase (symmetric orbits of the
         # odd shimmy models may change phase by half a period), then has a minimum near 0.

@@ -133,7 +133,7 @@ def hopf_curve(
     def make_until() -> Any:
         state: dict[str, Any] = {}
 
-        def until(point: Point) -> str | None:
+        def until(point: Point) -> str | tuple[Stop, str] | None:
             m1, m2 = point.data["mu"]
             lo, hi = window[p1]
             if not lo <= m1 <= hi:
@@ -148,7 +148,7 @@ def hopf_curve(
                               (prev[1] - first[1]) / mu_scale(p2)])
                 b = np.array([(m1 - first[0]) / mu_scale(p1), (m2 - first[1]) / mu_scale(p2)])
                 if a @ b < 0 and np.linalg.norm(a - b) < 2.5 * run_settings.ds_max:
-                    return "the curve closed on itself (an isola)"
+                    return Stop.CLOSED_LOOP, "the curve closed on itself (an isola)"
             return None
 
         return until

@@ -297,13 +297,16 @@ class Continuation:
         are sought in the step that led to it: a non-empty reason ends the run with that
         point (no special points sought in its step) and :attr:`Stop.CONDITION`, the reason
         kept in ``reason`` — e.g. an orbit branch passing through zero amplitude at a Hopf
-        point, where the test functions flip without a bifurcation.
+        point, where the test functions flip without a bifurcation.  A pair
+        ``(Stop member, reason)`` ends it with that member instead, e.g.
+        :attr:`Stop.CLOSED_LOOP` for a problem that detects its own loop.
     """
 
     def __init__(self, problem: Problem, u0: np.ndarray, direction: np.ndarray,
                  settings: Settings | None = None, observe: Observer | None = None,
                  locate_tol: float = 1e-9,
-                 until: Callable[[Point], str | None] | None = None) -> None:
+                 until: Callable[[Point], str | tuple[Stop, str] | None] | None = None
+                 ) -> None:
         self.problem = problem
         self.settings = settings or Settings()
         self.u0 = np.asarray(u0, dtype=float)
@@ -427,7 +430,8 @@ class Continuation:
                 self.stop = Stop.BOUNDARY
                 return
             if reason:
-                self.stop, self.reason = Stop.CONDITION, reason
+                stop, text = reason if isinstance(reason, tuple) else (Stop.CONDITION, reason)
+                self.stop, self.reason = stop, text
                 return
             travelled += ds
             gap = np.sqrt(np.sum(w * (new.u - first.u) ** 2))
