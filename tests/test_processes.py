@@ -230,7 +230,8 @@ def test_killed_paper_leaves_no_process_and_no_folder(tmp_path: Path, how: str,
     proc, log = _start(PAPER, tmp_path, out, 400, "ticking,waiting")
     seen = _run_and_kill(proc, how, _ticking(out), 1.0, out, foreign)
     # two stage workers, the two workers of the stage's pool and the resource tracker
-    assert _kinds(seen) == (4, 1), seen
+    # (the tracker is in the tree only once a semaphore was made: not seen at every kill)
+    assert _kinds(seen)[0] == 4 and _kinds(seen)[1] <= 1, seen
     if how == "SIGTERM":
         _check_clean_exit(proc, log, out)
         return
@@ -248,7 +249,8 @@ def test_killed_report_leaves_no_process_and_no_folder(tmp_path: Path, how: str,
     out, foreign = _setup(tmp_path)
     proc, log = _start(REPORT, tmp_path, out, 400)
     seen = _run_and_kill(proc, how, _ticking(out), 1.0, out, foreign)
-    assert _kinds(seen) == (2, 1), seen  # the two pool workers and the resource tracker
+    workers, trackers = _kinds(seen)  # the two pool workers and, once started, the tracker
+    assert workers == 2 and trackers <= 1, seen
     if how == "SIGTERM":
         _check_clean_exit(proc, log, out)
         return

@@ -213,12 +213,12 @@ def test_cli_bad_input(capsys, args, word):
 
 def test_the_boundaries_of_the_isola_top_carry_the_name_of_their_curve(thota, gear, at150):
     """At 540 kN both boundaries lie on Ht (energy shares alone called the second lateral),
-    and a window up to 1e6 m/s finds the same boundaries at 150 kN."""
+    and a window up to 1e4 m/s (the largest V allowed) finds the same boundaries at 150 kN."""
     top = hopf_sensitivity(thota, gear, 540e3)
     assert [(b.mode, b.crossing) for b in top.boundaries] == [("torsional", 1),
                                                                ("torsional", -1)]
     assert [b.V for b in top.boundaries] == pytest.approx([5.2309810, 9.6086703], abs=1e-6)
-    wide = hopf_sensitivity(thota, gear, 150e3, 0.5, 1e6)
+    wide = hopf_sensitivity(thota, gear, 150e3, 0.1, 1e4)
     assert [b.mode for b in wide.boundaries] == [b.mode for b in at150.boundaries]
     assert [b.V for b in wide.boundaries] == pytest.approx([b.V for b in at150.boundaries],
                                                            abs=1e-8)

@@ -104,8 +104,11 @@ def test_both_hopf_points_of_the_isola_top_at_540kN_are_torsional(thota, gear):
 
 
 def test_hopf_points_do_not_depend_on_the_window(thota, gear):
-    """A 600-point linear grid over 0.5–1e6 m/s found nothing at 150 kN."""
-    runs = [linear_hopf_points(thota, gear, 150e3, 0.5, hi) for hi in (300.0, 1e4, 1e6)]
+    """A 600-point linear grid over 0.5–1e6 m/s found nothing at 150 kN (a window V no
+    longer allows: at most 1e4 m/s); the log-spaced scan gives the same points for any
+    window up to the limit, also one that starts at the smallest V allowed."""
+    runs = [linear_hopf_points(thota, gear, 150e3, lo, hi)
+            for lo, hi in ((0.5, 300.0), (0.5, 1e3), (0.5, 1e4), (0.1, 1e4))]
     ref = runs[0]
     assert [h.V for h in ref] == pytest.approx([5.6117557, 93.4029151], abs=1e-6)
     for run in runs[1:]:

@@ -1080,7 +1080,7 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
 
     V_min, V_max = check_window("V", (V_min, V_max))
     Fz = OPERATING_SPECS["Fz"].check(Fz)
-    per_decade = check_count("per_decade", per_decade, 2, 10_000, "samples per decade")
+    per_decade = check_count("per_decade", per_decade, 1, 10_000, "samples per decade")
 
     V = _scan_velocities(V_min, V_max, per_decade)
     p = model.param_vector(gear, V, Fz)
