@@ -27,37 +27,33 @@ from shimmylab.numerics.integrate import (
 )
 
 KERNELS = '''\
-"""Test problems for the DOP853 integrator."""
+"""Test problems for the DOP853 integrator, in one kernel so that the integrator is compiled
+once for all of them: p[0] selects the problem, p[1:] are its parameters."""
 
 from numba import njit
 
 
 @njit(cache=True)
-def oscillator(t, x, p, out):
-    """x'' + 2 zeta omega x' + omega^2 x = 0 with p = (omega, zeta)."""
-    out[0] = x[1]
-    out[1] = -2.0 * p[1] * p[0] * x[1] - p[0] * p[0] * x[0]
-
-
-@njit(cache=True)
-def linear(t, x, p, out):
-    """x' = M x with M = p.reshape(n, n)."""
-    n = x.size
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += p[i * n + j] * x[j]
-        out[i] = s
-
-
-@njit(cache=True)
-def blowup(t, x, p, out):
-    """x' = x^2; from x(0) = 1 the solution 1 / (1 - t) blows up at t = 1."""
-    out[0] = x[0] * x[0]
+def problems(t, x, p, out):
+    kind = int(p[0])
+    if kind == 0:  # oscillator x'' + 2 zeta omega x' + omega^2 x = 0, p[1:] = (omega, zeta)
+        out[0] = x[1]
+        out[1] = -2.0 * p[2] * p[1] * x[1] - p[1] * p[1] * x[0]
+    elif kind == 1:  # linear x' = M x, p[1:] = M.ravel()
+        n = x.size
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += p[1 + i * n + j] * x[j]
+            out[i] = s
+    else:  # blowup x' = x^2: from x(0) = 1 the solution 1 / (1 - t) blows up at t = 1
+        out[0] = x[0] * x[0]
 '''
 
 OMEGA = 2.0 * np.pi  # rad/s
 ZETA = 0.05
+OSC = [0.0, OMEGA, ZETA]  # p of the oscillator in the kernel of all problems
+BLOWUP = [2.0]
 M3 = np.array([[-0.1, 1.0, 0.2], [-1.0, -0.1, 0.3], [0.0, -0.5, -0.4]])
 X3 = np.array([1.0, -0.5, 0.25])
 RTOLS = (1e-6, 1e-8, 1e-10)
@@ -66,17 +62,18 @@ SRC_DIR = Path(shimmylab.__path__[0]).parent
 
 @pytest.fixture(scope="module")
 def kernels(tmp_path_factory: pytest.TempPathFactory):
+    cache = tmp_path_factory.mktemp("cache")
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SHIMMYLAB_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+        mp.setenv("SHIMMYLAB_CACHE_DIR", str(cache))
         module = load_generated("test_dop853_kernels", KERNELS)
-        yield {name: build_solver(module.__name__, name) for name in ("oscillator", "linear")} | {
-            "module": module
-        }
+        solver = build_solver(module.__name__, "problems")
+        yield {"oscillator": solver, "linear": solver, "blowup": solver, "module": module,
+               "cache": cache}
 
 
 @pytest.fixture(scope="module")
 def blowup_solver(kernels):
-    return build_solver(kernels["module"].__name__, "blowup")
+    return kernels["blowup"]
 
 
 def oscillator_exact(t: np.ndarray) -> np.ndarray:
@@ -196,7 +193,7 @@ def test_dense_output_has_order_7(theta):
 @pytest.mark.parametrize("rtol", RTOLS)
 def test_oscillator_accuracy_with_dense_output(kernels, rtol):
     t = np.linspace(0.0, 10.0, 1237)  # mostly interior points of steps: dense output
-    res = integrate(kernels["oscillator"], [1.0, 0.0], [OMEGA, ZETA], (0.0, 10.0), t, rtol=rtol)
+    res = integrate(kernels["oscillator"], [1.0, 0.0], OSC, (0.0, 10.0), t, rtol=rtol)
     assert res.success and res.t_reached == 10.0
     # DOP853 reaches about 1.5 * rtol here (10 periods); allow a factor 2 on that.
     assert relative_error(res.y, oscillator_exact(t)) < 3.0 * rtol
@@ -207,7 +204,7 @@ def test_error_decreases_with_rtol(kernels):
     t = np.linspace(0.0, 10.0, 1237)
     errors = [
         relative_error(
-            integrate(kernels["oscillator"], [1.0, 0.0], [OMEGA, ZETA], (0, 10), t, rtol=r).y,
+            integrate(kernels["oscillator"], [1.0, 0.0], OSC, (0, 10), t, rtol=r).y,
             oscillator_exact(t),
         )
         for r in RTOLS
@@ -219,7 +216,7 @@ def test_error_decreases_with_rtol(kernels):
 def test_linear_system_accuracy(kernels, rtol):
     t = np.linspace(0.0, 20.0, 501)
     exact = np.array([expm(M3 * ti) @ X3 for ti in t])
-    res = integrate(kernels["linear"], X3, M3.ravel(), (0.0, 20.0), t, rtol=rtol)
+    res = integrate(kernels["linear"], X3, np.r_[1.0, M3.ravel()], (0.0, 20.0), t, rtol=rtol)
     assert res.success
     scale = np.abs(exact).max()
     assert np.abs(res.y - exact).max() < 3.0 * rtol * scale  # observed 1.2-1.4 * rtol
@@ -228,7 +225,7 @@ def test_linear_system_accuracy(kernels, rtol):
 @pytest.mark.parametrize("rtol", RTOLS)
 def test_agrees_with_scipy_dop853(kernels, rtol):
     t = np.linspace(0.0, 10.0, 1237)
-    ours = integrate(kernels["oscillator"], [1.0, 0.0], [OMEGA, ZETA], (0, 10), t, rtol=rtol)
+    ours = integrate(kernels["oscillator"], [1.0, 0.0], OSC, (0, 10), t, rtol=rtol)
     ref = solve_ivp(oscillator_numpy, (0, 10), [1.0, 0.0], "DOP853", t, rtol=rtol, atol=1e-12)
     assert ref.success
     assert abs(ours.nfev - ref.nfev) <= 0.15 * ref.nfev
@@ -237,12 +234,12 @@ def test_agrees_with_scipy_dop853(kernels, rtol):
 
 def test_end_points_and_counts(kernels):
     x0 = np.array([1.0, 0.0])
-    res = integrate(kernels["oscillator"], x0, [OMEGA, ZETA], (0.0, 2.0), [0.0, 2.0], rtol=1e-8)
+    res = integrate(kernels["oscillator"], x0, OSC, (0.0, 2.0), [0.0, 2.0], rtol=1e-8)
     np.testing.assert_array_equal(res.y[0], x0)
     np.testing.assert_array_equal(res.y[1], res.y_end)
     # no dense output needed: f(t0), the starting-step probe, 11 stages per attempt, FSAL
     assert res.nfev == 2 + 12 * res.n_accept + 11 * res.n_reject
-    dense = integrate(kernels["oscillator"], x0, [OMEGA, ZETA], (0.0, 2.0), rtol=1e-8)
+    dense = integrate(kernels["oscillator"], x0, OSC, (0.0, 2.0), rtol=1e-8)
     assert dense.t.shape == (1001,) and dense.y.shape == (1001, 2)
     extra = dense.nfev - (2 + 12 * dense.n_accept + 11 * dense.n_reject)
     # three extra stages on each step holding an interior output time (the first few steps
@@ -251,7 +248,7 @@ def test_end_points_and_counts(kernels):
 
 
 def test_given_first_step(kernels):
-    res = integrate(kernels["oscillator"], [1.0, 0.0], [OMEGA, ZETA], (0, 10), [10.0], h0=1e-4)
+    res = integrate(kernels["oscillator"], [1.0, 0.0], OSC, (0, 10), [10.0], h0=1e-4)
     assert res.success
     assert relative_error(res.y, oscillator_exact(np.array([10.0]))) < 1e-6
     assert res.nfev == 1 + 12 * res.n_accept + 11 * res.n_reject
@@ -261,7 +258,7 @@ def test_given_first_step(kernels):
 
 
 def test_max_steps(kernels):
-    res = integrate(kernels["oscillator"], [1.0, 0.0], [OMEGA, ZETA], (0, 10), max_steps=10)
+    res = integrate(kernels["oscillator"], [1.0, 0.0], OSC, (0, 10), max_steps=10)
     assert res.status is SolverStatus.MAX_STEPS and not res.success
     assert res.n_accept + res.n_reject == 10
     assert 0.0 < res.t_reached < 10.0
@@ -272,7 +269,7 @@ def test_max_steps(kernels):
 
 @pytest.mark.parametrize("rtol", [1e-6, 1e-10])
 def test_blowup_stops(blowup_solver, rtol):
-    res = integrate(blowup_solver, [1.0], [], (0.0, 2.0), [0.5, 1.5], rtol=rtol)
+    res = integrate(blowup_solver, [1.0], BLOWUP, (0.0, 2.0), [0.5, 1.5], rtol=rtol)
     assert res.status in (SolverStatus.STEP_TOO_SMALL, SolverStatus.NOT_FINITE)
     assert res.t_reached == pytest.approx(1.0, abs=1e-6)
     assert res.y[0, 0] == pytest.approx(2.0, rel=10 * rtol)
@@ -281,7 +278,7 @@ def test_blowup_stops(blowup_solver, rtol):
 
 
 def test_nonfinite_initial_state_derivative(blowup_solver):
-    res = integrate(blowup_solver, [1e200], [], (0.0, 1.0))
+    res = integrate(blowup_solver, [1e200], BLOWUP, (0.0, 1.0))
     assert res.status is SolverStatus.NOT_FINITE and res.nfev == 1 and res.t_reached == 0.0
     assert res.y[0, 0] == 1e200 and np.all(np.isnan(res.y[1:]))
 
@@ -297,7 +294,7 @@ def test_status_messages():
 
 
 def test_build_solver_is_memoised(kernels):
-    assert build_solver(kernels["module"].__name__, "oscillator") is kernels["oscillator"]
+    assert build_solver(kernels["module"].__name__, "problems") is kernels["oscillator"]
 
 
 @pytest.mark.parametrize(
@@ -335,14 +332,14 @@ def test_build_solver_rejects_missing_function(kernels):
     ],
 )
 def test_integrate_rejects_bad_input(kernels, kwargs, parameter):
-    args = {"x0": [1.0, 0.0], "p": [OMEGA, ZETA], "t_span": (0.0, 10.0)} | kwargs
+    args = {"x0": [1.0, 0.0], "p": OSC, "t_span": (0.0, 10.0)} | kwargs
     with pytest.raises(InputError) as err:
         integrate(kernels["oscillator"], **args)
     assert err.value.parameter == parameter
 
 
 def test_scalar_and_vector_atol_agree(kernels):
-    args = ([1.0, 0.0], [OMEGA, ZETA], (0.0, 1.0), [1.0])
+    args = ([1.0, 0.0], OSC, (0.0, 1.0), [1.0])
     a = integrate(kernels["oscillator"], *args, rtol=1e-6, atol=1e-9)
     b = integrate(kernels["oscillator"], *args, rtol=1e-6, atol=[1e-9, 1e-9])
     assert isinstance(a, IntegrationResult)
@@ -359,8 +356,8 @@ with warnings.catch_warnings(record=True) as caught:
     from shimmylab._cache import load_generated
     from shimmylab.numerics.integrate import build_solver, integrate
     module = load_generated("test_dop853_kernels", {source!r})
-    solver = build_solver(module.__name__, "oscillator")
-    res = integrate(solver, [1.0, 0.0], [6.0, 0.05], (0.0, 1.0), [1.0])
+    solver = build_solver(module.__name__, "problems")
+    res = integrate(solver, [1.0, 0.0], [0.0, 6.0, 0.05], (0.0, 1.0), [1.0])
 print(json.dumps({{
     "hits": len(solver.stats.cache_hits),
     "misses": len(solver.stats.cache_misses),
@@ -370,21 +367,21 @@ print(json.dumps({{
 """
 
 
-def test_compiled_solver_is_cached_across_processes(tmp_path):
+def test_compiled_solver_is_cached_across_processes(kernels, tmp_path):
+    """Compiled in this process (a cache miss: the folder was empty), the solver's machine
+    code is loaded, not compiled, by another process using the same cache folder."""
+    here = integrate(kernels["oscillator"], [1.0, 0.0], [0.0, 6.0, 0.05], (0.0, 1.0), [1.0])
+    assert len(kernels["oscillator"].stats.cache_misses) == 1
     env = dict(os.environ)
-    env["SHIMMYLAB_CACHE_DIR"] = str(tmp_path / "cache")
+    env["SHIMMYLAB_CACHE_DIR"] = str(kernels["cache"])
     env["PYTHONPATH"] = os.pathsep.join([str(SRC_DIR), env.get("PYTHONPATH", "")])
     script = tmp_path / "child.py"
     script.write_text(textwrap.dedent(CHILD).format(source=KERNELS))
-    runs = []
-    for _ in range(2):
-        out = subprocess.run(
-            [sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=600
-        )
-        assert out.returncode == 0, out.stderr
-        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
-    first, second = runs
-    assert first["misses"] == 1 and first["hits"] == 0
-    assert second["hits"] == 1 and second["misses"] == 0
-    assert first["warnings"] == [] and second["warnings"] == []
-    assert first["y_end"] == second["y_end"]
+    out = subprocess.run(
+        [sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=600
+    )
+    assert out.returncode == 0, out.stderr
+    child = json.loads(out.stdout.strip().splitlines()[-1])
+    assert child["hits"] == 1 and child["misses"] == 0
+    assert child["warnings"] == []
+    assert child["y_end"] == here.y_end.tolist()
