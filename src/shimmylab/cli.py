@@ -986,7 +986,7 @@ def _error(text: str) -> None:
     """Print one error line on stderr (control characters escaped, length bounded)."""
     from shimmylab.errors import printable
 
-    typer.echo(printable(text, limit=600), err=True)
+    typer.echo(printable(text, limit=2000), err=True)
 
 
 def main(argv: list[str] | None = None) -> int:

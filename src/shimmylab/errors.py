@@ -12,10 +12,10 @@ line, restyle the terminal or flood it.
 
 from __future__ import annotations
 
-MAX_VALUE_CHARS = 80
+MAX_VALUE_CHARS = 300
 """Longest shown ``repr`` of a rejected value (longer ones are cut, with their length)."""
 
-_MAX_TEXT_CHARS = 400
+_MAX_TEXT_CHARS = 600
 
 
 def printable(text: str, limit: int = _MAX_TEXT_CHARS) -> str:
