@@ -146,9 +146,13 @@ def _expected(unit: str) -> str:
 
 @cache
 def _registry() -> pint.UnitRegistry:
+    """pint's registry, built without its disk cache: that cache is a pickle (code, were
+    someone else able to write it) written without a rename, so two processes building it
+    at once could read half a file.  Only units outside the fast path need it (0.5 s more
+    once per process)."""
     import pint
 
-    return pint.UnitRegistry(cache_folder=":auto:")
+    return pint.UnitRegistry(cache_folder=None)
 
 
 def _finite(number: float, name: str, value: object, unit: str) -> float:
