@@ -1,0 +1,36 @@
+"""Build the compiled kernels the tests use into the cache folder (``python _warm.py PART``).
+
+Run by ``conftest.py`` in two processes before the test workers start: ``thota2009`` builds
+that model's kernel, its DOP853 integrator and its variational integrator; ``others`` does
+the same for ``torsion_only`` and builds the scenario integrator.  Nothing is asserted here:
+a failure shows up in the tests that use the kernel.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+
+def warm(part: str) -> None:
+    from shimmylab.analyses.scenario import run_scenario, taxi
+    from shimmylab.analyses.simulation import simulate
+    from shimmylab.model.params import preset
+    from shimmylab.model.thota2009 import Thota2009
+    from shimmylab.model.torsion_only import TorsionOnly
+    from shimmylab.numerics.shooting import monodromy
+
+    gear = preset("thota2009")
+    model = Thota2009() if part == "thota2009" else TorsionOnly()
+    simulate(10.0, 150e3, gear=gear, model=model, t_end=0.01)
+    monodromy(model, model.param_vector(gear, 10.0, 150e3), np.full(model.n_states, 1e-3), 0.01)
+    if part != "thota2009":
+        run_scenario(taxi(duration=0.01), gear=gear)
+
+
+if __name__ == "__main__":
+    try:
+        warm(sys.argv[1])
+    except Exception as exc:  # the tests report it properly
+        print(f"warm-up of {sys.argv[1]} failed: {exc}", file=sys.stderr)
