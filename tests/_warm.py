@@ -1,8 +1,8 @@
 """Build the compiled kernels the tests use into the cache folder (``python _warm.py PART``).
 
 Run by ``conftest.py`` in two processes before the test workers start: ``thota2009`` builds
-that model's kernel, its DOP853 integrator and its variational integrator; ``others`` does
-the same for ``torsion_only`` and builds the scenario integrator.  Nothing is asserted here:
+that model's kernel and its DOP853, variational and scenario integrators; ``others`` does
+the same for ``torsion_only``.  Nothing is asserted here:
 a failure shows up in the tests that use the kernel.
 """
 
@@ -25,8 +25,7 @@ def warm(part: str) -> None:
     model = Thota2009() if part == "thota2009" else TorsionOnly()
     simulate(10.0, 150e3, gear=gear, model=model, t_end=0.01)
     monodromy(model, model.param_vector(gear, 10.0, 150e3), np.full(model.n_states, 1e-3), 0.01)
-    if part != "thota2009":
-        run_scenario(taxi(duration=0.01), gear=gear)
+    run_scenario(taxi(duration=0.01), gear=gear, model=model)
 
 
 if __name__ == "__main__":

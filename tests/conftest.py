@@ -1,16 +1,27 @@
-"""Shared fixtures (the Table 1 gear, the models) and the order of the test files.
+"""Shared fixtures (the Table 1 gear, the models, the Fig. 3 set) and the test cache folder.
 
-The suite runs in two processes (pytest-xdist, one file at a time each).  Two things keep
-them busy until the end: the files that take longest run first (so no long file starts
-last), and the compiled kernels are built once before the workers start, half in each of
-two processes (otherwise each worker would compile every kernel it needs itself).
+The suite never uses the user's cache: generated code, compiled kernels and stored curves go
+to a folder of its own under the temporary directory, private to the user
+(``shimmylab-tests-<uid>``).  Compiled kernels are kept between runs; stored curves and
+region maps are removed at the start of each run, so every run computes them afresh.
+
+The suite runs in two processes (pytest-xdist, one file at a time each).  Three things keep
+them busy until the end and stop them from doing the same work twice: the files that take
+longest run first (so no long file starts last); the compiled kernels are built before the
+workers start, half in each of two processes; and the Fig. 3 set of curves with its region
+map, which several files need, is computed by whichever worker asks first while the other
+waits for it (:func:`fig3_set`).
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
+import pickle
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -52,9 +63,24 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=key)  # stable: the order within a file is kept
 
 
+_SESSION = "SHIMMYLAB_TEST_CACHE"  # set by the first pytest process; its workers inherit it
+
+
+def test_cache_folder() -> Path:
+    """The cache folder of the test suite (kernels kept, stored curves removed per run)."""
+    return Path(tempfile.gettempdir()) / f"shimmylab-tests-{os.geteuid()}"
+
+
 def pytest_configure(config):
-    """Build the compiled kernels before the xdist workers start (controller only)."""
-    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+    """Point the cache at the test folder, empty its stores, and build the compiled kernels
+    before the xdist workers start (in the controlling process only)."""
+    if _SESSION in os.environ:  # an xdist worker, or a pytest run started by a test
+        return
+    folder = test_cache_folder()
+    os.environ[_SESSION] = os.environ["SHIMMYLAB_CACHE_DIR"] = str(folder)
+    shutil.rmtree(folder / "diagrams", ignore_errors=True)
+    (folder / _FIG3).unlink(missing_ok=True)
+    if not getattr(config.option, "numprocesses", None):
         return
     warm = HERE / "_warm.py"
     env = dict(os.environ)
@@ -77,3 +103,32 @@ def thota():
 @pytest.fixture(scope="session")
 def torsion():
     return TorsionOnly()
+
+
+_FIG3 = "fig3-set.pickle"
+
+
+@pytest.fixture(scope="session")
+def fig3_set(thota, gear):
+    """The Fig. 3 set — (result, store path, region map) — computed afresh once per run into
+    the store, where the commands tested later (diagram, paper) find it.  The first worker
+    to ask computes it; the other waits on the lock and loads what it wrote."""
+    from shimmylab._cache import cache_dir
+    from shimmylab.analyses.bifurcation_set import bifurcation_set, store_path, stored_region_map
+
+    store = store_path(thota, gear, ("V", "Fz"))
+    done = cache_dir() / _FIG3
+    with open(cache_dir() / "fig3-set.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if done.exists():
+            with open(done, "rb") as fh:
+                return pickle.load(fh)
+        result = bifurcation_set(thota, gear, workers=2, reuse=False, store=store)
+        ds = stored_region_map(thota, gear, result.curves, result.window, workers=2,
+                               reuse=False)
+        value = (result, store, ds)
+        tmp = done.with_suffix(".tmp")
+        with open(tmp, "wb") as fh:
+            pickle.dump(value, fh)
+        os.replace(tmp, done)
+        return value

@@ -216,9 +216,8 @@ def test_demo_writes_every_file(capsys, tmp_path):
     assert labels == ["Ht1", "Ht2", "SL1", "Tt1", "SL2", "Tt2"]
 
 
-def test_diagram_json(capsys, tmp_path):
-    # takes the curves and regions stored by tests/analyses/test_bifurcation_set.py (which
-    # computes them afresh) when run after it; computes them when run alone
+def test_diagram_json(capsys, tmp_path, fig3_set):
+    # takes the curves and region map stored in this run (conftest.fig3_set)
     code, text, _ = run(capsys, "diagram", "--json", "--regions", "--out",
                         str(tmp_path / "fig3.nc"), "--plot", str(tmp_path / "fig3.png"))
     assert code == 0

@@ -16,9 +16,9 @@ FIGURES = ("fig2a", "fig2b", "fig3", "fig4", "fig5a", "fig5b", "fig5c", "fig6a",
 
 
 @pytest.fixture(scope="module")
-def paper_run(tmp_path_factory):
-    """The whole command on the defaults, taking stored curves and region maps (computed
-    here when the store is empty)."""
+def paper_run(tmp_path_factory, fig3_set):
+    """The whole command on the defaults, taking the curves and region map stored in this
+    run (conftest.fig3_set)."""
     out = tmp_path_factory.mktemp("paper") / "out"
     code = main(["paper", "--out", str(out), "--reuse", "--json"])
     return code, out, json.loads((out / "validation.json").read_text())

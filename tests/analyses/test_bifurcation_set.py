@@ -11,13 +11,9 @@ from shimmylab.analyses.two_param import END_RADIUS, cycle_curve, fold_curve_fro
 
 
 @pytest.fixture(scope="module")
-def fig3(thota, gear):
-    """The Fig. 3 set computed afresh into the default store, where the commands tested
-    later (diagram, paper, report) find it."""
-    from shimmylab.analyses.bifurcation_set import store_path
-
-    store = store_path(thota, gear, ("V", "Fz"))
-    return bifurcation_set(thota, gear, workers=2, reuse=False, store=store), store
+def fig3(fig3_set):
+    """The Fig. 3 set computed afresh in this run (see ``conftest.fig3_set``) and its store."""
+    return fig3_set[:2]
 
 
 def _end_points(curve):
@@ -125,17 +121,15 @@ def test_fig6a_zero_rake_has_the_same_bifurcations_on_a_larger_scale(thota, gear
         assert sorted(e["label"] for e in curve.attrs["ends_at"]) == ["HH1", "HH2"]
 
 
-def test_region_map_of_fig3_agrees_with_simulation(fig3, thota, gear):
+def test_region_map_of_fig3_agrees_with_simulation(fig3_set, thota, gear):
     """The regions derived from the curves and the stability of the branches of a few
     one-parameter diagrams (one more per face no row crosses) agree with direct simulation
     (four initial conditions per point, settled) at ≥ 95 % of 100 random points of the
     Fig. 3 window; each disagreement is listed with its distance to the nearest curve."""
-    from shimmylab.analyses.bifurcation_set import stored_region_map
     from shimmylab.analyses.regions import REGION_LABELS, check_by_simulation
 
-    result = fig3[0]
-    # rows at 150.8, 320.5 and 448.6 kN; stored for the commands tested later
-    ds = stored_region_map(thota, gear, result.curves, result.window, workers=2, reuse=False)
+    # the map with rows at 150.8, 320.5 and 448.6 kN, computed afresh in this run
+    result, _, ds = fig3_set
     codes = set(int(c) for c in np.unique(ds["region"].values))
     labels = {REGION_LABELS[c] for c in codes}
     # the four kinds of region of the paper, and nothing unresolved over a visible area
