@@ -30,21 +30,23 @@ from shimmylab.model.params import preset
 from shimmylab.model.thota2009 import Thota2009
 from shimmylab.model.torsion_only import TorsionOnly
 
-# the files that take longest (seconds on one core, measured with --durations), longest first
+# the files that take longest (seconds on one core, measured with --durations on a clean
+# clone), longest first; pyproject's addopts keep xdist from reordering by test count
 LONGEST_FIRST = (
-    "analyses/test_bifurcation_set.py",  # 250
-    "sweep/test_sweep.py",  # 105
-    "test_cli.py",  # 95
-    "test_paper.py",  # 60
-    "test_report.py",  # 50
-    "numerics/test_dop853.py",  # 45
-    "analyses/test_regions.py",  # 45
-    "analyses/test_two_param.py",  # 40
-    "analyses/test_orbits.py",  # 30
-    "test_processes.py",  # 25
-    "analyses/test_scenario.py",  # 20
+    "analyses/test_bifurcation_set.py",  # 110, and 75 for the Fig. 3 set (fig3_set)
+    "sweep/test_sweep.py",  # 60
+    "test_cli.py",  # 55
+    "test_report.py",  # 45
+    "test_paper.py",  # 35
+    "numerics/test_dop853.py",  # 25
+    "analyses/test_regions.py",  # 25
+    "analyses/test_orbits.py",  # 20
     "test_docs_site.py",  # 20
-    "structures/test_shimmy_stress.py",  # 20
+    "analyses/test_two_param.py",  # 20
+    "numerics/test_shooting.py",  # 15
+    "test_processes.py",  # 15
+    "analyses/test_scenario.py",  # 15
+    "structures/test_shimmy_stress.py",  # 10
 )
 HERE = Path(__file__).parent
 
