@@ -1,9 +1,10 @@
 """Shared fixtures (the Table 1 gear, the models, the Fig. 3 set) and the test cache folder.
 
 The suite never uses the user's cache: generated code, compiled kernels and stored curves go
-to a folder of its own under the temporary directory, private to the user
-(``shimmylab-tests-<uid>``).  Compiled kernels are kept between runs; stored curves and
-region maps are removed at the start of each run, so every run computes them afresh.
+to a folder of its own under the temporary directory, private to the user and one per
+checkout (``shimmylab-tests-<uid>-<tag>``).  Compiled kernels are kept between runs; stored
+curves and region maps are removed at the start of each run, so every run computes them
+afresh.
 
 The suite runs in two processes (pytest-xdist, one file at a time each).  Three things keep
 them busy until the end and stop them from doing the same work twice: the files that take
@@ -69,8 +70,12 @@ _SESSION = "SHIMMYLAB_TEST_CACHE"  # set by the first pytest process; its worker
 
 
 def test_cache_folder() -> Path:
-    """The cache folder of the test suite (kernels kept, stored curves removed per run)."""
-    return Path(tempfile.gettempdir()) / f"shimmylab-tests-{os.geteuid()}"
+    """The cache folder of the test suite (kernels kept, stored curves removed per run), one
+    per checkout, so that test runs of two checkouts do not share stored curves."""
+    import hashlib
+
+    tag = hashlib.sha256(str(HERE.resolve()).encode()).hexdigest()[:8]
+    return Path(tempfile.gettempdir()) / f"shimmylab-tests-{os.geteuid()}-{tag}"
 
 
 def pytest_configure(config):

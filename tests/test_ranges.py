@@ -19,6 +19,7 @@ from shimmylab.model.params import (
     CONSISTENCY,
     OPERATING_SPECS,
     PARAM_SPECS,
+    PRESETS,
     check_window,
     preset,
 )
@@ -57,7 +58,7 @@ def _loaded(thota, torsion):
 # ------------------------------------------------------------------ gear parameters
 def test_table_1_sits_well_inside_every_range():
     gear = preset("thota2009")
-    for key, spec in PARAM_SPECS.items():
+    for key, spec in gear.for_model().param_specs.items():
         value = getattr(gear, key)
         assert spec.lower <= value < spec.upper, key
         if spec.lower > 0:  # a factor of three from a positive lower bound at least
@@ -69,8 +70,13 @@ def test_table_1_sits_well_inside_every_range():
 @pytest.mark.parametrize("key", list(PARAM_SPECS))
 def test_every_gear_parameter_has_both_bounds(key):
     spec = PARAM_SPECS[key]
-    assert math.isfinite(spec.lower) and math.isfinite(spec.upper)
-    gear = preset("thota2009")
+    assert math.isfinite(spec.lower) and math.isfinite(spec.upper) and spec.reason
+    gear = next((g for g in PRESETS.values() if key in g.as_dict()), None)
+    if gear is None:  # a law's parameter without a preset: checked on the spec itself
+        for bad in (spec.lower - max(abs(spec.lower), 1.0), spec.upper * 2 + 1.0):
+            with pytest.raises(InputError):
+                spec.check(bad)
+        return
     for bad in (spec.lower - max(abs(spec.lower), 1.0), spec.upper * 2 + 1.0):
         with pytest.raises(InputError) as info:
             gear.replace(**{key: bad})

@@ -110,14 +110,17 @@ def test_unknown_keys(tmp_path: Path, text: str, needle: str) -> None:
 def test_unknown_top_level_key_lists_sections(tmp_path: Path) -> None:
     with pytest.raises(InputError) as info:
         load_gear(_write(tmp_path / "bad.toml", "foo = 1\n"))
-    assert str(info.value).endswith("unknown top-level key; allowed: preset, name, [gear], "
+    assert str(info.value).endswith("unknown top-level key; allowed: model, preset, name, "
+                                    "[gear], [tyre], [restoring], [damper], "
                                     "[material.NAME], [[station]]")
 
 
 def test_unknown_gear_key_lists_fields(tmp_path: Path) -> None:
     with pytest.raises(InputError) as info:
         load_gear(_write(tmp_path / "bad.toml", "[gear]\nk_psy = 1.0\n"))
-    assert all(key in str(info.value) for key in PARAM_SPECS)
+    from shimmylab.model.thota2009 import Thota2009
+
+    assert all(key in str(info.value) for key in Thota2009().param_specs)
 
 
 @pytest.mark.parametrize("text", ["x = \n", "[gear\n", "a = 1\na = 2\n", "e = 'unterminated\n",

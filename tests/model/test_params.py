@@ -55,7 +55,10 @@ def _check_message(err: InputError, name: str) -> str:
 
 # ------------------------------------------------------------------ specs and presets
 def test_spec_order_and_names() -> None:
-    assert list(PARAM_SPECS) == list(TABLE_1)
+    from shimmylab.model.thota2009 import Thota2009
+
+    assert list(Thota2009().param_specs) == list(TABLE_1)
+    assert list(PARAM_SPECS)[:len(TABLE_1)] == list(TABLE_1)
     assert list(OPERATING_SPECS) == ["V", "Fz"]
     for key, spec in {**PARAM_SPECS, **OPERATING_SPECS}.items():
         assert isinstance(spec, ParamSpec) and spec.name == key
@@ -63,7 +66,8 @@ def test_spec_order_and_names() -> None:
 
 
 def test_gear_has_exactly_the_fields() -> None:
-    assert list(Gear.model_fields) == ["name", *TABLE_1]
+    assert list(Gear.model_fields) == ["name", "model", "laws"]
+    assert list(preset("thota2009").as_dict()) == list(TABLE_1)
 
 
 def test_table_1_exactly() -> None:
@@ -302,6 +306,6 @@ def test_random_values_give_gear_or_input_error(changes: dict, start_full: bool)
         assert "\n" not in str(err)
     else:
         assert isinstance(gear, Gear)
-        for key, spec in PARAM_SPECS.items():
+        for key, spec in gear.for_model().param_specs.items():
             value = getattr(gear, key)
             assert math.isfinite(value) and value >= spec.lower and value <= spec.upper

@@ -2,12 +2,17 @@
 
 A gear file looks like::
 
-    preset = "thota2009"      # optional, default "thota2009"
+    model = "thota2009"       # optional, default "thota2009" (a name, file.py:Class, ...)
+    preset = "thota2009"      # optional, default the model's first preset
     name = "my gear"          # optional
-    [gear]                    # any subset of the gear parameters
+    [gear]                    # any subset of the model's gear parameters
     c_psi = "350 N m s/rad"   # strings with units ...
     phi = "9 deg"
     e = 0.12                  # ... or numbers in SI
+
+    [tyre]                    # optional: another law for a component of the model
+    model = "magic_formula"   # (also [restoring], [damper]; see shimmylab models)
+    mf_B = 9.1                # ... with that law's parameters
 
     [[station]]               # optional strut stations (tubes), any number
     name = "root"
@@ -46,7 +51,14 @@ from typing import Any
 
 from shimmylab._inputs import read_toml
 from shimmylab.errors import InputError
-from shimmylab.model.params import PARAM_SPECS, Gear, preset
+from shimmylab.model.params import (
+    DEFAULT_MODEL,
+    PARAM_SPECS,
+    Gear,
+    default_gear,
+    model_of,
+    preset,
+)
 from shimmylab.structures.materials import Material, material, parse_material
 from shimmylab.structures.sections import TubeSection, default_section
 from shimmylab.units import parse_quantity, pretty_unit
@@ -61,9 +73,12 @@ class _Draft:
     """What a gear file says, collected section by section before the gear is built."""
 
     source: str
-    preset: str = DEFAULT_PRESET
+    preset: str | None = None
+    model: str | None = None
     name: str | None = None
     overrides: dict[str, Any] = field(default_factory=dict)
+    where: dict[str, str] = field(default_factory=dict)  # parameter -> section it came from
+    laws: dict[str, str] = field(default_factory=dict)
     stations: list[dict[str, Any]] = field(default_factory=list)
     materials: dict[str, Material] = field(default_factory=dict)
 
@@ -85,18 +100,51 @@ def _read_name(draft: _Draft, value: Any) -> None:
     draft.name = value
 
 
+def _read_model(draft: _Draft, value: Any) -> None:
+    if not isinstance(value, str):
+        raise draft.error("model", value, "must be a string: a model name (see shimmylab "
+                          "models), file.py:Class or package.module:Class")
+    draft.model = value
+
+
+def _read_parameters(draft: _Draft, section: str, value: dict[str, Any]) -> None:
+    for key, item in value.items():
+        if key in ("name", "model", "laws"):
+            raise draft.error(f"[{section}] {key}", item, "not a gear parameter (name and "
+                              "model are top-level keys); allowed: the model's parameters, "
+                              "see shimmylab models")
+        if key in draft.where:
+            raise draft.error(f"[{section}] {key}", item,
+                              f"given twice (also in [{draft.where[key]}])")
+        if key in PARAM_SPECS:  # checked here; unknown names when the model is known
+            try:
+                PARAM_SPECS[key].check(item)
+            except InputError as err:
+                raise draft.error(f"[{section}] {key}", err.value, err.allowed) from None
+        draft.where[key] = section
+        draft.overrides[key] = item
+
+
 def _read_gear(draft: _Draft, value: Any) -> None:
     if not isinstance(value, dict):
         raise draft.error("gear", value, "must be a table [gear] of gear parameters")
-    for key, item in value.items():
-        if key not in PARAM_SPECS:
-            allowed = ", ".join(PARAM_SPECS)
-            raise draft.error(f"[gear] {key}", item, f"unknown gear parameter; allowed: {allowed}")
-        try:
-            PARAM_SPECS[key].check(item)
-        except InputError as err:
-            raise draft.error(f"[gear] {key}", err.value, err.allowed) from None
-    draft.overrides.update(value)
+    _read_parameters(draft, "gear", value)
+
+
+def _law_reader(kind: str) -> Callable[[_Draft, Any], None]:
+    def read(draft: _Draft, value: Any) -> None:
+        from shimmylab.model.components import LAWS
+
+        allowed = ", ".join(LAWS[kind])
+        if not isinstance(value, dict) or "model" not in value:
+            raise draft.error(kind, value, f"must be a table [{kind}] with model = one of "
+                              f"{allowed}, and that law's parameters")
+        law = value["model"]
+        if not isinstance(law, str) or law not in LAWS[kind]:
+            raise draft.error(f"[{kind}] model", law, f"one of {allowed}")
+        draft.laws[kind] = law
+        _read_parameters(draft, kind, {k: v for k, v in value.items() if k != "model"})
+    return read
 
 
 def _read_material(draft: _Draft, value: Any) -> None:
@@ -145,14 +193,19 @@ def _read_station(draft: _Draft, value: Any) -> None:
 
 # Top-level key -> handler.  A new section is one entry here.
 _SECTIONS: dict[str, Callable[[_Draft, Any], None]] = {
+    "model": _read_model,
     "preset": _read_preset,
     "name": _read_name,
     "gear": _read_gear,
+    "tyre": _law_reader("tyre"),
+    "restoring": _law_reader("restoring"),
+    "damper": _law_reader("damper"),
     "material": _read_material,
     "station": _read_station,
 }
 
-_SHOWN = {"gear": "[gear]", "material": "[material.NAME]", "station": "[[station]]"}
+_SHOWN = {"gear": "[gear]", "tyre": "[tyre]", "restoring": "[restoring]", "damper": "[damper]",
+          "material": "[material.NAME]", "station": "[[station]]"}
 
 
 def _allowed_keys() -> str:
@@ -227,16 +280,20 @@ def load_gear(path: str | PathLike[str]) -> Gear:
     Parameters
     ----------
     path
-        TOML file: optional ``preset`` (default ``"thota2009"``), optional ``name`` and an
-        optional ``[gear]`` table overriding any gear parameters (numbers in SI or strings with
-        units); ``[[station]]`` and ``[material.NAME]`` tables are checked here and read by
+        TOML file: optional ``model`` (default the preset's model, else ``"thota2009"``),
+        optional ``preset`` (default the model's first preset), optional ``name``, an
+        optional ``[gear]`` table overriding any of the model's gear parameters (numbers in
+        SI or strings with units) and optional ``[tyre]``, ``[restoring]``, ``[damper]``
+        tables choosing another law (``model = "..."``) with its parameters;
+        ``[[station]]`` and ``[material.NAME]`` tables are checked here and read by
         :func:`load_structure`.
 
     Returns
     -------
     Gear
-        The preset with the overrides applied.  Its name is ``name`` if given, else the
-        preset's name when nothing is overridden, else the file's stem.
+        The preset's values (those the model has) with the overrides applied.  Its name is
+        ``name`` if given, else the preset's name when nothing is overridden, else the
+        file's stem.
 
     Raises
     ------
@@ -246,17 +303,31 @@ def load_gear(path: str | PathLike[str]) -> Gear:
     """
     draft, _ = _read_file(path)
     source = draft.source
-    base = preset(draft.preset)
+    base = preset(draft.preset) if draft.preset is not None else None
+    model_name = draft.model or (base.model if base is not None else DEFAULT_MODEL)
+    try:
+        model = model_of(model_name, tuple(sorted(draft.laws.items())))
+    except InputError as err:
+        raise draft.error(err.parameter, err.value, err.allowed) from None
+    if base is None:
+        try:
+            base = default_gear(model_of(model_name))
+        except InputError:
+            base = None
     if draft.name is not None:
         name = draft.name
-    elif draft.overrides:
+    elif draft.overrides or draft.laws or base is None:
         name = Path(source).stem
     else:
         name = base.name
+    values = {k: v for k, v in (base.as_dict() if base is not None else {}).items()
+              if k in model.param_specs}
     try:
-        return base.replace(name=name, **draft.overrides)
+        return Gear(name=name, model=model_name, laws=tuple(draft.laws.items()),
+                    **{**values, **draft.overrides})
     except InputError as err:
-        raise draft.error(f"[gear] {err.parameter}", err.value, err.allowed) from None
+        section = draft.where.get(err.parameter, "gear")
+        raise draft.error(f"[{section}] {err.parameter}", err.value, err.allowed) from None
 
 
 def _toml_string(text: str) -> str:
@@ -306,13 +377,26 @@ def dump_gear(gear: Gear, path: str | PathLike[str]) -> None:
     InputError
         If the file cannot be written.
     """
-    width = max(len(k) for k in PARAM_SPECS)
-    lines = ["# shimmylab gear file; numbers are in SI units", f"name = {_toml_string(gear.name)}",
-             "", "[gear]"]
-    for key, spec in PARAM_SPECS.items():
-        number = _toml_float(getattr(gear, key))
-        lines.append(f"{key:<{width}} = {number:<12}  # {pretty_unit(spec.unit)}, "
-                     f"{spec.description}")
+    model = gear.for_model()
+    specs = model.param_specs
+    width = max(len(k) for k in specs)
+    own = {n: kind for kind, law in gear.laws for n in model.law(kind).parameters}
+    lines = ["# shimmylab gear file; numbers are in SI units", f"name = {_toml_string(gear.name)}"]
+    if gear.model != DEFAULT_MODEL:
+        lines.append(f"model = {_toml_string(gear.model)}")
+
+    def rows(names: list[str]) -> None:
+        for key in names:
+            spec = specs[key]
+            number = _toml_float(getattr(gear, key))
+            lines.append(f"{key:<{width}} = {number:<12}  # {pretty_unit(spec.unit)}, "
+                         f"{spec.description}")
+
+    lines.extend(["", "[gear]"])
+    rows([k for k in specs if k not in own])
+    for kind, law in gear.laws:
+        lines.extend(["", f"[{kind}]", f"model = {_toml_string(law)}"])
+        rows([k for k in specs if own.get(k) == kind])
     text = "\n".join(lines) + "\n"
 
     target = os.fspath(path)

@@ -102,22 +102,23 @@ def model_key(model: Model) -> str:
     from importlib.metadata import version
 
     h = hashlib.sha256()
-    h.update(f"{_GENERATOR_VERSION}|{type(model).__qualname__}|{version('sympy')}".encode())
+    h.update(f"{_GENERATOR_VERSION}|{type(model).__qualname__}|{model.variant}|"
+             f"{version('sympy')}".encode())
     for path in model.source_files():
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 
 @cache
-def _compile_cached(cls: type) -> CompiledModel:
-    model = cls()
-    module = load_keyed(f"model_{model.name}", model_key(model), lambda: generate_source(model))
+def _compile_cached(cls: type, variant: tuple[tuple[str, str], ...] = ()) -> CompiledModel:
+    model = cls(**dict(variant))
+    module = load_keyed(f"model_{model.ident}", model_key(model), lambda: generate_source(model))
     return CompiledModel(model, module)
 
 
 def compile_model(model: Model) -> CompiledModel:
-    """Generated functions of ``model`` (memoised per model class)."""
-    return _compile_cached(type(model))
+    """Generated functions of ``model`` (memoised per model class and choice of laws)."""
+    return _compile_cached(type(model), model.variant)
 
 
 # --------------------------------------------------------------------------- generation
@@ -396,11 +397,11 @@ def scenario_source(model: Model, kernel_module: str) -> str:
 
 
 @cache
-def _scenario_cached(cls: type) -> ModuleType:
-    compiled = _compile_cached(cls)
+def _scenario_cached(cls: type, variant: tuple[tuple[str, str], ...] = ()) -> ModuleType:
+    compiled = _compile_cached(cls, variant)
     model = compiled.model
     h = hashlib.sha256(f"{_SCENARIO_VERSION}|{model_key(model)}".encode()).hexdigest()[:16]
-    return load_keyed(f"scenario_{model.name}", h,
+    return load_keyed(f"scenario_{model.ident}", h,
                       lambda: scenario_source(model, compiled.kernel_module))
 
 
@@ -408,4 +409,4 @@ def scenario_module(model: Model) -> ModuleType:
     """The generated scenario module of ``model`` (see :func:`scenario_source`); the model
     needs the parameters ``V`` and ``Fz``.  Memoised per model class, cached on disk under a
     key of the model's sources and the scenario generator version."""
-    return _scenario_cached(type(model))
+    return _scenario_cached(type(model), model.variant)

@@ -24,7 +24,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -74,15 +74,130 @@ class Model(ABC):
     Subclasses set the class attributes and implement :meth:`equations` and
     :meth:`output_expressions` in sympy.  Parameters are identified by name; the parameter
     vector ``p`` holds them in the order of :attr:`parameters`, which must contain the
-    operating parameters ``"V"`` (m/s) and ``"Fz"`` (N) and gear fields of
-    :class:`shimmylab.model.params.Gear`.
+    operating parameters ``"V"`` (m/s) and ``"Fz"`` (N).  Each other parameter has a
+    :class:`~shimmylab.model.params.ParamSpec` (unit, range, reason): the shared ones of
+    :data:`~shimmylab.model.params.PARAM_SPECS`, or the model's own in :attr:`own_specs`.
+
+    A model may compose components (:mod:`shimmylab.model.components`): :attr:`laws` names
+    the default law of each kind it uses, and ``Model(tyre="magic_formula")`` picks another.
+    The parameters of the instance are then those of :attr:`parameters` with the default
+    laws' parameters replaced by the chosen laws' ones.
     """
 
     name: ClassVar[str]
     description: ClassVar[str]
     states: ClassVar[tuple[Quantity, ...]]
-    parameters: ClassVar[tuple[str, ...]]
+    parameters: tuple[str, ...]
     outputs: ClassVar[tuple[Quantity, ...]]
+    laws: ClassVar[Mapping[str, str]] = {}
+    """Kind → default law name (``{"tyre": "stretched_string", ...}``); empty if none."""
+    own_specs: ClassVar[tuple[Any, ...]] = ()
+    """:class:`~shimmylab.model.params.ParamSpec` of parameters not in ``PARAM_SPECS``."""
+    presets: ClassVar[Mapping[str, Mapping[str, float]]] = {}
+    """Named gears of this model: name → parameter values (SI), every gear parameter."""
+    loads: ClassVar[Mapping[str, str]] = {}
+    """Structural load → output name: ``"torsion"`` (N m, about the strut axis),
+    ``"bending_lateral"`` and ``"bending_longitudinal"`` (N m at the strut root) and
+    ``"axial"`` (N, compression positive).  A load the model lacks is absent."""
+
+    import_name: str = ""
+    """How :func:`shimmylab.model.get_model` found this model (set by it; worker processes
+    load the model again from it)."""
+
+    def __init__(self, **laws: str) -> None:
+        from shimmylab.errors import InputError
+        from shimmylab.model.components import law
+
+        for kind in laws:
+            if kind not in self.laws:
+                allowed = ", ".join(self.laws) or "none"
+                raise InputError(kind, laws[kind], f"model {self.name} has no {kind} "
+                                 f"component; its components: {allowed}")
+        chosen = {kind: law(kind, laws.get(kind, default)) for kind, default in
+                  self.laws.items()}
+        self.components = chosen
+        self.variant: tuple[tuple[str, str], ...] = tuple(
+            (kind, c.name) for kind, c in chosen.items() if c.name != self.laws[kind])
+        if self.variant:
+            from shimmylab.model.components import LAWS
+
+            base = list(type(self).parameters)
+            drop = {n for kind in dict(self.variant)
+                    for n in LAWS[kind][self.laws[kind]].parameters}
+            keep = {n for c in chosen.values() for n in c.parameters}
+            names = [n for n in base if n not in drop or n in keep]
+            names += [n for c in chosen.values() for n in c.parameters if n not in names]
+            self.parameters = tuple(names)
+
+    def law(self, kind: str) -> Any:
+        """The component of ``kind`` this instance composes (see :attr:`laws`)."""
+        return self.components[kind]
+
+    @property
+    def label(self) -> str:
+        """Name and non-default laws, e.g. ``thota2009[tyre=magic_formula]``."""
+        if not self.variant:
+            return self.name
+        return f"{self.name}[{','.join(f'{k}={v}' for k, v in self.variant)}]"
+
+    @property
+    def ident(self) -> str:
+        """:attr:`label` as an identifier (file and module names)."""
+        return "".join(c if c.isalnum() else "_" for c in self.label).strip("_")
+
+    @property
+    def gear_parameters(self) -> tuple[str, ...]:
+        """The parameters a gear gives (all but ``V`` and ``Fz``)."""
+        return tuple(n for n in self.parameters if n not in ("V", "Fz"))
+
+    @property
+    def param_specs(self) -> dict[str, Any]:
+        """Gear parameter → :class:`~shimmylab.model.params.ParamSpec`, in parameter order."""
+        from shimmylab.model.params import PARAM_SPECS
+
+        own = {s.name: s for s in self.own_specs}
+        out = {}
+        for n in self.gear_parameters:
+            spec = own.get(n) or PARAM_SPECS.get(n)
+            if spec is None:
+                raise TypeError(f"model {self.name}: parameter {n!r} has no ParamSpec "
+                                "(declare it in own_specs)")
+            out[n] = spec
+        return out
+
+    def equilibrium_guess(self, p: np.ndarray) -> np.ndarray:
+        """A starting state for the straight-rolling equilibrium at parameters ``p``
+        (shape ``p.shape[:-1] + (n,)``); zero unless the model knows better."""
+        return np.zeros(np.shape(p)[:-1] + (self.n_states,))
+
+    def straight_rolling(self, p: np.ndarray, *, tol: float = 1e-12,
+                         max_iter: int = 30) -> np.ndarray:
+        """The straight-rolling equilibrium x*(p), f(x*, p) = 0, for parameter vectors ``p``
+        (shape ``(..., n_params)``; result ``(..., n)``).
+
+        Newton's method from :meth:`equilibrium_guess`, vectorised over the batch; where
+        the guess is already an equilibrium (x = 0 for the 2009 model) it is returned
+        unchanged.  Converged when every correction is below ``tol`` times (1 + |x|).
+
+        Raises
+        ------
+        RuntimeError
+            If some point does not converge in ``max_iter`` iterations (the model's guess
+            is too far from an equilibrium there).
+        """
+        p = np.asarray(p, dtype=float)
+        c = self.compiled()
+        x = np.array(self.equilibrium_guess(p), dtype=float)
+        for _ in range(max_iter):
+            r = c.rhs(x, p)
+            if np.all(r == 0.0):
+                return x
+            dx = np.linalg.solve(c.jac(x, p), -r[..., None])[..., 0]
+            x = x + dx
+            if np.all(np.abs(dx) <= tol * (1.0 + np.abs(x))):
+                return x
+        raise RuntimeError(f"model {self.name}: straight rolling not found from its guess "
+                           f"in {max_iter} Newton steps")
 
     @abstractmethod
     def equations(self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]) -> list[sp.Expr]:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 from types import MappingProxyType
 from typing import Any
 
@@ -253,9 +254,46 @@ PARAM_SPECS: Mapping[str, ParamSpec] = MappingProxyType({
                   lower=1.0 * _DEG, upper=45.0 * _DEG,
                   reason="the aligning moment of real tyres peaks at a few degrees of slip, "
                          "at αm/2; M_Kα contains sin(α π/αm)"),
+        # longitudinal (fore-aft) bending: Thota, Krauskopf & Lowenberg (2010)
+        ParamSpec("k_beta", "kβ", "longitudinal bending stiffness of strut", "N*m/rad",
+                  lower=1e3, upper=1e10, reason=_STIFFNESS),
+        ParamSpec("c_beta", "cβ", "longitudinal bending damping of strut", "N*m*s/rad",
+                  lower=0.0, upper=1e7, reason=_DAMPING),
+        ParamSpec("Iy", "Iy", "moment of inertia of strut about Y", "kg*m**2",
+                  lower=1e-1, upper=1e6,
+                  reason=_INERTIA.format(lo="1 kg m²", hi="1e5 kg m²")),
+        # torsional freeplay and the quadratic damper
+        ParamSpec("psi_fp", "ψ_fp", "torsional freeplay (half-width of the dead band)", "rad",
+                  display_unit="deg", lower=0.0, upper=10.0 * _DEG,
+                  reason="worn torque links open a play of tenths of a degree to a few "
+                         "degrees; 0 is no play"),
+        ParamSpec("c2_psi", "c₂", "quadratic coefficient of the torsional damper",
+                  "N*m*s**2/rad**2", lower=0.0, upper=1e7,
+                  reason="orifice damping c₂ ψ̇ abs(ψ̇); 0 is a linear damper"),
+        # magic-formula tyre (Pacejka)
+        ParamSpec("mf_B", "B", "stiffness factor of the side force", "1/rad",
+                  lower=0.0, upper=1e3, reason="B C D is the cornering stiffness per Fz"),
+        ParamSpec("mf_C", "C", "shape factor of the side force", "1", lower=0.0, upper=3.0,
+                  reason="about 1.3 for side forces of real tyres; C > 2 has more than one "
+                         "peak"),
+        ParamSpec("mf_mu", "μ", "peak side force per unit vertical force", "1",
+                  lower=0.0, upper=3.0, reason="the friction coefficient, about 1 and at "
+                  "most 3"),
+        ParamSpec("mf_E", "E", "curvature factor of the side force", "1", lower=-10.0,
+                  upper=1.0, reason="E > 1 makes the curve fold back"),
+        ParamSpec("mf_Bm", "Bm", "stiffness factor of the aligning moment", "1/rad",
+                  lower=0.0, upper=1e3, reason="Bm Cm t is the aligning stiffness per Fz"),
+        ParamSpec("mf_Cm", "Cm", "shape factor of the aligning moment", "1", lower=0.0,
+                  upper=3.0, reason="about 2.3 for aligning moments of real tyres"),
+        ParamSpec("mf_t", "t", "peak aligning moment per unit vertical force", "m",
+                  lower=0.0, upper=1.0, reason="a pneumatic trail, centimetres on real "
+                  "tyres"),
+        ParamSpec("mf_Em", "Em", "curvature factor of the aligning moment", "1",
+                  lower=-10.0, upper=1.0, reason="E > 1 makes the curve fold back"),
     )
 })
-"""Gear parameters in field order: name -> :class:`ParamSpec`."""
+"""Gear parameters known to shimmylab: name -> :class:`ParamSpec`.  A model's gear has those
+of :attr:`shimmylab.model.base.Model.parameters` (and the model's own specs)."""
 
 OPERATING_SPECS: Mapping[str, ParamSpec] = MappingProxyType({
     "V": ParamSpec("V", "V", "forward velocity", "m/s", lower=0.1, upper=1e4,
@@ -319,37 +357,74 @@ CONSISTENCY: tuple[Consistency, ...] = (
 )
 """Rules between gear parameters, checked when a :class:`Gear` is built."""
 
-_GEAR_KEYS = ("name", *PARAM_SPECS)
+_GEAR_FIELDS = ("name", "model", "laws")
+
+
+def _laws_of(data: Mapping[str, Any]) -> tuple[tuple[str, str], ...]:
+    laws = data.get("laws", ())
+    if isinstance(laws, Mapping):
+        laws = tuple(laws.items())
+    try:
+        pairs = tuple((str(k), str(v)) for k, v in laws)
+    except (TypeError, ValueError):
+        raise InputError("laws", laws, "a mapping kind -> law name, e.g. "
+                         "{'tyre': 'magic_formula'}") from None
+    return tuple(sorted(pairs))
+
+
+def model_of(model: str, laws: tuple[tuple[str, str], ...] = ()) -> Any:
+    """The model instance a gear is validated against (memoised)."""
+    return _model_of(model, laws)
+
+
+@lru_cache(maxsize=64)
+def _model_of(model: str, laws: tuple[tuple[str, str], ...]) -> Any:
+    from shimmylab.model import get_model
+
+    built = get_model(model, **dict(laws))
+    # only the laws that differ from the model's defaults identify the gear
+    return built
 
 
 def _checked_gear_data(data: Any) -> dict[str, Any]:
-    """Validate constructor input of :class:`Gear`; returns name and SI floats."""
+    """Validate constructor input of :class:`Gear`; returns name, model, laws, SI floats."""
     if isinstance(data, Gear):
-        return {"name": data.name, **data.as_dict()}
+        return {"name": data.name, "model": data.model, "laws": data.laws, **data.as_dict()}
     if not isinstance(data, Mapping):
         shown = DisplayValue(f"<{type(data).__name__}>")
         raise InputError("gear", shown, "expected a mapping of gear parameters")
+    model_name = data.get("model", DEFAULT_MODEL)
+    if not isinstance(model_name, str):
+        raise InputError("model", model_name, "must be a string (a model name or path)")
+    model = model_of(model_name, _laws_of(data))
+    laws = model.variant
+    specs = model.param_specs
+    keys = (*_GEAR_FIELDS, *specs)
     for key in data:
-        if key not in _GEAR_KEYS:
-            allowed = ", ".join(_GEAR_KEYS)
-            raise InputError(str(key), data[key], f"unknown gear parameter; allowed: {allowed}")
-    missing = [n for n in PARAM_SPECS if n not in data]
+        if key not in keys:
+            allowed = ", ".join(keys)
+            raise InputError(str(key), data[key], f"unknown parameter of a {model.label} gear; "
+                             f"allowed: {allowed}")
+    missing = [n for n in specs if n not in data]
     if missing:
-        spec = PARAM_SPECS[missing[0]]
+        spec = specs[missing[0]]
         more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        start = next(iter(model.presets), None)
+        hint = (f"or start from a preset, e.g. preset({start!r}).replace(...)" if start else
+                "model " + model.label + " has no preset: give every parameter")
         raise InputError(
             spec.name, DisplayValue("(missing)"),
-            f"required: {spec.description} in {pretty_unit(spec.unit)}{more}; "
-            "or start from a preset, e.g. preset('thota2009').replace(...)",
+            f"required: {spec.description} in {pretty_unit(spec.unit)}{more}; {hint}",
         )
     name = data.get("name", "custom")
     if not isinstance(name, str):
         raise InputError("name", name, "must be a string")
-    out: dict[str, Any] = {"name": str(name)}
-    for key, spec in PARAM_SPECS.items():
+    out: dict[str, Any] = {"name": str(name), "model": model_name, "laws": laws}
+    for key, spec in specs.items():
         out[key] = spec.check(data[key])
     for rule in CONSISTENCY:
-        rule.check(out)
+        if rule.first in specs and rule.second in specs:
+            rule.check(out)
     return out
 
 
@@ -363,36 +438,28 @@ def _unwrapped(exc: ValidationError) -> InputError:
     return InputError(where, first.get("input"), str(first.get("msg", "invalid value")))
 
 
-class Gear(BaseModel):
-    """Parameters of one nose landing gear, all SI; immutable and always valid.
+DEFAULT_MODEL = "thota2009"
 
-    Construct with keyword arguments, each a number in SI or a string with a unit, e.g.
-    ``Gear(e="12 cm", phi="9 deg", ...)`` or ``Gear.from_values(...)``; all 16 parameters are
-    required (start from a preset with :func:`preset` and :meth:`replace` to change a few).
-    Bad values raise :class:`~shimmylab.errors.InputError`.  The fields are listed in
-    :data:`PARAM_SPECS`, together with their units and bounds; the rules between them
-    (h <= 2R, L <= 2πR, R <= lg, e <= lg) in :data:`CONSISTENCY`.
+
+class Gear(BaseModel):
+    """Parameters of one landing gear for one model, all SI; immutable and always valid.
+
+    A gear names its model (``model``, default ``"thota2009"``; a registered name or an
+    import path, see :func:`shimmylab.model.get_model`) and the laws it picks for the
+    model's components (``laws``, e.g. ``{"tyre": "magic_formula"}``); its parameters are
+    exactly those the model declares (:attr:`~shimmylab.model.base.Model.param_specs`),
+    read as attributes (``gear.k_psi``).  Construct with keyword arguments, each a number in
+    SI or a string with a unit, e.g. ``Gear(e="12 cm", phi="9 deg", ...)``; every parameter
+    is required (start from a preset with :func:`preset` and :meth:`replace` to change a
+    few).  Bad values raise :class:`~shimmylab.errors.InputError`; the rules between
+    parameters (h <= 2R, L <= 2πR, R <= lg, e <= lg) are in :data:`CONSISTENCY`.
     """
 
-    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+    model_config = ConfigDict(frozen=True, extra="allow", strict=True)
 
     name: str = Field("custom", description="label of the gear (not a parameter)")
-    e: float = Field(description="caster length, m")
-    lg: float = Field(description="gear height, m")
-    k_psi: float = Field(description="torsional stiffness of strut, N m/rad")
-    c_psi: float = Field(description="torsional damping of strut, N m s/rad")
-    Iz: float = Field(description="moment of inertia of strut about Z, kg m²")
-    k_delta: float = Field(description="lateral bending stiffness of strut, N m/rad")
-    c_delta: float = Field(description="lateral bending damping of strut, N m s/rad")
-    Ix: float = Field(description="moment of inertia of strut about X, kg m²")
-    phi: float = Field(description="rake angle, rad")
-    R: float = Field(description="radius of nose wheel, m")
-    h: float = Field(description="contact patch length, m")
-    c_lambda: float = Field(description="damping coefficient of elastic tyre, N m²/rad")
-    k_alpha: float = Field(description="self-aligning coefficient of tyre, m/rad")
-    k_lambda: float = Field(description="restoring coefficient of tyre, 1/rad")
-    L: float = Field(description="relaxation length, m")
-    alpha_m: float = Field(description="self-aligning moment limit, rad")
+    model: str = Field(DEFAULT_MODEL, description="the model the parameters are for")
+    laws: tuple[tuple[str, str], ...] = Field((), description="non-default component laws")
 
     def __init__(self, /, **data: Any) -> None:
         # Validate before pydantic sees the data, so that InputError reaches the caller as is.
@@ -427,7 +494,8 @@ class Gear(BaseModel):
         Parameters
         ----------
         values
-            Parameter name -> number (SI) or string with a unit; may include ``name``.
+            Parameter name -> number (SI) or string with a unit; may include ``name``,
+            ``model`` and ``laws``.
         **kw
             More parameters, same form.
 
@@ -445,14 +513,15 @@ class Gear(BaseModel):
     def replace(self, **changes: Any) -> Gear:
         """A copy with some parameters changed (numbers in SI or strings with units).
 
-        The name is kept unless ``name`` is among the changes.
+        The name, model and laws are kept unless among the changes.
 
         Raises
         ------
         InputError
             For unknown names or bad values.
         """
-        return type(self)(**{"name": self.name, **self.as_dict(), **changes})
+        return type(self)(**{"name": self.name, "model": self.model, "laws": self.laws,
+                             **self.as_dict(), **changes})
 
     def model_copy(self, *, update: Mapping[str, Any] | None = None, deep: bool = False) -> Gear:
         """A copy; changes in ``update`` are validated as in :meth:`replace`."""
@@ -461,8 +530,23 @@ class Gear(BaseModel):
         return super().model_copy(deep=deep)
 
     def as_dict(self) -> dict[str, float]:
-        """The 16 parameters (SI) in field order, without the name."""
-        return {key: getattr(self, key) for key in PARAM_SPECS}
+        """The parameters (SI) in the model's order, without name, model and laws."""
+        extra = self.__pydantic_extra__ or {}
+        return dict(extra)
+
+    def for_model(self) -> Any:
+        """The model instance this gear is for (its laws chosen)."""
+        return model_of(self.model, self.laws)
+
+    def __getattr__(self, key: str) -> Any:
+        extra = self.__dict__.get("__pydantic_extra__") or {}
+        if key in extra:
+            return extra[key]
+        try:
+            return super().__getattr__(key)  # type: ignore[misc]
+        except AttributeError:
+            raise AttributeError(f"gear {self.name!r} ({self.model}) has no parameter "
+                                 f"{key!r}") from None
 
     def __setattr__(self, key: str, value: Any) -> None:
         raise AttributeError(f"Gear is immutable; use gear.replace({key}=...) for a changed copy")
@@ -471,30 +555,39 @@ class Gear(BaseModel):
         raise AttributeError("Gear is immutable")
 
 
-PRESETS: dict[str, Gear] = {
-    # Table 1 of Thota, Krauskopf & Lowenberg (2009), exactly as printed.  The angles are the
-    # printed roundings 0.1571 rad and 0.1745 rad, not exactly 9 deg and 10 deg.
-    "thota2009": Gear(
-        name="thota2009",
-        e=0.12,
-        lg=2.5,
-        k_psi=3.8e5,
-        c_psi=300.0,
-        Iz=100.0,
-        k_delta=6.1e6,
-        c_delta=300.0,
-        Ix=600.0,
-        phi=0.1571,
-        R=0.362,
-        h=0.1,
-        c_lambda=570.0,
-        k_alpha=1.0,
-        k_lambda=0.002,
-        L=0.3,
-        alpha_m=0.1745,
-    ),
-}
-"""Named gears: name -> :class:`Gear`."""
+class _Presets(Mapping[str, Gear]):
+    """Named gears of every built-in model (see each model's ``presets``), built on use."""
+
+    def __init__(self) -> None:
+        self._gears: dict[str, Gear] = {}
+
+    def _names(self) -> dict[str, str]:
+        from shimmylab.model import MODELS, get_model
+
+        out: dict[str, str] = {}
+        for model in MODELS:
+            for name in get_model(model).presets:
+                out.setdefault(name, model)
+        return out
+
+    def __getitem__(self, name: str) -> Gear:
+        if name not in self._gears:
+            from shimmylab.model import get_model
+
+            model = self._names()[name]
+            values = get_model(model).presets[name]
+            self._gears[name] = Gear(name=name, model=model, **values)
+        return self._gears[name]
+
+    def __iter__(self):  # type: ignore[no-untyped-def]
+        return iter(self._names())
+
+    def __len__(self) -> int:
+        return len(self._names())
+
+
+PRESETS: Mapping[str, Gear] = _Presets()
+"""Named gears: name -> :class:`Gear` (the presets of the built-in models)."""
 
 
 def preset(name: str) -> Gear:
@@ -508,6 +601,27 @@ def preset(name: str) -> Gear:
     if not isinstance(name, str) or name not in PRESETS:
         raise InputError("preset", name, f"unknown preset; available: {', '.join(PRESETS)}")
     return PRESETS[name]
+
+
+def default_gear(model: Any) -> Gear:
+    """The first preset of ``model`` (a model instance), with its laws.
+
+    Raises
+    ------
+    InputError
+        If the model has no preset (a gear file must then give every parameter).
+    """
+    if not model.presets:
+        raise InputError("gear", DisplayValue("(none)"), f"model {model.label} has no preset: "
+                         "give a gear file with every parameter")
+    name = next(iter(model.presets))
+    values = model.presets[name]
+    return Gear(name=name, model=_registered_name(model), laws=model.variant,
+                **{k: v for k, v in values.items() if k in model.param_specs})
+
+
+def _registered_name(model: Any) -> str:
+    return getattr(model, "import_name", None) or model.name
 
 
 def check_operating_point(V: Any, Fz: Any) -> tuple[float, float]:

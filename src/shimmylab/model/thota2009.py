@@ -22,6 +22,14 @@ _PSI_MAX = 0.5 * np.pi
 _RATE_MAX = 1000.0
 _RATE_REASON = "a 90° oscillation at 100 Hz, faster than any strut vibration"
 
+# Table 1 of Thota, Krauskopf & Lowenberg (2009), exactly as printed.  The angles are the
+# printed roundings 0.1571 rad and 0.1745 rad, not exactly 9 deg and 10 deg.
+TABLE_1 = {
+    "e": 0.12, "lg": 2.5, "k_psi": 3.8e5, "c_psi": 300.0, "Iz": 100.0, "k_delta": 6.1e6,
+    "c_delta": 300.0, "Ix": 600.0, "phi": 0.1571, "R": 0.362, "h": 0.1, "c_lambda": 570.0,
+    "k_alpha": 1.0, "k_lambda": 0.002, "L": 0.3, "alpha_m": 0.1745,
+}
+
 # sympy and the symbolic tyre terms are imported inside the methods: they are needed only
 # when the generated code is (re)built, not when it is loaded from the cache.
 
@@ -47,6 +55,9 @@ class Thota2009(Model):
     )
     parameters = ("V", "Fz", "e", "lg", "k_psi", "c_psi", "Iz", "k_delta", "c_delta", "Ix",
                   "phi", "R", "h", "c_lambda", "k_alpha", "k_lambda", "L", "alpha_m")
+    laws = {"tyre": "stretched_string", "restoring": "linear", "damper": "linear"}
+    presets = {"thota2009": TABLE_1}
+    loads = {"torsion": "M_torsion", "bending_lateral": "M_bending"}
     outputs = (
         Quantity("delta_star", "δ*", "m", "lateral bending stroke at ground level, lg sin δ"),
         Quantity("alpha", "α", "rad", "tyre slip angle, atan(λ/L)"),
@@ -54,7 +65,8 @@ class Thota2009(Model):
         Quantity("gamma", "γ", "rad", "tilt of the wheel, ψ sin φ (its force is neglected)"),
         Quantity("F_K_lambda", "F_Kλ", "N", "tyre lateral restoring force (eq. 9)"),
         Quantity("M_K_alpha", "M_Kα", "N*m", "tyre self-aligning moment (eq. 8)"),
-        Quantity("M_torsion", "M_t", "N*m", "strut torsional moment kψ ψ + cψ ψ̇"),
+        Quantity("M_torsion", "M_t", "N*m", "strut torsional moment: restoring + damper laws "
+                 "(kψ ψ + cψ ψ̇ when linear)"),
         Quantity("M_bending", "M_x", "N*m", "strut lateral bending moment kδ δ + cδ δ̇"),
     )
 
@@ -64,16 +76,20 @@ class Thota2009(Model):
         from shimmylab.model import tyre
 
         psi, psi_dot, delta, delta_dot, lam = x
+        law = self.law("tyre")
         e_eff = tyre.effective_caster(p["e"], p["R"], p["phi"])
         theta = psi * sp.cos(p["phi"])
-        alpha = tyre.slip_angle(lam, p["L"])
+        alpha = law.slip_angle(lam, p)
         return {
             "e_eff": e_eff,
             "theta": theta,
             "alpha": alpha,
-            "M_K_alpha": tyre.aligning_moment(alpha, p["Fz"], p["k_alpha"], p["alpha_m"]),
-            "F_K_lambda": tyre.lateral_force(alpha, p["Fz"], p["k_lambda"]),
-            "M_D_lambda": tyre.damping_moment(psi_dot, p["phi"], p["c_lambda"], p["V"]),
+            "M_K_alpha": law.aligning_moment(alpha, p["Fz"], p),
+            "F_K_lambda": law.lateral_force(alpha, p["Fz"], p),
+            "M_D_lambda": law.damping_moment(psi_dot, sp.cos(p["phi"]), p["V"], p),
+            "M_restoring": self.law("restoring").moment(psi, p),
+            "M_damper": self.law("damper").moment(psi_dot, p),
+            "L": law.relaxation_length(p),
         }
 
     def equations(self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]) -> list[sp.Expr]:
@@ -84,11 +100,11 @@ class Thota2009(Model):
         e_eff, theta, phi, Fz = t["e_eff"], t["theta"], p["phi"], p["Fz"]
         m_f1 = t["M_K_alpha"] + e_eff * t["F_K_lambda"]  # eq. (7)
         m_lambda_delta = p["lg"] * t["F_K_lambda"] * sp.cos(theta) * sp.cos(phi)  # eq. (13)
-        psi_ddot = -(p["k_psi"] * psi + p["c_psi"] * psi_dot + m_f1 + t["M_D_lambda"]
+        psi_ddot = -(t["M_restoring"] + t["M_damper"] + m_f1 + t["M_D_lambda"]
                      - Fz * sp.sin(phi) * e_eff * sp.sin(theta)) / p["Iz"]  # eq. (2)
         delta_ddot = -(p["k_delta"] * delta + p["c_delta"] * delta_dot + m_lambda_delta
                        - Fz * e_eff * sp.sin(theta)) / p["Ix"]  # eq. (3)
-        lam_dot = (-p["V"] / p["L"] * lam + p["V"] * sp.sin(theta)
+        lam_dot = (-p["V"] / t["L"] * lam + p["V"] * sp.sin(theta)
                    + p["lg"] * delta_dot * sp.cos(delta)
                    + (e_eff - p["h"]) * sp.cos(theta) * psi_dot * sp.cos(phi))  # eq. (4)
         return [psi_dot, psi_ddot, delta_dot, delta_ddot, lam_dot]
@@ -107,7 +123,7 @@ class Thota2009(Model):
             "gamma": psi * sp.sin(p["phi"]),
             "F_K_lambda": t["F_K_lambda"],
             "M_K_alpha": t["M_K_alpha"],
-            "M_torsion": p["k_psi"] * psi + p["c_psi"] * psi_dot,
+            "M_torsion": t["M_restoring"] + t["M_damper"],
             "M_bending": p["k_delta"] * delta + p["c_delta"] * delta_dot,
         }
 

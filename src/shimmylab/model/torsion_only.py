@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from shimmylab.model.base import Model, Quantity
+from shimmylab.model.thota2009 import TABLE_1
 
 if TYPE_CHECKING:
     import sympy as sp
@@ -42,12 +43,16 @@ class TorsionOnly(Model):
     )
     parameters = ("V", "Fz", "e", "k_psi", "c_psi", "Iz", "phi", "R", "h", "c_lambda",
                   "k_alpha", "k_lambda", "L", "alpha_m")
+    laws = {"tyre": "stretched_string", "restoring": "linear", "damper": "linear"}
+    # the torsional and tyre parameters of Table 1 of the 2009 paper
+    presets = {"torsion_only": {k: TABLE_1[k] for k in parameters[2:]}}
+    loads = {"torsion": "M_torsion"}
     outputs = (
         Quantity("alpha", "α", "rad", "tyre slip angle, atan(λ/L)"),
         Quantity("theta", "θ", "rad", "swivel angle of the wheel, ψ cos φ"),
         Quantity("F_K_lambda", "F_Kλ", "N", "tyre lateral restoring force (eq. 9)"),
         Quantity("M_K_alpha", "M_Kα", "N*m", "tyre self-aligning moment (eq. 8)"),
-        Quantity("M_torsion", "M_t", "N*m", "strut torsional moment kψ ψ + cψ ψ̇"),
+        Quantity("M_torsion", "M_t", "N*m", "strut torsional moment: restoring + damper laws"),
     )
 
     def equations(self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]) -> list[sp.Expr]:
@@ -57,15 +62,15 @@ class TorsionOnly(Model):
 
         psi, psi_dot, lam = x
         phi, Fz = p["phi"], p["Fz"]
+        law = self.law("tyre")
         e_eff = tyre.effective_caster(p["e"], p["R"], phi)
         theta = psi * sp.cos(phi)
-        alpha = tyre.slip_angle(lam, p["L"])
-        m_f1 = (tyre.aligning_moment(alpha, Fz, p["k_alpha"], p["alpha_m"])
-                + e_eff * tyre.lateral_force(alpha, Fz, p["k_lambda"]))
-        psi_ddot = -(p["k_psi"] * psi + p["c_psi"] * psi_dot + m_f1
-                     + tyre.damping_moment(psi_dot, phi, p["c_lambda"], p["V"])
+        alpha = law.slip_angle(lam, p)
+        m_f1 = law.aligning_moment(alpha, Fz, p) + e_eff * law.lateral_force(alpha, Fz, p)
+        psi_ddot = -(self.law("restoring").moment(psi, p) + self.law("damper").moment(psi_dot, p)
+                     + m_f1 + law.damping_moment(psi_dot, sp.cos(phi), p["V"], p)
                      - Fz * sp.sin(phi) * e_eff * sp.sin(theta)) / p["Iz"]
-        lam_dot = (-p["V"] / p["L"] * lam + p["V"] * sp.sin(theta)
+        lam_dot = (-p["V"] / law.relaxation_length(p) * lam + p["V"] * sp.sin(theta)
                    + (e_eff - p["h"]) * sp.cos(theta) * psi_dot * sp.cos(phi))  # eq. (14)
         return [psi_dot, psi_ddot, lam_dot]
 
@@ -74,16 +79,16 @@ class TorsionOnly(Model):
     ) -> dict[str, sp.Expr]:
         import sympy as sp
 
-        from shimmylab.model import tyre
-
         psi, psi_dot, lam = x
-        alpha = tyre.slip_angle(lam, p["L"])
+        law = self.law("tyre")
+        alpha = law.slip_angle(lam, p)
         return {
             "alpha": alpha,
             "theta": psi * sp.cos(p["phi"]),
-            "F_K_lambda": tyre.lateral_force(alpha, p["Fz"], p["k_lambda"]),
-            "M_K_alpha": tyre.aligning_moment(alpha, p["Fz"], p["k_alpha"], p["alpha_m"]),
-            "M_torsion": p["k_psi"] * psi + p["c_psi"] * psi_dot,
+            "F_K_lambda": law.lateral_force(alpha, p["Fz"], p),
+            "M_K_alpha": law.aligning_moment(alpha, p["Fz"], p),
+            "M_torsion": (self.law("restoring").moment(psi, p)
+                          + self.law("damper").moment(psi_dot, p)),
         }
 
     def energy_weights(self, p: np.ndarray) -> np.ndarray:

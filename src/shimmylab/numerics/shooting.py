@@ -101,7 +101,7 @@ def _solver(model: Model) -> Callable[..., Any]:
 
     kernel_module = model.compiled().kernel_module
     if kernel_module not in _SOLVERS:
-        module = load_generated(f"variational_{model.name}",
+        module = load_generated(f"variational_{model.ident}",
                                 variational_source(kernel_module, model.n_states))
         _SOLVERS[kernel_module] = build_solver(module.__name__, "variational")
     return _SOLVERS[kernel_module]

@@ -233,7 +233,6 @@ def _grid(quick: bool, full: int, coarse: int) -> int:
 
 # --------------------------------------------------------------------------- sections
 def _section_gear(ctx: _Context) -> Section:
-    from shimmylab.model.params import PARAM_SPECS
     from shimmylab.units import pretty_unit
 
     sec = Section("gear", "Gear parameters")
@@ -244,7 +243,7 @@ def _section_gear(ctx: _Context) -> Section:
                      "in their display unit and in SI; the operating point (V, Fz) is given "
                      "per analysis.")
     rows = []
-    for key, spec in PARAM_SPECS.items():
+    for key, spec in ctx.model.param_specs.items():
         value = float(getattr(g, key))
         rows.append([key, spec.symbol, spec.description, spec.format(value),
                      f"{_f(value, 6)} {pretty_unit(spec.unit)}".strip()])

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from shimmylab.errors import InputError
-from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS, Gear, ParamSpec, preset
+from shimmylab.model.params import OPERATING_SPECS, Gear, ParamSpec, preset
 from shimmylab.units import DisplayValue, parse_quantity, parse_range
 
 __all__ = ["DISTRIBUTIONS", "SweepSpec", "load_spec", "parse_spec"]
@@ -214,8 +214,7 @@ def parse_spec(text: str, *, base: Path | None = None, name: str = "SPEC") -> Sw
     chunk = _integer(head.get("chunk", DEFAULT_CHUNK), "sweep.chunk", 1, 100_000)
     seed = _integer(head.get("seed", 0), "sweep.seed", 0, 2**63 - 1)
 
-    specs: dict[str, ParamSpec] = {**{k: v for k, v in PARAM_SPECS.items()
-                                      if k in model.parameters}, **OPERATING_SPECS,
+    specs: dict[str, ParamSpec] = {**model.param_specs, **OPERATING_SPECS,
                                    **analysis.inputs}
     seen: dict[str, str] = {}
 
