@@ -20,6 +20,7 @@ SL and torus tasks run in ``workers`` processes.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from collections.abc import Callable
@@ -31,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.analyses import two_param
+from shimmylab.model import ModelSpec, model_spec
 from shimmylab.model.params import OPERATING_SPECS, Gear, check_window, preset
 from shimmylab.results import Branch, SpecialPoint, load_branches, save_branches
 
@@ -58,13 +60,29 @@ class BifurcationSet:
 
 
 def _key(model: Model, gear: Gear, params: tuple[str, str], fixed: dict[str, float]) -> str:
-    from shimmylab.model._codegen import _GENERATOR_VERSION
+    """Key of stored curves: the model's generated-code key (its source files, its laws,
+    the generator and sympy versions), the numerics' sources, the gear and the window's
+    parameters; an edited model or continuation code never reuses old curves."""
+    from shimmylab.model._codegen import _GENERATOR_VERSION, model_key
 
-    text = json.dumps({"model": model.name, "generator": _GENERATOR_VERSION,
+    text = json.dumps({"model": model.label, "source": model_key(model),
+                       "numerics": _numerics_key(), "generator": _GENERATOR_VERSION,
                        "gear": gear.model_dump(mode="json"), "params": list(params),
                        "fixed": {k: float(v) for k, v in sorted(fixed.items())},
                        "version": 2}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@functools.cache
+def _numerics_key() -> str:
+    """Hash of the sources of the numerics and of the two-parameter analyses."""
+    here = Path(__file__).resolve().parent
+    files = sorted((here.parent / "numerics").rglob("*.py")) + [
+        here / "two_param.py", here / "one_param.py", here / "stability.py", Path(__file__)]
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def store_path(model: Model, gear: Gear, params: tuple[str, str],
@@ -92,12 +110,12 @@ def _inside(curve: Branch, window: Window) -> bool:
                <= window[q][1] for q in (p1, p2))
 
 
-def _task(kind: str, model_name: str, gear: Gear, payload: Any, bounds: Window
+def _task(kind: str, spec: ModelSpec, gear: Gear, payload: Any, bounds: Window
           ) -> list[Branch]:
     """One SL curve or the torus curves of one HH point (runs in a worker process)."""
-    from shimmylab.model import get_model
+    from shimmylab.model import from_spec
 
-    model = get_model(model_name)
+    model = from_spec(spec)
     if kind == "sl":
         curve, label = payload
         return [two_param.fold_curve_from_dh(model, gear, curve, label, bounds=bounds)]
@@ -207,7 +225,7 @@ def bifurcation_set(
         (sl if kind == "sl" else torus).extend(out)
     for h in pending[1:]:
         if _torus_ends(torus, h) < 2:
-            torus.extend(_task("hh", model.name, gear, (hopf, h, list(torus)), window))
+            torus.extend(_task("hh", model_spec(model), gear, (hopf, h, list(torus)), window))
     torus.extend(_torus_from_rows(model, gear, rows or [], params, window, hhs, torus))
     fresh = [k for k, c in enumerate(torus) if criticality and "torus_d" not in c.columns]
     done = _run_tasks([("criticality", torus[k]) for k in fresh], model, gear, window,
@@ -232,8 +250,8 @@ def _torus_ends(torus: list[Branch], hh: SpecialPoint) -> int:
 def _run_tasks(tasks: list[tuple[str, Any]], model: Model, gear: Gear, window: Window,
                workers: int) -> list[list[Branch]]:
     if workers <= 1 or len(tasks) <= 1:
-        return [_task(kind, model.name, gear, payload, window) for kind, payload in tasks]
-    return parallel_map(_task, [(kind, model.name, gear, payload, window)
+        return [_task(kind, model_spec(model), gear, payload, window) for kind, payload in tasks]
+    return parallel_map(_task, [(kind, model_spec(model), gear, payload, window)
                                 for kind, payload in tasks], workers)
 
 

@@ -58,6 +58,42 @@ def get_model(name: str, **laws: str) -> Model:
     return model
 
 
+ModelSpec = tuple[str, tuple[tuple[str, str], ...]]
+"""What a worker process needs to build the same model: (import name, non-default laws)."""
+
+
+def model_spec(model: Model) -> ModelSpec:
+    """The :data:`ModelSpec` of ``model``: how :func:`get_model` found it (or, for a model
+    built directly from its class, ``module:Class``) and its non-default laws.  Pass this,
+    not the object, to worker processes; :func:`from_spec` builds the model there."""
+    name = model.import_name or next(
+        (k for k, v in MODELS.items() if v == f"{type(model).__module__}:"
+         f"{type(model).__qualname__}"), "")
+    if not name:
+        module = sys.modules.get(type(model).__module__)
+        path = getattr(module, "__file__", None)
+        if type(model).__module__.startswith("shimmylab_user_model_") and path:
+            name = f"{path}:{type(model).__qualname__}"
+        else:
+            name = f"{type(model).__module__}:{type(model).__qualname__}"
+    return name, tuple(model.variant)
+
+
+def from_spec(spec: ModelSpec) -> Model:
+    """The model of a :data:`ModelSpec` (memoised per process)."""
+    return _from_spec(spec[0], tuple(spec[1]))
+
+
+def _from_spec(name: str, variant: tuple[tuple[str, str], ...]) -> Model:
+    key = (name, variant)
+    if key not in _BUILT:
+        _BUILT[key] = get_model(name, **dict(variant))
+    return _BUILT[key]
+
+
+_BUILT: dict[tuple[str, tuple[tuple[str, str], ...]], Model] = {}
+
+
 def model_class(name: str) -> type[Model]:
     """The :class:`~shimmylab.model.base.Model` subclass that ``name`` refers to.
 
