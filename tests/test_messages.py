@@ -41,3 +41,27 @@ def test_markup_in_an_output_name_is_printed_as_given(tmp_path: Path,
     assert main(["stability-map", "--V", "1:250:5", "--Fz", "10kN:700kN:5", "--out",
                  str(out)]) == 0
     assert "[/][bold]m.nc" in "".join(capfd.readouterr().out.split()) and out.is_file()
+
+
+@pytest.mark.parametrize("value", ["１２", "٣", "1٢ kN", "１.5e3"])
+def test_numbers_need_ascii_digits(value: str, capfd: pytest.CaptureFixture[str]) -> None:
+    """Python's float() reads any Unicode digit; shimmylab, like TOML, only ASCII ones."""
+    assert main(["stability", "--V", "40", "--Fz", value]) == 2
+    err = capfd.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: Fz = ")
+    assert "not a number" in err or "cannot read the unit" in err
+
+
+@pytest.mark.parametrize("command", [["basin", "--Fz", "40"], ["sweep", "spec.toml", "--out",
+                                                                  "x.nc"]])
+def test_a_huge_worker_count_is_refused_before_any_work(command: list[str], tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch,
+                                                         capfd: pytest.CaptureFixture[str]
+                                                         ) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "spec.toml").write_text('[sweep]\nanalysis = "stability"\n[grid]\n'
+                                        'V = ["10", "20"]\nFz = ["100kN"]\n', encoding="utf-8")
+    assert main([*command, "--workers", "99999999999999999999"]) == 2
+    err = capfd.readouterr().err
+    assert err.count("\n") == 1 and "--workers = 99999999999999999999" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.toml"]

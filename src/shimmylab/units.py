@@ -91,8 +91,9 @@ _DISPLAY_FACTORS: dict[str, tuple[str, float]] = {
     "GPa": ("Pa", 1e9),
 }
 
+# ASCII digits only: Python's float() takes any Unicode digit ("１２"), TOML and most tools do not
 _NUMBER = re.compile(
-    r"""\s*(?P<num>[+-]?(?:(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?
+    r"""\s*(?P<num>[+-]?(?:(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?
                      |(?:inf(?:inity)?|nan)(?![^\W\d]))
         )\s*(?P<unit>.*?)\s*\Z""",
     re.VERBOSE | re.IGNORECASE | re.DOTALL,

@@ -214,8 +214,10 @@ def run_sweep(
     """
     out = Path(out)
     _check_out(out)
-    if workers is not None and not (isinstance(workers, int) and workers >= 1):
-        raise InputError("--workers", workers, "an integer >= 1")
+    if workers is not None:
+        from shimmylab.limits import MAX_WORKERS, check_count
+
+        workers = check_count("--workers", workers, 1, MAX_WORKERS, "processes")
     address, parameter = scheduler_address(scheduler)
     if connect_timeout is not None and not (isinstance(connect_timeout, int | float)
                                             and 0 < connect_timeout <= 3600):
