@@ -53,8 +53,9 @@ class Thota2009(Model):
                  bound=0.5, bound_reason="more than half the width of the largest aircraft "
                  "tyres"),
     )
-    parameters = ("V", "Fz", "e", "lg", "k_psi", "c_psi", "Iz", "k_delta", "c_delta", "Ix",
-                  "phi", "R", "h", "c_lambda", "k_alpha", "k_lambda", "L", "alpha_m")
+    parameters: tuple[str, ...] = (
+        "V", "Fz", "e", "lg", "k_psi", "c_psi", "Iz", "k_delta", "c_delta", "Ix", "phi", "R",
+        "h", "c_lambda", "k_alpha", "k_lambda", "L", "alpha_m")
     laws = {"tyre": "stretched_string", "restoring": "linear", "damper": "linear"}
     presets = {"thota2009": TABLE_1}
     loads = {"torsion": "M_torsion", "bending_lateral": "M_bending"}
