@@ -25,6 +25,7 @@ MODELS: dict[str, str] = {
     "thota2009": "shimmylab.model.thota2009:Thota2009",
     "thota2009_freeplay": "shimmylab.model.freeplay:Thota2009Freeplay",
     "torsion_only": "shimmylab.model.torsion_only:TorsionOnly",
+    "thota2010": "shimmylab.model.thota2010:Thota2010",
 }
 """Built-in models: name → ``module:Class``."""
 
