@@ -1,7 +1,10 @@
-"""Linear stability of straight rolling (the equilibrium x = 0).
+"""Linear stability of straight rolling (the equilibrium x*(p) of the model).
 
-Eigenvalues of the Jacobian at x = 0, batched over any grid of parameter points.  Each
-oscillatory eigenmode is named by the group of coordinates (torsional, lateral) that holds
+Eigenvalues of the Jacobian at the straight-rolling equilibrium x*(p), solved for at each
+parameter point by the model (:meth:`~shimmylab.model.base.Model.straight_rolling`; x* = 0
+for the 2009 model, a bent strut for models with longitudinal bending), batched over any
+grid of parameter points.  Each oscillatory eigenmode is named by the model's group of
+coordinates (its ``oscillatory_groups``, e.g. torsional, lateral) that holds
 most of its energy, not by the ordering of frequencies, which cross at high Fz; and where
 the two modes are so strongly coupled that their energy shares are nearly equal, a name
 follows its mode: along a path or over a grid the eigenpairs of neighbouring points are
@@ -32,6 +35,13 @@ if TYPE_CHECKING:
     from shimmylab.model.params import Gear
 
 APERIODIC = "aperiodic"
+
+
+def rest_jacobian(model: Model, p: np.ndarray) -> np.ndarray:
+    """The Jacobian of ``model`` at its straight-rolling equilibrium x*(p), for parameter
+    vectors ``p`` of shape ``(..., n_params)`` (result ``(..., n, n)``)."""
+    p = np.asarray(p, dtype=float)
+    return model.compiled().jac(model.straight_rolling(p), p)
 
 
 @dataclass(frozen=True)
@@ -550,9 +560,8 @@ def tracked_modes(model: Model, p: np.ndarray, x: np.ndarray | None = None
         raise InputError("p", f"shape {p.shape}", "a path (N, n_params) or a grid "
                          "(F, N, n_params)")
     grid = p if p.ndim == 3 else p[None]
-    if x is None:
-        x = np.zeros(model.n_states)
-    w, v = batched_eig(model.compiled().jac(x, grid))
+    jac = rest_jacobian(model, grid) if x is None else model.compiled().jac(x, grid)
+    w, v = batched_eig(jac)
     m, info = _track(model, w, v, grid)
     if p.ndim == 2:
         m = Modes(m.eigenvalues[0], m.codes[0], m.labels,
@@ -563,7 +572,7 @@ def tracked_modes(model: Model, p: np.ndarray, x: np.ndarray | None = None
 
 
 def modes(model: Model, p: np.ndarray, x: np.ndarray | None = None) -> Modes:
-    """Eigenmodes at the equilibrium ``x`` (default straight rolling, x = 0).
+    """Eigenmodes at the equilibrium ``x`` (default straight rolling, x*(p)).
 
     Parameters
     ----------
@@ -572,12 +581,11 @@ def modes(model: Model, p: np.ndarray, x: np.ndarray | None = None) -> Modes:
     p
         Parameter vectors, shape ``(..., n_params)`` (see :meth:`Model.param_vector`).
     x
-        Equilibrium state, shape ``(n,)`` or ``(..., n)``; default zeros.
+        Equilibrium state, shape ``(n,)`` or ``(..., n)``; default straight rolling
+        (:meth:`~shimmylab.model.base.Model.straight_rolling`).
     """
     p = np.asarray(p, dtype=float)
-    if x is None:
-        x = np.zeros(model.n_states)
-    jac = model.compiled().jac(x, p)
+    jac = rest_jacobian(model, p) if x is None else model.compiled().jac(x, p)
     w, v = batched_eig(jac)
     return _order_modes(model, w, v, p)
 
@@ -705,14 +713,12 @@ def _exceptional_point(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray, 
     discriminant (λ_a − λ_b)² of the two closest eigenvalues of positive imaginary part, by
     Newton's method (finite-difference Jacobian) from the cell's centre, accepted within 1.5
     cells of it."""
-    c = model.compiled()
-    x0 = np.zeros(model.n_states)
     v0, f0 = (V[j] + V[j + 1]) / 2, (Fz[i] + Fz[i + 1]) / 2
     dv, df = V[j + 1] - V[j], Fz[i + 1] - Fz[i]
 
     def pair(z: np.ndarray) -> tuple[complex, complex]:
-        w = np.linalg.eigvals(c.jac(x0, model.param_vector(gear, v0 + z[0] * dv,
-                                                           f0 + z[1] * df)))
+        w = np.linalg.eigvals(rest_jacobian(model, model.param_vector(
+            gear, v0 + z[0] * dv, f0 + z[1] * df)))
         u = w[w.imag > 0]
         if u.size < 2:
             return complex(np.nan), complex(np.nan)
@@ -788,8 +794,7 @@ class LinearHopf:
 
 def _precise_eigenvalue(model: Model, p: np.ndarray, mode: str) -> complex:
     """The named mode's eigenvalue at one point, by LAPACK, named at that point alone."""
-    jac = model.compiled().jac(np.zeros(model.n_states), p)
-    w, v = np.linalg.eig(jac)
+    w, v = np.linalg.eig(rest_jacobian(model, p))
     return complex(_order_modes(model, w, v, p).of(mode))
 
 
@@ -829,8 +834,6 @@ class _Follower:
 
     def __init__(self, model: Model, p: np.ndarray, target: complex) -> None:
         self.model = model
-        self.jac = model.compiled().jac
-        self.x0 = np.zeros(model.n_states)
         w, v = self.eig(np.asarray(p, dtype=float)[None])
         up = np.nonzero(w[0].imag > 0)[0]
         if not up.size:
@@ -839,7 +842,7 @@ class _Follower:
 
     def eig(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """LAPACK at a stack of points (NaN where the Jacobian is not finite)."""
-        jac = self.jac(self.x0, p)
+        jac = rest_jacobian(self.model, p)
         n = self.model.n_states
         w = np.full(p.shape[:-1] + (n,), np.nan + 0j)
         v = np.zeros(p.shape[:-1] + (n, n), dtype=complex)
@@ -1084,7 +1087,7 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
 
     V = _scan_velocities(V_min, V_max, per_decade)
     p = model.param_vector(gear, V, Fz)
-    jac = model.compiled().jac(np.zeros(model.n_states), p)
+    jac = rest_jacobian(model, p)
     finite = np.all(np.isfinite(jac), axis=(-1, -2))
     n = model.n_states
     w = np.full((V.size, n), np.nan + 0j)
