@@ -156,7 +156,8 @@ def equilibrium_branch(
     V, Fz
         Operating point, m/s and N (the continued one is overridden by ``start``).
     x0
-        Equilibrium at the start; default x = 0 (straight rolling).
+        Equilibrium at the start; default straight rolling, solved for by the model
+        (:meth:`~shimmylab.model.base.Model.straight_rolling`).
     fixed
         Other parameters to override, SI.
     """
@@ -180,7 +181,8 @@ def equilibrium_branch(
     idx = model.param_index(parameter)
     n = model.n_states
     problem = EquilibriumProblem(c.rhs, c.jac, c.jac_p, p0, idx, n)
-    u0 = np.concatenate([np.zeros(n) if x0 is None else np.asarray(x0, float), [start]])
+    x_start = model.straight_rolling(p0) if x0 is None else np.asarray(x0, float)
+    u0 = np.concatenate([x_start, [start]])
     direction = np.zeros(n + 1)
     direction[-1] = np.sign(stop - start)
 
@@ -213,7 +215,7 @@ def equilibrium_branch(
             if not (lam[crit].imag > 0 and abs(lam[crit].real) < 1e-6 * abs(lam[crit])):
                 continue  # a neutral saddle, not a Hopf point
             omega = float(lam[crit].imag)
-            if not np.any(pt.u[:-1]):  # straight rolling: the name of the Hopf curve
+            if _on_straight_rolling(model, pt.u[:-1], p):  # the name of the Hopf curve
                 mode = hopf_mode(model, p, omega)[0]
             else:
                 w_all, vecs = np.linalg.eig(c.jac(pt.u[:-1], p))
@@ -253,6 +255,59 @@ def equilibrium_branch(
     assert run.stop is not None
     return Branch("equilibrium", model.name, gear.name, parameter, cols, specials,
                   run.stop.value, run.stop.message)
+
+
+def _on_straight_rolling(model: Model, x: np.ndarray, p: np.ndarray) -> bool:
+    """Whether the equilibrium ``x`` at ``p`` is the model's straight rolling x*(p)."""
+    if not np.any(x):
+        return True  # x = 0 (straight rolling of the 2009 model) needs no solve
+    try:
+        rest = model.straight_rolling(p)
+    except RuntimeError:
+        return False
+    return bool(np.all(np.abs(x - rest) <= 1e-8 * (1.0 + np.abs(rest))))
+
+
+def amplitude_columns(model: Model, p: np.ndarray, max_abs: np.ndarray
+                      ) -> dict[str, np.ndarray]:
+    """Orbit amplitudes in display units from the largest |x_i| over each orbit
+    (``max_abs``, shape ``(K, n)``), from what the model declares: ``max_<c>_deg`` for the
+    coordinate ``c`` (first state) of each oscillatory group measured in rad;
+    ``max_<c>_star_mm`` where the model has an output ``<c>_star`` in m (the stroke of that
+    coordinate at ground level, evaluated at the coordinate's largest amplitude); and
+    ``max_<s>_m`` for every other state ``s`` in m (e.g. a tyre deformation)."""
+    cols: dict[str, np.ndarray] = {}
+    coords = [model.groups[g][0] for g in model.oscillatory_groups]
+    outputs = {q.name: q for q in model.outputs}
+    for i in coords:
+        s = model.states[i]
+        if s.unit == "rad":
+            cols[f"max_{s.name}_deg"] = np.degrees(max_abs[:, i])
+    for i in coords:
+        s = model.states[i]
+        star = outputs.get(f"{s.name}_star")
+        if star is not None and star.unit == "m" and len(max_abs):
+            x = np.zeros((len(max_abs), model.n_states))
+            x[:, i] = max_abs[:, i]
+            out = model.compiled().outputs(x, np.broadcast_to(p, (len(x), p.size)))
+            cols[f"max_{s.name}_star_mm"] = 1e3 * np.asarray(out[star.name])
+    for i, s in enumerate(model.states):
+        if i not in coords and s.unit == "m":
+            cols[f"max_{s.name}_m"] = max_abs[:, i]
+    return cols
+
+
+def _beyond_bounds(model: Model, max_abs: np.ndarray) -> str | None:
+    """The first oscillatory coordinate whose amplitude exceeds its declared bound, as a
+    sentence, or None."""
+    for g in model.oscillatory_groups:
+        s = model.states[model.groups[g][0]]
+        if max_abs[model.groups[g][0]] > s.bound:
+            return (f"the {g} amplitude |{s.name}| exceeded {s.bound:.4g} {s.unit}, outside "
+                    f"the model's validity ({s.bound_reason})" if s.bound_reason else
+                    f"the {g} amplitude |{s.name}| exceeded {s.bound:.4g} {s.unit}, outside "
+                    "the model's validity")
+    return None
 
 
 def _default_model() -> Model:
@@ -370,8 +425,6 @@ def orbit_branch(
     base = settings or Settings(ds=0.02, ds_max=2.0, ds_min=1e-8, max_points=2000,
                                 newton_tol=1e-8)
     run_settings = replace(base, mu_min=lo, mu_max=hi, mu_scale=mu_scale(parameter))
-    ix = {name: model.index(name) for name in model.state_names}
-    lg = p[model.param_index("lg")] if "lg" in model.parameters else None
 
     accepted: dict[str, float] = {}
 
@@ -424,8 +477,9 @@ def orbit_branch(
         if (len(sizes) >= 3 and sizes[-2] < sizes[-3] and sizes[-1] > sizes[-2]
                 and sizes[-2] < 0.05 * largest):
             return "the orbits shrank onto an equilibrium (a Hopf point)"
-        if "psi" in ix and point.data["max_abs"][ix["psi"]] > np.pi / 2:
-            return "the torsion amplitude exceeded 90°, outside the model's validity"
+        beyond = _beyond_bounds(model, point.data["max_abs"])
+        if beyond is not None:
+            return beyond
         if through is not None:
             inside = min(through) <= d["mu"] <= max(through)
             if inside:
@@ -437,7 +491,7 @@ def orbit_branch(
 
     run = Continuation(prob, u0, heading, run_settings, observe, until=until)
     points = _run(run, progress, "start")
-    return _orbit_branch_result(model, gear, parameter, p, idx, points, run, mode, lg, ix,
+    return _orbit_branch_result(model, gear, parameter, p, idx, points, run, mode,
                                 {} if counts is None else counts)
 
 
@@ -486,7 +540,7 @@ def _orbit_start(model: Model, gear: Gear, c: Any, start: Any, idx: int, n: int,
                                **{k: v for k, v in {**fixed, **vals}.items()
                                   if k not in ("V", "Fz")})
         omega = float(start.data["omega_rad_s"])
-        x0 = np.zeros(n)
+        x0 = model.straight_rolling(p)  # the Hopf points are those of straight rolling
         w, vecs = np.linalg.eig(c.jac(x0, p))
         k = int(np.argmin(np.abs(w - 1j * omega)))
         prob = _periodic_problem(c, p, idx, n, ntst, ncol)
@@ -576,7 +630,6 @@ def _dominant_group(model: Model, x: np.ndarray, p: np.ndarray) -> str:
 
 def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray, idx: int,
                          points: list[Point], run: Continuation, mode: str | None,
-                         lg: float | None, ix: dict[str, int],
                          counts: dict[str, int]) -> Branch:
     specials: list[SpecialPoint] = []
     stable = [pt.data["stable"] for pt in points]
@@ -630,12 +683,7 @@ def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray
     for name in ("V", "Fz"):
         cols[name] = (cols[parameter] if name == parameter else
                       np.full(len(points), p[model.param_index(name)]))
-    if "psi" in ix:
-        cols["max_psi_deg"] = np.degrees(cols["max_abs"][:, ix["psi"]])
-    if "delta" in ix and lg is not None:
-        cols["max_delta_star_mm"] = 1e3 * lg * np.sin(cols["max_abs"][:, ix["delta"]])
-    if "lam" in ix:
-        cols["max_lambda_m"] = cols["max_abs"][:, ix["lam"]]
+    cols.update(amplitude_columns(model, p, cols["max_abs"]))
     nodes = max(pt.data["profile"][0].size for pt in points)
     tau = np.full((len(points), nodes), np.nan)
     prof = np.full((len(points), nodes, model.n_states), np.nan)
@@ -1094,7 +1142,7 @@ def attractor_branches(
     """The orbit branch through the motion a long simulation settles on at ``parameter =
     at``, continued in both directions within ``[lower, upper]``.
 
-    The simulation starts from the equilibrium ``x_eq`` (default straight rolling, x = 0)
+    The simulation starts from the equilibrium ``x_eq`` (default straight rolling x*(p))
     displaced along its most unstable eigenvector by 10⁻³ in the largest position
     coordinate of an oscillatory group, and runs until that
     displacement has had time to grow a thousandfold twice over and 300 periods of the
@@ -1123,7 +1171,7 @@ def attractor_branches(
     else:
         over[parameter] = at
     p = model.param_vector(gear, ops["V"], ops["Fz"], **over)
-    x_eq = np.zeros(model.n_states) if x_eq is None else np.asarray(x_eq, dtype=float)
+    x_eq = model.straight_rolling(p) if x_eq is None else np.asarray(x_eq, dtype=float)
     lam, vecs = np.linalg.eig(model.compiled().jac(x_eq, p))
     k = int(np.argmax(lam.real))
     if lam[k].real <= 0:

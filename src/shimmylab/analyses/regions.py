@@ -641,12 +641,13 @@ def _row_diagram(model: Model, gear: Gear, grid: Grid, Fz: float) -> list[Branch
     return diagram(model, gear, "V", float(grid.V[0]), float(grid.V[-1]), Fz=Fz)
 
 
-def _row_job(model_name: str, gear: Gear, v0: float, v1: float, fz: float) -> list[Branch]:
-    """One row's diagram in a worker process."""
+def _row_job(spec: Any, gear: Gear, v0: float, v1: float, fz: float) -> list[Branch]:
+    """One row's diagram in a worker process (the model built from its
+    :data:`~shimmylab.model.ModelSpec`)."""
     from shimmylab.analyses.one_param import diagram
-    from shimmylab.model import get_model
+    from shimmylab.model import from_spec
 
-    return diagram(get_model(model_name), gear, "V", v0, v1, Fz=fz)
+    return diagram(from_spec(spec), gear, "V", v0, v1, Fz=fz)
 
 
 def row_force(grid: Grid, Fz: float) -> float:
@@ -770,8 +771,9 @@ def region_map(
                   - set(cache))
     if workers > 1 and len(todo) > 1:
         from shimmylab.analyses.bifurcation_set import parallel_map
+        from shimmylab.model import model_spec
 
-        found = parallel_map(_row_job, [(model.name, gear, float(grid.V[0]),
+        found = parallel_map(_row_job, [(model_spec(model), gear, float(grid.V[0]),
                                          float(grid.V[-1]), fz) for fz in todo], workers)
         cache.update(zip(todo, found, strict=True))
     row_list = [make_row(r, "given") for r in rows]
@@ -1101,7 +1103,9 @@ def settled_motion(
     V, Fz
         Operating point, m/s and N.
     x0
-        Initial state: state name → value (others zero) or a full array, SI.
+        Initial state: state name → displacement from straight rolling (the other states
+        at straight rolling, :meth:`~shimmylab.model.base.Model.straight_rolling`) or a full
+        state array, SI.
     t_end, t_max, window_s, chunk_s, dt_out
         Times, s.
     rtol
@@ -1120,15 +1124,19 @@ def settled_motion(
     if not (window_s <= t_end <= t_max):
         raise InputError("t_end", t_end, f"window_s ({window_s} s) <= t_end <= t_max "
                          f"({t_max} s)")
-    x = initial_state(model, dict(x0) if isinstance(x0, Mapping) else x0)
     p = model.param_vector(gear, V, Fz)
+    x_eq = model.straight_rolling(p)
+    x = initial_state(model, dict(x0) if isinstance(x0, Mapping) else x0)
+    if isinstance(x0, Mapping):
+        x = x + x_eq
+        model.check_state(x, "x0")
     w = model.energy_weights(p)
     lin_stable = bool(modes(model, p).stable)
     keep = int(round(window_s / dt_out)) + 1
     t_win = np.zeros(0)
     x_win = np.zeros((0, model.n_states))
     t0 = 0.0
-    peak = float(np.sqrt(np.sum(w * x ** 2)))
+    peak = float(np.sqrt(np.sum(w * (x - x_eq) ** 2)))
     while t0 < t_max - 1e-9:
         seg = simulate(V, Fz, gear=gear, model=model, x0=x, t_end=min(chunk_s, t_max - t0),
                        dt_out=dt_out, rtol=rtol)
@@ -1137,7 +1145,7 @@ def settled_motion(
         x_win = np.concatenate([x_win, seg.x[first:]])[-keep:]
         t0 += float(seg.t[-1])
         x = seg.x[-1]
-        size = np.sqrt(np.sum(w * seg.x ** 2, axis=1))
+        size = np.sqrt(np.sum(w * (seg.x - x_eq) ** 2, axis=1))
         peak = max(peak, float(size.max()))
         if not seg.success:
             break

@@ -101,7 +101,7 @@ def hopf_curve(
     c = model.compiled()
     n = model.n_states
     i1, i2 = model.param_index(p1), model.param_index(p2)
-    x0 = np.zeros(n)
+    x0 = model.straight_rolling(p)  # the curve continues the equilibrium with (V, Fz)
     w, vecs = np.linalg.eig(c.jac(x0, p))
     k = int(np.argmin(np.abs(w - 1j * omega0)))
     prob = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (i1, i2), n,
@@ -401,9 +401,10 @@ def hopf_extremum_curve(
                           (mu_scale(p1), mu_scale(p2)))
     ac = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (i1, i3), n,
                           (mu_scale(p1), mu_scale(parameter)))
-    w, vecs = np.linalg.eig(c.jac(np.zeros(n), p))
+    x0 = model.straight_rolling(p)
+    w, vecs = np.linalg.eig(c.jac(x0, p))
     k = int(np.argmin(np.abs(w - 1j * sp.data["omega_rad_s"])))
-    u_curve = ab.start(np.zeros(n), float(w[k].imag), vecs[:, k], p[i1], p[i2])
+    u_curve = ab.start(x0, float(w[k].imag), vecs[:, k], p[i1], p[i2])
     prob = HopfExtremumProblem(ab, ac, i3, mu_scale(p2))
     u0 = prob.from_curve(u_curve, here)
     span = (hi - lo) / mu_scale(parameter)
@@ -617,7 +618,6 @@ def fold_of_cycles_curve(
     settings = replace(Settings(ds=span / 100, ds_max=span / 20, ds_min=span * 1e-9,
                                 max_points=400, newton_tol=1e-8),
                        mu_min=window[p2][0], mu_max=window[p2][1], mu_scale=mu_scale(p2))
-    ix = {name: model.index(name) for name in model.state_names}
 
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
         inner = u[:-1]
@@ -650,11 +650,7 @@ def fold_of_cycles_curve(
     for name in ("V", "Fz"):
         if name not in cols:
             cols[name] = np.full(len(pts), p[model.param_index(name)])
-    if "psi" in ix:
-        cols["max_psi_deg"] = np.degrees(cols["max_abs"][:, ix["psi"]])
-    if "delta" in ix and "lg" in model.parameters:
-        lg = p[model.param_index("lg")]
-        cols["max_delta_star_mm"] = 1e3 * lg * np.sin(cols["max_abs"][:, ix["delta"]])
+    _amplitude_columns(model, p, cols)
     stops = [r.reason or (r.stop.value if r.stop else "") for r, _ in runs]
     return Branch("sl", model.name, gear.name, p2, cols, [], stops[0],
                   f"backward: {stops[1]}; forward: {stops[0]}",
@@ -915,13 +911,11 @@ def _run_points(run: Continuation, progress: Progress | None) -> list[Point]:
 
 
 def _amplitude_columns(model: Model, p: np.ndarray, cols: dict[str, np.ndarray]) -> None:
-    """``max_psi_deg`` and ``max_delta_star_mm`` from ``max_abs`` where the model has them."""
-    ix = {name: model.index(name) for name in model.state_names}
-    if "psi" in ix:
-        cols["max_psi_deg"] = np.degrees(cols["max_abs"][:, ix["psi"]])
-    if "delta" in ix and "lg" in model.parameters:
-        lg = p[model.param_index("lg")]
-        cols["max_delta_star_mm"] = 1e3 * lg * np.sin(cols["max_abs"][:, ix["delta"]])
+    """The amplitude columns of :func:`~shimmylab.analyses.one_param.amplitude_columns`
+    (e.g. ``max_psi_deg``, ``max_delta_star_mm``) from ``max_abs``."""
+    from shimmylab.analyses.one_param import amplitude_columns
+
+    cols.update(amplitude_columns(model, p, cols["max_abs"]))
 
 
 def _hopf_seed(curve: Branch, index: int, offset: float, side: int | None = None
