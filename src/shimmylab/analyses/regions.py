@@ -23,6 +23,7 @@ initial conditions settle into at random operating points.
 
 from __future__ import annotations
 
+import itertools
 import json
 import time
 from collections.abc import Iterable, Mapping, Sequence
@@ -42,8 +43,6 @@ if TYPE_CHECKING:
 
     from shimmylab.model.base import Model
 
-TORSIONAL = "torsional shimmy"
-LATERAL = "lateral shimmy"
 UNRESOLVED = "unresolved"
 
 DEFAULT_WINDOW: Mapping[str, tuple[float, float]] = MappingProxyType(
@@ -52,10 +51,6 @@ DEFAULT_WINDOW: Mapping[str, tuple[float, float]] = MappingProxyType(
 
 DISTANCE_SCALE = MappingProxyType({"V": 1.0, "Fz": 10e3})
 """Units of :func:`distance_to_curves`: 1 m/s of V and 10 kN of Fz count as one."""
-
-# attractors as bits of a small integer (1 straight rolling, 2 torsional, 4 lateral);
-# -1 = nothing known
-_MODE_BIT = {"torsional": 2, "lateral": 4}
 
 
 @dataclass(frozen=True)
@@ -73,8 +68,8 @@ class Region:
         settle there (``"quasiperiodic or not settled"`` where no equilibrium or orbit is
         stable; ``{"unresolved"}`` for code 0).
     bits
-        The attractors as a bit mask: 1 straight rolling, 2 torsional, 4 lateral shimmy
-        (-1 unresolved).
+        The attractors as a bit mask: 1 straight rolling, 2 << k shimmy of the model's k-th
+        oscillatory group (-1 unresolved).
     """
 
     code: int
@@ -83,34 +78,110 @@ class Region:
     bits: int
 
 
-REGIONS: tuple[Region, ...] = (
-    Region(0, UNRESOLVED, frozenset({UNRESOLVED}), -1),
-    Region(1, STRAIGHT_ROLLING, frozenset({STRAIGHT_ROLLING}), 1),
-    Region(2, TORSIONAL, frozenset({TORSIONAL}), 2),
-    Region(3, LATERAL, frozenset({LATERAL}), 4),
-    Region(4, "bistable: torsional + lateral", frozenset({TORSIONAL, LATERAL}), 6),
-    Region(5, "bistable: straight rolling + torsional",
-           frozenset({STRAIGHT_ROLLING, TORSIONAL}), 3),
-    Region(6, "bistable: straight rolling + lateral",
-           frozenset({STRAIGHT_ROLLING, LATERAL}), 5),
-    Region(7, "no stable equilibrium or orbit (quasiperiodic)", frozenset({UNSETTLED}), 0),
-    Region(8, "tristable: straight rolling + torsional + lateral",
-           frozenset({STRAIGHT_ROLLING, TORSIONAL, LATERAL}), 7),
-)
-"""Every region code.  Code 8 (all three attractors) is not expected for the Thota model
+def shimmy_label(group: str) -> str:
+    """The attractor label of a stable orbit of a mode group, e.g. ``"<group> shimmy"``."""
+    return f"{group} shimmy"
+
+
+_HOW_MANY = {2: "bistable", 3: "tristable"}
+
+
+@dataclass(frozen=True)
+class RegionTable:
+    """The region codes of the maps of a model with the oscillatory ``groups``.
+
+    Codes: 0 unresolved, 1 straight rolling, then each group's shimmy alone, the sets of
+    two or more shimmies (by size, in group order), straight rolling with one shimmy, no
+    stable attractor (quasiperiodic), straight rolling with two or more shimmies.  For two
+    groups these are codes 0-8 in the order of the 2009 paper's maps.
+    """
+
+    groups: tuple[str, ...]
+    regions: tuple[Region, ...]
+
+    @classmethod
+    def of(cls, groups: Sequence[str]) -> RegionTable:
+        groups = tuple(groups)
+        bit = {g: 2 << k for k, g in enumerate(groups)}
+        sets = [c for size in range(1, len(groups) + 1)
+                for c in itertools.combinations(groups, size)]
+
+        def make(code: int, with_rest: bool, modes: tuple[str, ...]) -> Region:
+            attractors = ({STRAIGHT_ROLLING} if with_rest else set()) | {
+                shimmy_label(g) for g in modes}
+            bits = (1 if with_rest else 0) + sum(bit[g] for g in modes)
+            if not attractors:
+                return Region(code, "no stable equilibrium or orbit (quasiperiodic)",
+                              frozenset({UNSETTLED}), 0)
+            if len(attractors) == 1:
+                return Region(code, next(iter(attractors)), frozenset(attractors), bits)
+            names = ([STRAIGHT_ROLLING] if with_rest else []) + list(modes)
+            how = _HOW_MANY.get(len(names), f"{len(names)} attractors")
+            return Region(code, f"{how}: {' + '.join(names)}", frozenset(attractors), bits)
+
+        order = ([(True, ())] + [(False, c) for c in sets]
+                 + [(True, c) for c in sets if len(c) == 1] + [(False, ())]
+                 + [(True, c) for c in sets if len(c) > 1])
+        regions = (Region(0, UNRESOLVED, frozenset({UNRESOLVED}), -1),) + tuple(
+            make(k + 1, rest, modes) for k, (rest, modes) in enumerate(order))
+        return cls(groups, regions)
+
+    @property
+    def mode_bit(self) -> dict[str, int]:
+        return {g: 2 << k for k, g in enumerate(self.groups)}
+
+    @property
+    def labels(self) -> dict[int, str]:
+        return {r.code: r.label for r in self.regions}
+
+    @property
+    def code_of_bits(self) -> np.ndarray:
+        """Region code by bit mask + 1 (bits = -1 → unresolved)."""
+        out = np.zeros((2 << len(self.groups)) + 1, dtype=np.int8)
+        for r in self.regions:
+            out[r.bits + 1] = r.code
+        return out
+
+    def region(self, code: int) -> Region:
+        return self.regions[int(code)]
+
+    def of_bits(self, bits: int) -> Region:
+        return self.region(int(self.code_of_bits[int(bits) + 1]))
+
+
+def _default_groups() -> tuple[str, ...]:
+    """The oscillatory groups of the default model (the 2009 gear), read from its class."""
+    from shimmylab.model.thota2009 import Thota2009
+
+    groups = [s.group for s in Thota2009.states]
+    return tuple(g for g in dict.fromkeys(groups) if groups.count(g) >= 2)
+
+
+DEFAULT_TABLE = RegionTable.of(_default_groups())
+"""The region codes of maps of the default model (two oscillatory groups)."""
+
+REGIONS: tuple[Region, ...] = DEFAULT_TABLE.regions
+"""Every region code of the default model's maps (see :class:`RegionTable`; a map of any
+model lists its own in the attributes of its ``region`` variable and in ``attrs
+["groups"]``).  The last code (all three attractors) is not expected for the Thota model
 but keeps every attractor set representable."""
 
-REGION_LABELS: Mapping[int, str] = MappingProxyType({r.code: r.label for r in REGIONS})
-_CODE_OF_BITS = np.zeros(9, dtype=np.int8)  # index bits + 1 (bits = -1 → unresolved)
-for _r in REGIONS:
-    _CODE_OF_BITS[_r.bits + 1] = _r.code
-_REGION_OF_CODE = {r.code: r for r in REGIONS}
+TORSIONAL, LATERAL = (shimmy_label(g) for g in DEFAULT_TABLE.groups)
+"""The shimmy labels of the default model's two groups."""
+
+REGION_LABELS: Mapping[int, str] = MappingProxyType(DEFAULT_TABLE.labels)
 
 
-def attractor_set(bits: int) -> frozenset[str]:
-    """The attractor labels of a bit mask (1 straight rolling, 2 torsional, 4 lateral;
-    -1 unresolved)."""
-    return _REGION_OF_CODE[int(_CODE_OF_BITS[int(bits) + 1])].attractors
+def table_of(ds: xr.Dataset) -> RegionTable:
+    """The region table of a map (its ``attrs["groups"]``; the default model's if absent)."""
+    groups = ds.attrs.get("groups")
+    return RegionTable.of(json.loads(groups)) if groups else DEFAULT_TABLE
+
+
+def attractor_set(bits: int, table: RegionTable = DEFAULT_TABLE) -> frozenset[str]:
+    """The attractor labels of a bit mask (1 straight rolling, 2 << k shimmy of the k-th
+    group of ``table``; -1 unresolved)."""
+    return table.of_bits(bits).attractors
 
 
 # --------------------------------------------------------------------------- geometry
@@ -506,30 +577,36 @@ def _stable_on(branch: Branch, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return reached, stable
 
 
-def attractors_along(branches: Sequence[Branch], V: Any) -> np.ndarray:
+def attractors_along(branches: Sequence[Branch], V: Any,
+                     groups: Sequence[str] | None = None) -> np.ndarray:
     """The stable attractors of a one-parameter diagram in V at each of the speeds ``V``.
 
     Parameters
     ----------
     branches
         A diagram: one ``"equilibrium"`` branch (straight rolling) and any number of
-        ``"periodic"`` branches with ``attrs["mode"]`` ``"torsional"`` or ``"lateral"``,
-        all continued in V (as returned by :func:`~shimmylab.analyses.one_param.diagram`).
+        ``"periodic"`` branches with ``attrs["mode"]`` one of ``groups``, all continued in
+        V (as returned by :func:`~shimmylab.analyses.one_param.diagram`).
     V
         Increasing speeds, m/s.
+    groups
+        The model's oscillatory groups (bits 2, 4, 8, ... in this order); default those of
+        the default model.
 
     Returns
     -------
     numpy.ndarray of int8
-        Bit mask per speed: 1 straight rolling, 2 torsional shimmy, 4 lateral shimmy
+        Bit mask per speed: 1 straight rolling, 2 << k shimmy of the k-th group
         (see :func:`attractor_set`); -1 where the equilibrium branch does not reach.
         An orbit branch that repeats an earlier one (:func:`duplicate_branches`) is left
         out.
     """
     Vg = np.asarray(V, dtype=float)
+    mode_bit = RegionTable.of(groups).mode_bit if groups is not None else \
+        DEFAULT_TABLE.mode_bit
     _row_force(branches)
     known = np.zeros(Vg.size, dtype=bool)
-    bits = np.zeros(Vg.size, dtype=np.int8)
+    bits = np.zeros(Vg.size, dtype=np.int8 if len(mode_bit) < 6 else np.int64)
     twins = {k for k, _ in duplicate_branches(branches)}
     for n, b in enumerate(branches):
         if n in twins:
@@ -540,12 +617,12 @@ def attractors_along(branches: Sequence[Branch], V: Any) -> np.ndarray:
             bits |= np.where(st, 1, 0).astype(np.int8)
         elif b.kind == "periodic":
             mode = str(b.attrs.get("mode", ""))
-            if mode not in _MODE_BIT:
+            if mode not in mode_bit:
                 raise InputError("rows", mode or "(no mode)", "orbit branches with attrs "
-                                 "['mode'] 'torsional' or 'lateral'")
+                                 f"['mode'] one of {', '.join(map(repr, mode_bit))}")
             _, st = _stable_on(b, Vg)
-            bits |= np.where(st, _MODE_BIT[mode], 0).astype(np.int8)
-    return np.where(known, bits, -1).astype(np.int8)
+            bits |= np.where(st, mode_bit[mode], 0).astype(bits.dtype)
+    return np.where(known, bits, -1).astype(bits.dtype)
 
 
 def _along(branch: Branch, name: str, V: float) -> np.ndarray:
@@ -716,22 +793,24 @@ def region_map(
     -------
     xarray.Dataset
         Coordinates ``V`` (m/s) and ``Fz`` (N); variables on (Fz, V): ``region`` (int8,
-        codes of :data:`REGIONS`, listed in its attributes ``flag_values`` /
-        ``flag_meanings`` / ``labels``), booleans ``straight_rolling``, ``torsional``,
-        ``lateral`` (each attractor present), ``face`` (face number, 0 on a curve),
-        ``barrier`` (on a curve; these pixels carry the region of the nearest face pixel)
-        and ``conflict`` (in a conflicting face).  Attributes (JSON text): ``rows`` (force,
-        whether given or computed, notes such as repeated branches left out), ``faces``
-        (:func:`face_table`), ``conflicts`` (:func:`conflicts`, with each row's votes and
-        the V ranges of each attractor set along it), ``orbit_frequencies_Hz`` (range of
-        the stable orbits of each mode, used to name simulated shimmy), ``row_errors``;
-        and the settings.
+        codes of the model's :class:`RegionTable`, listed in its attributes ``flag_values``
+        / ``flag_meanings`` / ``labels``), booleans ``straight_rolling`` and one per
+        oscillatory group of the model (each attractor present), ``face`` (face number, 0 on
+        a curve), ``barrier`` (on a curve; these pixels carry the region of the nearest face
+        pixel) and ``conflict`` (in a conflicting face). Attributes (JSON text): ``rows``
+        (force, whether given or computed, notes such as repeated branches left out),
+        ``faces`` (:func:`face_table`), ``conflicts`` (:func:`conflicts`, with each row's
+        votes and the V ranges of each attractor set along it), ``orbit_frequencies_Hz``
+        (range of the stable orbits of each mode, used to name simulated shimmy),
+        ``row_errors``; the oscillatory ``groups`` (JSON list: the map's
+        :class:`RegionTable`); and the settings.
     """
     import xarray as xr
     from scipy import ndimage
 
     model = model or _default_model()
     gear = gear or preset("thota2009")
+    table = RegionTable.of(model.oscillatory_groups)
     for name, value, low in (("margin", margin, 0), ("min_face_pixels", min_face_pixels, 1),
                              ("conflict_pixels", conflict_pixels, 1),
                              ("max_extra_rows", max_extra_rows, 0)):
@@ -764,7 +843,8 @@ def region_map(
             raise InputError("rows", f"a diagram at Fz = {fz:g} N", "inside the window "
                              f"[{grid.Fz[0]:g}, {grid.Fz[-1]:g}] N")
         notes, freq = _row_notes(branches)
-        return _Row(fz, j, attractors_along(branches, grid.V), source, reason, notes, freq)
+        return _Row(fz, j, attractors_along(branches, grid.V, table.groups), source, reason,
+                    notes, freq)
 
     todo = sorted({row_force(grid, OPERATING_SPECS["Fz"].check(r)) for r in rows
                    if not (isinstance(r, Sequence) and not isinstance(r, str | bytes))}
@@ -816,11 +896,11 @@ def region_map(
         major = int(values[np.argmax(counts)])
         dissent = int(counts.sum() - counts.max())
         row_fz = sorted({float(grid.Fz[j]) for j in np.unique(jj)})
-        info.update(rows_Fz_N=row_fz, votes=_tally(bb))
+        info.update(rows_Fz_N=row_fz, votes=_tally(table, bb))
         if dissent >= conflict_pixels:  # which row says what, and where
             info["votes_by_row"] = [
-                {"Fz_N": float(grid.Fz[j]), "votes": _tally(bb[jj == j]),
-                 "V_ranges_m_s": _ranges(grid.V, ii[jj == j], bb[jj == j])}
+                {"Fz_N": float(grid.Fz[j]), "votes": _tally(table, bb[jj == j]),
+                 "V_ranges_m_s": _ranges(table, grid.V, ii[jj == j], bb[jj == j])}
                 for j in np.unique(jj)]
         if dissent >= conflict_pixels:
             from scipy.spatial import cKDTree
@@ -832,8 +912,8 @@ def region_map(
             conflict_info.append(info)
         else:
             bits[here] = major
-            code = int(_CODE_OF_BITS[major + 1])
-            info.update(code=code, label=REGION_LABELS[code])
+            region = table.of_bits(major)
+            info.update(code=region.code, label=region.label)
         face_info.append(info)
 
     # pixels on a curve take the region of the nearest face pixel
@@ -841,24 +921,23 @@ def region_map(
         _, (ny, nx) = ndimage.distance_transform_edt(fc.barrier, return_indices=True)
         bits = bits[ny, nx]
         conflict = conflict[ny, nx]
-    codes = _CODE_OF_BITS[bits.astype(int) + 1]
+    codes = table.code_of_bits[bits.astype(int) + 1]
     present = bits >= 0
     dims = ("Fz", "V")
     region_attrs = {
         "long_name": "region of the operating plane by its stable attractors",
-        "flag_values": np.array([r.code for r in REGIONS], dtype=np.int8),
-        "flag_meanings": " ".join(_flag_word(r.label) for r in REGIONS),
-        "labels": json.dumps({str(r.code): r.label for r in REGIONS}),
+        "flag_values": np.array([r.code for r in table.regions], dtype=np.int8),
+        "flag_meanings": " ".join(_flag_word(r.label) for r in table.regions),
+        "labels": json.dumps({str(r.code): r.label for r in table.regions}),
     }
+    groups = {g: (dims, present & (bits & table.mode_bit[g] > 0),
+                  {"long_name": f"a {g} shimmy orbit is stable"}) for g in table.groups}
     ds = xr.Dataset(
         {
             "region": (dims, codes.astype(np.int8), region_attrs),
             "straight_rolling": (dims, present & (bits & 1 > 0),
                                  {"long_name": "straight rolling is stable"}),
-            "torsional": (dims, present & (bits & 2 > 0),
-                          {"long_name": "a torsional shimmy orbit is stable"}),
-            "lateral": (dims, present & (bits & 4 > 0),
-                        {"long_name": "a lateral shimmy orbit is stable"}),
+            **groups,
             "face": (dims, labels, {"long_name": "face number (0 on a curve)"}),
             "barrier": (dims, fc.barrier, {"long_name": "pixel on a bifurcation curve"}),
             "conflict": (dims, conflict,
@@ -867,7 +946,7 @@ def region_map(
         coords={"V": ("V", grid.V, {"units": "m/s", "long_name": "forward velocity"}),
                 "Fz": ("Fz", grid.Fz, {"units": "N", "long_name": "vertical force"})},
         attrs={
-            "model": model.name, "gear": gear.name,
+            "model": model.name, "gear": gear.name, "groups": json.dumps(list(table.groups)),
             "n_curves": len(curves), "n_faces": fc.count,
             "curves": json.dumps([_describe_curve(c) for c in curves]),
             "rows": json.dumps([{"Fz_N": r.Fz, "source": r.source, "reason": r.reason,
@@ -882,16 +961,13 @@ def region_map(
     return ds
 
 
-def _label_of(bits: int) -> str:
-    return _REGION_OF_CODE[int(_CODE_OF_BITS[int(bits) + 1])].label
-
-
-def _tally(bits: np.ndarray) -> dict[str, int]:
+def _tally(table: RegionTable, bits: np.ndarray) -> dict[str, int]:
     values, counts = np.unique(bits, return_counts=True)
-    return {_label_of(x): int(c) for x, c in zip(values, counts, strict=True)}
+    return {table.of_bits(x).label: int(c) for x, c in zip(values, counts, strict=True)}
 
 
-def _ranges(V: np.ndarray, cols: np.ndarray, bits: np.ndarray) -> list[list[object]]:
+def _ranges(table: RegionTable, V: np.ndarray, cols: np.ndarray, bits: np.ndarray
+            ) -> list[list[object]]:
     """Runs of one attractor set along a row: [V from, V to, label]."""
     order = np.argsort(cols)
     cols, bits = cols[order], bits[order]
@@ -899,7 +975,8 @@ def _ranges(V: np.ndarray, cols: np.ndarray, bits: np.ndarray) -> list[list[obje
     start = 0
     for k in range(1, cols.size + 1):
         if k == cols.size or bits[k] != bits[start] or cols[k] != cols[k - 1] + 1:
-            out.append([float(V[cols[start]]), float(V[cols[k - 1]]), _label_of(bits[start])])
+            out.append([float(V[cols[start]]), float(V[cols[k - 1]]),
+                        table.of_bits(bits[start]).label])
             start = k
     return out
 
@@ -985,23 +1062,39 @@ def classify(ds: xr.Dataset, V: float, Fz: float) -> frozenset[str]:
             raise InputError(name, x, f"inside the map's window [{c[0]:g}, {c[-1]:g}]")
     i = int(np.clip(np.floor((V - Vc[0]) / dV + 0.5), 0, Vc.size - 1))
     j = int(np.clip(np.floor((Fz - Fc[0]) / dF + 0.5), 0, Fc.size - 1))
-    return _REGION_OF_CODE[int(ds["region"].values[j, i])].attractors
+    return table_of(ds).region(int(ds["region"].values[j, i])).attractors
 
 
 # --------------------------------------------------------------------------- simulation
-DEFAULT_INITIAL_CONDITIONS: Mapping[str, Mapping[str, float]] = MappingProxyType({
-    "small": MappingProxyType({"psi": 1e-3, "delta": 1e-3}),
-    "torsional": MappingProxyType({"psi": float(np.radians(10.0))}),
-    "lateral": MappingProxyType({"delta": 0.04}),
-    "mixed": MappingProxyType({"psi": float(np.radians(5.0)), "delta": 0.02}),
-})
-"""Initial states (SI, other states zero): a small disturbance of both modes (ψ, δ of
-1 mrad) that stays in the basin of straight rolling where it is stable; a large torsional
-one (ψ = 10°, above the torsional shimmy amplitude of about 8° at 150 kN); a large lateral
-one (δ = 0.04 rad, δ* ≈ 100 mm at lg = 2.5 m, the lateral shimmy amplitude of Fig. 5b); and
-both at half size.  Measured on the Thota model: the torsional start reaches the torsional
-orbit and the others the lateral orbit where both are stable (100 m/s, 400 kN;
-60 m/s, 650 kN)."""
+KICK_FRACTION = 0.1
+"""Size of the large start of a mode group when the model declares no initial conditions:
+this fraction of the bound of the group's coordinate (:attr:`Quantity.bound`), or 0.1 in
+its unit if unbounded."""
+
+
+def initial_conditions(model: Model) -> Mapping[str, Mapping[str, float]]:
+    """The initial conditions of :func:`check_by_simulation` for ``model``: name → state
+    name → displacement from straight rolling (SI).
+
+    The model's own ``initial_conditions`` where it declares them (the 2009 model: starts
+    measured to reach each of its attractors).  Otherwise, from its groups: ``"small"``
+    (1e-3 in the coordinate, the first state, of every oscillatory group), one large start
+    per group (:data:`KICK_FRACTION` of its coordinate's bound) and ``"mixed"`` (every
+    group's large start at half size).
+    """
+    declared = getattr(model, "initial_conditions", None)
+    if declared:
+        return MappingProxyType({k: MappingProxyType(dict(v)) for k, v in declared.items()})
+    coords = [model.states[model.groups[g][0]] for g in model.oscillatory_groups]
+    big = {s.name: KICK_FRACTION * s.bound if np.isfinite(s.bound) else KICK_FRACTION
+           for s in coords}
+    out: dict[str, Mapping[str, float]] = {"small": {s.name: 1e-3 for s in coords}}
+    for g, s in zip(model.oscillatory_groups, coords, strict=True):
+        out.setdefault(g, {s.name: big[s.name]})
+    if len(coords) > 1:
+        out.setdefault("mixed", {n: v / 2 for n, v in big.items()})
+    return MappingProxyType({k: MappingProxyType(dict(v)) for k, v in out.items()})
+
 
 NAMINGS = ("map", "energy", "summary")
 """How :func:`check_by_simulation` names a settled shimmy (see :func:`shimmy_name`)."""
@@ -1306,8 +1399,8 @@ def check_by_simulation(
         motion looks quasiperiodic for about 55 s before it settles into lateral shimmy,
         and near weakly unstable orbits (10 m/s, 320 kN) it lingers for 50 s.
     initial_conditions
-        Name → initial state (state name → value, SI); default
-        :data:`DEFAULT_INITIAL_CONDITIONS`.
+        Name → initial state (state name → displacement from straight rolling, SI);
+        default :func:`initial_conditions` of the model.
     naming
         ``"map"``, ``"energy"`` or ``"summary"`` (see :func:`shimmy_name`);
         :meth:`SimulationCheck.renamed` gives the others without simulating again.
@@ -1321,7 +1414,7 @@ def check_by_simulation(
         raise InputError("n_points", n_points, "an integer >= 1")
     if naming not in NAMINGS:
         raise InputError("naming", naming, f"one of {', '.join(NAMINGS)}")
-    ics = DEFAULT_INITIAL_CONDITIONS if initial_conditions is None else initial_conditions
+    ics = _initial_conditions(model) if initial_conditions is None else initial_conditions
     if not isinstance(ics, Mapping) or not ics:
         raise InputError("initial_conditions", ics, "a non-empty mapping name -> "
                          "{state: value}")
@@ -1356,3 +1449,6 @@ def _default_model() -> Model:
     from shimmylab.model.thota2009 import Thota2009
 
     return Thota2009()
+
+
+_initial_conditions = initial_conditions  # (a parameter of check_by_simulation has its name)

@@ -58,6 +58,19 @@ class Thota2009(Model):
     laws = {"tyre": "stretched_string", "restoring": "linear", "damper": "linear"}
     presets = {"thota2009": TABLE_1}
     loads = {"torsion": "M_torsion", "bending_lateral": "M_bending"}
+    initial_conditions = {
+        "small": {"psi": 1e-3, "delta": 1e-3},
+        "torsional": {"psi": float(np.radians(10.0))},
+        "lateral": {"delta": 0.04},
+        "mixed": {"psi": float(np.radians(5.0)), "delta": 0.02},
+    }
+    """Starts of simulations that check a map of attractors (displacements from straight
+    rolling, SI): a small disturbance of both modes (ψ, δ of 1 mrad) that stays in the basin
+    of straight rolling where it is stable; a large torsional one (ψ = 10°, above the
+    torsional shimmy amplitude of about 8° at 150 kN); a large lateral one (δ = 0.04 rad,
+    δ* ≈ 100 mm at lg = 2.5 m, the lateral shimmy amplitude of Fig. 5b); and both at half
+    size.  Measured: the torsional start reaches the torsional orbit and the others the
+    lateral orbit where both are stable (100 m/s, 400 kN; 60 m/s, 650 kN)."""
     outputs = (
         Quantity("delta_star", "δ*", "m", "lateral bending stroke at ground level, lg sin δ"),
         Quantity("alpha", "α", "rad", "tyre slip angle, atan(λ/L)"),
