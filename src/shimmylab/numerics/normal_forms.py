@@ -255,7 +255,7 @@ def _model_point(
     if p_arr.shape != (model.n_params,):
         raise InputError("p", f"<array of shape {p_arr.shape}>",
                          f"one parameter vector of shape ({model.n_params},)")
-    x_arr = np.zeros(n) if x is None else np.asarray(x, dtype=float)
+    x_arr = model.straight_rolling(p_arr) if x is None else np.asarray(x, dtype=float)
     if x_arr.shape != (n,) or not np.all(np.isfinite(x_arr)):
         raise InputError("x", x, f"{n} finite numbers")
     return p_arr, x_arr
@@ -279,7 +279,8 @@ def lyapunov_at(
         Parameter vector, shape (n_params,) (see :meth:`Model.param_vector`), at a Hopf point,
         e.g. one found by :func:`shimmylab.analyses.stability.linear_hopf_points`.
     x
-        The equilibrium, shape (n,); default straight rolling (zeros).
+        The equilibrium, shape (n,); default straight rolling (the model's
+        :meth:`~shimmylab.model.base.Model.straight_rolling`).
     omega
         Frequency of the critical pair, rad/s (see :func:`first_lyapunov`).
     rtol_degenerate
@@ -675,7 +676,8 @@ def second_lyapunov_at(
         Parameter vector, shape (n_params,), at a Hopf point, ideally a generalised Hopf
         point (l1 = 0).
     x
-        The equilibrium, shape (n,); default straight rolling (zeros).
+        The equilibrium, shape (n,); default straight rolling (the model's
+        :meth:`~shimmylab.model.base.Model.straight_rolling`).
     omega
         Frequency of the critical pair, rad/s (see :func:`first_lyapunov`).
     step
