@@ -51,6 +51,11 @@ def hopf_curve(
 ) -> Branch:
     """Continue a Hopf point of straight rolling in two parameters.
 
+    The equilibrium is part of the continued solution: the curve starts at the model's
+    straight rolling x*(p) (:meth:`~shimmylab.model.base.Model.straight_rolling`) and
+    follows its dependence on both parameters (e.g. the bent strut β₀(Fz) of a model with
+    longitudinal bending).
+
     Parameters
     ----------
     start
