@@ -11,7 +11,8 @@ Prints
     the batched eigenpairs alone;
   * ``linear_hopf_points`` at 150 kN and 540 kN on 0.5–300 m/s, and the former scan (a
     linear grid of 600 velocities, per-point names; reconstructed below); the new scan also
-    on 0.5–1e6 and 1–1e300 m/s, where the former one found nothing.
+    on 0.5–1e4 and 0.1–1e4 m/s, the widest windows V allows (the former scan, on a linear
+    grid, misses points there).
 """
 
 from __future__ import annotations
@@ -130,7 +131,7 @@ def bench_hopf(repeat: int) -> None:
               f"{[(round(v, 4), g) for v, g in old]}")
         print(f"  {'':23s}new    {t_new:6.3f} s "
               f"{[(round(h.V, 4), h.mode) for h in new]}   ratio {t_new / t_old:.2f}")
-    for lo, hi in ((0.5, 1e6), (1.0, 1e300)):
+    for lo, hi in ((0.5, 1e4), (0.1, 1e4)):  # the widest windows V allows
         t_old, old = best(lambda lo=lo, hi=hi: former_hopf(model, gear, 150e3, lo, hi), 1)
         t_new, new = best(lambda lo=lo, hi=hi: linear_hopf_points(model, gear, 150e3, lo, hi),
                           1)
