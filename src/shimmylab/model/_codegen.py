@@ -231,7 +231,9 @@ def hoist_parameters(exprs: list[sp.Expr], params: list[sp.Symbol]
     def visit(e: sp.Basic) -> sp.Basic:
         if e.is_Atom or not e.free_symbols:
             return e
-        if e.free_symbols <= pset:
+        # only expressions are named: a (value, condition) pair of a Piecewise or a
+        # condition stays in place even if it depends on parameters only
+        if e.free_symbols <= pset and isinstance(e, sp.Expr):
             return name(e)
         if isinstance(e, sp.Add | sp.Mul):
             fixed = [a for a in e.args if a.free_symbols <= pset]

@@ -30,7 +30,8 @@ if TYPE_CHECKING:
 
 P = Mapping[str, "sp.Symbol"]
 
-__all__ = ["LAWS", "DamperLaw", "Law", "RestoringLaw", "TyreLaw", "law"]
+__all__ = ["LAWS", "MAGIC_FORMULA_TABLE_1", "DamperLaw", "Law", "RestoringLaw", "TyreLaw",
+           "law"]
 
 
 class Law(ABC):
@@ -137,6 +138,21 @@ class MagicFormula(TyreLaw):
         return _magic(alpha, p["mf_Bm"], p["mf_Cm"], p["mf_t"] * Fz, p["mf_Em"])
 
 
+MAGIC_FORMULA_TABLE_1: Mapping[str, float] = {
+    "mf_B": 6.243838, "mf_C": 1.898155, "mf_mu": 1.181265e-3, "mf_E": 0.1315438,
+    "mf_Bm": 5.393438, "mf_Cm": 3.0, "mf_t": 5.703537e-2, "mf_Em": -3.719432,
+}
+"""Magic-formula factors fitted to the stretched-string curves of Table 1 of the 2009 paper
+(kλ = 0.002, kα = 1 m/rad, αm = 0.1745 rad), per unit Fz: least squares on 401 equally
+spaced slip angles over 0 ≤ α ≤ 10° (both curves are odd), within the ranges of the
+parameters.  The side force fits to an RMS residual of 9e-7 of its peak (max 4e-6); its
+slope at α = 0, B C μ = 0.014000, is the paper's 7 kλ.  The aligning moment, a half sine
+that is zero beyond αm, fits less well: RMS 2.4 % of the peak (max 7.9 %, near α = αm),
+with the shape factor Cm at its upper bound 3; its slope Bm Cm t = 0.923 m/rad against the
+paper's kα = 1 m/rad.  Use with ``[tyre] model = "magic_formula"`` and Table 1's L and cλ
+(the fit is checked in ``tests/model/test_components.py``)."""
+
+
 # --------------------------------------------------------------------------- restoring
 class RestoringLaw(Law):
     """Torsional restoring moment of the strut (torque links), N m, as a function of ψ."""
@@ -160,8 +176,10 @@ class LinearRestoring(RestoringLaw):
 class Freeplay(RestoringLaw):
     """Dead band ±ψ_fp of worn torque links: zero moment inside, kψ (ψ ∓ ψ_fp) outside.
 
-    Written so that ψ_fp = 0 is exactly the linear law, derivative included (the branch
-    ψ ≥ ψ_fp holds ψ = 0).
+    Written as M = kψ (ψ − c(ψ)), c the clip of ψ to [−ψ_fp, ψ_fp] (the angle taken up in
+    the play), so that with ψ_fp = 0 the moment is kψ ψ − kψ·0: the linear law to the last
+    bit, derivatives included.  The switching functions are ψ − ψ_fp and ψ + ψ_fp (the
+    edges of the dead band).
     """
 
     name = "freeplay"
@@ -172,8 +190,10 @@ class Freeplay(RestoringLaw):
         import sympy as sp
 
         k, fp = p["k_psi"], p["psi_fp"]
-        return sp.Piecewise((k * (psi - fp), psi >= fp), (k * (psi + fp), psi <= -fp),
-                            (0, True))
+        taken_up = sp.Piecewise((fp, sp.GreaterThan(psi - fp, 0, evaluate=False)),
+                                (psi, sp.GreaterThan(psi + fp, 0, evaluate=False)),
+                                (-fp, True))
+        return k * psi - k * taken_up
 
 
 # --------------------------------------------------------------------------- damper
