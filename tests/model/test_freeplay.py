@@ -1,0 +1,236 @@
+"""The 5-state gear with torsional freeplay: ψ_fp = 0 is the 2009 model to the last bit; with
+ψ_fp > 0 the edges of the dead band are switching surfaces that the integrator crosses
+accurately and that the collocation meshes hold on mesh points, and a periodic orbit found by
+continuation is one a long simulation keeps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shimmylab.analyses.one_param import equilibrium_branch, orbit_branch
+from shimmylab.analyses.simulation import simulate
+from shimmylab.analyses.stability import linear_hopf_points
+from shimmylab.model import get_model
+from shimmylab.model.params import preset
+
+FZ = 150e3
+
+
+@pytest.fixture(scope="module")
+def smooth():
+    return get_model("thota2009"), preset("thota2009")
+
+
+@pytest.fixture(scope="module")
+def freeplay():
+    return get_model("thota2009_freeplay"), preset("thota2009_freeplay")
+
+
+def _states(k: int, seed: int = 1) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return rng.normal(size=(k, 5)) * [0.05, 2.0, 0.01, 2.0, 0.02]
+
+
+# ------------------------------------------------------------------ ψ_fp = 0 is thota2009
+def test_preset_and_parameters(freeplay) -> None:
+    model, gear = freeplay
+    assert model.parameters[-1] == "psi_fp"
+    assert gear.psi_fp == pytest.approx(np.radians(0.5), rel=1e-15)
+    assert model.laws["restoring"] == "freeplay" and model.variant == ()
+
+
+def test_zero_freeplay_is_thota2009_bitwise(smooth, freeplay) -> None:
+    (m0, g0), (m1, g1) = smooth, freeplay
+    c0, c1 = m0.compiled(), m1.compiled()
+    x = _states(300)
+    rng = np.random.default_rng(2)
+    V, Fz = rng.uniform(0.5, 180.0, 300), rng.uniform(1e3, 1e6, 300)
+    p0 = m0.param_vector(g0, V, Fz)
+    p1 = m1.param_vector(g1.replace(psi_fp=0.0), V, Fz)
+    x[:10, 0] = 0.0  # on the (collapsed) edges of the band
+    for f in ("rhs", "jac", "d2", "d3", "jac_xp"):
+        a, b = getattr(c0, f)(x, p0), getattr(c1, f)(x, p1)
+        if f == "jac_xp":
+            b = b[..., [m1.param_index(n) for n in m0.parameters]]
+        assert np.array_equal(a, b), f
+    shared = [m1.param_index(n) for n in m0.parameters]
+    assert np.array_equal(c0.jac_p(x, p0), c1.jac_p(x, p1)[..., shared])
+    o0, o1 = c0.outputs(x, p0), c1.outputs(x, p1)
+    assert o0.keys() == o1.keys()
+    for k in o0:
+        assert np.array_equal(o0[k], o1[k]), k
+    # the compiled kernels too: the same simulation, sample for sample
+    a = simulate(60.0, FZ, gear=g0, model=m0, t_end=2.0)
+    b = simulate(60.0, FZ, gear=g1.replace(psi_fp=0.0), model=m1, t_end=2.0)
+    assert np.array_equal(a.x, b.x)
+
+
+@pytest.mark.parametrize("Fz", [150e3, 300e3, 500e3])
+def test_zero_freeplay_hopf_points(smooth, freeplay, Fz: float) -> None:
+    (m0, g0), (m1, g1) = smooth, freeplay
+    ref = linear_hopf_points(m0, g0, Fz)
+    got = linear_hopf_points(m1, g1.replace(psi_fp=0.0), Fz)
+    assert len(ref) >= 2  # torsional at 150 kN; lateral ones too at 300 kN
+    assert [(h.V, h.omega, h.mode, h.crossing) for h in got] == [
+        (h.V, h.omega, h.mode, h.crossing) for h in ref]
+
+
+def test_dead_band_changes_the_linear_stability(smooth, freeplay) -> None:
+    """Straight rolling lies inside the band: no torsional stiffness, a free castor.  Its
+    Jacobian is the 2009 model's without the kψ/Iz entry, and its Hopf points are where
+    that matrix has a pair on the imaginary axis."""
+    (m0, g0), (m1, g1) = smooth, freeplay
+    band = linear_hopf_points(m1, g1, FZ)
+    assert [h.mode for h in band] == ["torsional", "torsional"]
+    # measured (reported): 1.0666 and 101.19 m/s, against 5.61 and 93.40 m/s without play
+    assert band[0].V == pytest.approx(1.0666, abs=1e-3)
+    assert band[1].V == pytest.approx(101.19, abs=1e-2)
+    x0 = np.zeros(5)
+    for h in band:
+        J = m0.compiled().jac(x0, m0.param_vector(g0, h.V, FZ))
+        J[1, 0] += g0.k_psi / g0.Iz  # ψ̈ = −(kψ ψ + ...)/Iz: take the stiffness out
+        # (to the rounding of adding kψ/Iz = 3800 1/s²)
+        np.testing.assert_allclose(m1.compiled().jac(x0, m1.param_vector(g1, h.V, FZ)), J,
+                                   rtol=0, atol=4e-16 * g0.k_psi / g0.Iz)
+        lam = np.linalg.eigvals(J)
+        k = np.argmin(np.abs(lam - 1j * h.omega))
+        assert abs(lam[k].real) < 1e-9 * abs(lam[k])
+        assert lam[k].imag == pytest.approx(h.omega, rel=1e-9)
+
+
+# ------------------------------------------------------------------ switching functions
+def test_switching_functions(freeplay) -> None:
+    model, gear = freeplay
+    c = model.compiled()
+    assert not c.smooth
+    x = _states(50)
+    p = model.param_vector(gear, 50.0, FZ)
+    g = c.switching(x, p)
+    assert g.shape == (50, 3)
+    psi, fp = x[:, 0], gear.psi_fp
+    alpha = np.arctan(x[:, 4] / gear.L)
+    # in some order: the tyre's kink αm − |α| and the edges of the band ψ ∓ ψ_fp
+    expected = [gear.alpha_m - np.abs(alpha), psi - fp, psi + fp]
+    order = [int(np.argmin([np.abs(g[:, k] - e).max() for k in range(3)])) for e in expected]
+    assert sorted(order) == [0, 1, 2]
+    np.testing.assert_allclose(g[:, order[0]], expected[0], rtol=1e-14)
+    np.testing.assert_array_equal(g[:, order[1]], expected[1])
+    np.testing.assert_array_equal(g[:, order[2]], expected[2])
+
+
+def _reference(model, p: np.ndarray, x0: np.ndarray, t_eval: np.ndarray) -> np.ndarray:
+    """scipy's DOP853 restarted at every crossing of a switching surface (located as a
+    terminal event), so no step holds a kink."""
+    from scipy.integrate import solve_ivp
+
+    c = model.compiled()
+    r = c.switching(x0, p).size
+
+    def events():
+        out = []
+        for k in range(r):
+            def ev(t, x, k=k):
+                return c.switching(x, p)[k]
+            ev.terminal = True
+            out.append(ev)
+        return out
+
+    t, x, crossings = t_eval[0], x0, 0
+    ys = np.empty((t_eval.size, x0.size))
+    ys[0] = x0
+    while t < t_eval[-1]:
+        sol = solve_ivp(lambda _t, y: c.rhs(y, p), (t, t_eval[-1]), x, method="DOP853",
+                        rtol=1e-13, atol=1e-15, events=events(), dense_output=True)
+        t_end = sol.t[-1]
+        inside = (t_eval > t) & (t_eval <= t_end)
+        ys[inside] = sol.sol(t_eval[inside]).T
+        if sol.status == 1:
+            crossings += 1
+            # an Euler step of 1e-12 s just past the surface, so that the event does not
+            # fire again at once (its error, ~1e-24 |x''|, is far below the tolerance)
+            x = sol.y[:, -1] + 1e-12 * c.rhs(sol.y[:, -1], p)
+            t = t_end + 1e-12
+        else:
+            t = t_end
+    return ys, crossings
+
+
+def test_dop853_across_the_dead_band_against_solve_ivp_with_events(freeplay) -> None:
+    """From ψ = 2 ψ_fp at rest, at 50 m/s: the strut swings through the band several times.
+    The compiled DOP853 (rtol 1e-11) steps over the kinks; scipy's, restarted at each
+    located crossing, never steps over one.  They agree to 1e-8 of the amplitude (measured
+    4e-10 over 18 crossings)."""
+    model, gear = freeplay
+    p = model.param_vector(gear, 50.0, FZ)
+    x0 = np.array([2 * gear.psi_fp, 0.0, 0.0, 0.0, 0.0])
+    traj = simulate(50.0, FZ, gear=gear, model=model, x0=x0, t_end=0.5, dt_out=1e-3,
+                    rtol=1e-11, atol=1e-14)
+    ref, crossings = _reference(model, p, x0, traj.t)
+    assert crossings >= 8  # the band's edges are crossed many times
+    scale = np.abs(ref).max(axis=0)
+    err = np.abs(traj.x - ref).max(axis=0) / scale
+    assert err.max() < 1e-8, err
+
+
+# ------------------------------------------------------------------ periodic orbits
+@pytest.fixture(scope="module")
+def small_orbits(freeplay):
+    """The orbit branch born at the upper Hopf point of straight rolling (in the band,
+    101.19 m/s at 150 kN), followed down to 100 m/s: past the speed where the orbit grazes
+    the edges of the band (about 100.7 m/s)."""
+    model, gear = freeplay
+    eq = equilibrium_branch(model, gear, "V", 98.0, 110.0, Fz=FZ)
+    (h,) = eq.of_kind("H")
+    return orbit_branch(model, gear, h, "V", lower=100.0, upper=110.0, Fz=FZ, ntst=40)
+
+
+def test_orbit_branch_grows_out_of_the_band(small_orbits, freeplay) -> None:
+    model, gear = freeplay
+    ob = small_orbits
+    assert ob.stop == "boundary" and ob["V"][-1] == pytest.approx(100.0, abs=1e-3)
+    assert ob["stable"][1:].all()
+    amp = np.radians(ob["max_psi_deg"])
+    assert amp[0] < 0.01 * gear.psi_fp and amp[-1] > 1.2 * gear.psi_fp
+
+
+def test_collocation_mesh_holds_the_band_crossings(small_orbits, freeplay) -> None:
+    from shimmylab.numerics.periodic.collocation import PeriodicProblem
+
+    model, gear = freeplay
+    c = model.compiled()
+    ob = small_orbits
+    i = len(ob) - 1
+    p = model.param_vector(gear, float(ob["V"][i]), FZ)
+    prob = PeriodicProblem(c.rhs, c.jac, c.jac_p, p, model.param_index("V"), 5, ntst=40,
+                           switching=c.switching)
+    T = float(ob["period_s"][i])
+    u = prob.from_orbit(ob["profile_tau"][i] * T, ob["profile_x"][i], T, float(ob["V"][i]))
+    for _ in range(3):
+        u = prob.solve_fixed_parameter(prob.adapt_mesh(u)[0])
+    cross = prob.crossings(u)
+    assert cross.size == 4  # each edge of the band, in and out
+    assert prob.drift(u) < 1e-6
+    psi = prob.evaluate(u, cross)[:, 0]
+    np.testing.assert_allclose(np.abs(psi), gear.psi_fp, rtol=1e-9)
+
+
+def test_orbit_against_long_simulation(small_orbits, freeplay) -> None:
+    """Started on the continued orbit, 20 s (≈ 90 periods; the slowest multiplier 0.992
+    lets an error of the orbit decay by half) of simulation keep its amplitude and its
+    period (measured: to 6e-8 and 2e-8; the issue asks for 1 % and 0.1 %)."""
+    model, gear = freeplay
+    ob = small_orbits
+    i = len(ob) - 1
+    x0 = ob["profile_x"][i][0]
+    T = float(ob["period_s"][i])
+    tr = simulate(float(ob["V"][i]), FZ, gear=gear, model=model, x0=x0, t_end=20.0,
+                  dt_out=2e-4, rtol=1e-10)
+    late = tr.t > 20.0 - 10 * T
+    amp_sim = np.abs(tr.x[late]).max(axis=0)
+    amp_orbit = ob["max_abs"][i]
+    np.testing.assert_allclose(amp_sim, amp_orbit, rtol=1e-5)
+    y = tr.x[:, 0]
+    up = np.nonzero((y[:-1] < 0) & (y[1:] >= 0) & late[1:])[0]
+    tc = tr.t[up] - y[up] * (tr.t[up + 1] - tr.t[up]) / (y[up + 1] - y[up])
+    assert np.diff(tc).mean() == pytest.approx(T, rel=1e-6)
