@@ -309,3 +309,73 @@ def test_random_values_give_gear_or_input_error(changes: dict, start_full: bool)
         for key, spec in gear.for_model().param_specs.items():
             value = getattr(gear, key)
             assert math.isfinite(value) and value >= spec.lower and value <= spec.upper
+
+
+# ------------------------------------------------------------------ gears with laws
+_MF = {"mf_B": 6.0, "mf_C": 1.9, "mf_mu": 1.2e-3, "mf_E": 0.1,
+       "mf_Bm": 5.4, "mf_Cm": 2.9, "mf_t": 0.057, "mf_Em": -3.7}
+
+
+def _mf_gear(**changes: object) -> Gear:
+    values = {k: v for k, v in TABLE_1.items() if k not in ("k_alpha", "k_lambda", "alpha_m")}
+    return Gear(**{"name": "mf", "laws": {"tyre": "magic_formula"}, **values, **_MF, **changes})
+
+
+def test_gear_with_laws_hash_equality_pickle() -> None:
+    a = _mf_gear()
+    b = Gear(name="mf", laws=[("tyre", "magic_formula")], **a.as_dict())
+    assert a.laws == (("tyre", "magic_formula"),)
+    assert a == b and hash(a) == hash(b)
+    assert a.for_model().label == "thota2009[tyre=magic_formula]"
+    c = a.replace(mf_B=7.0)
+    assert c != a and hash(c) != hash(a)  # the hash sees the parameters, not only the name
+    assert len({a, b, c}) == 2
+    assert hash(preset("thota2009")) != hash(preset("thota2009").replace(k_psi=4e5))
+    for copied in (pickle.loads(pickle.dumps(a)), copy.deepcopy(a), copy.copy(a)):
+        assert copied == a and copied.laws == a.laws and hash(copied) == hash(a)
+
+
+def test_gear_with_laws_json_round_trip() -> None:
+    a = _mf_gear(name="json")
+    text = a.model_dump_json()
+    assert '"laws":[["tyre","magic_formula"]]' in text
+    back = Gear.model_validate_json(text)
+    assert back == a and back.laws == a.laws
+    assert Gear.model_validate(a.model_dump()) == a
+
+
+def test_replace_keeps_laws_and_switches_them() -> None:
+    a = _mf_gear()
+    assert a.replace(mf_C=2.0).laws == a.laws
+    assert a.replace(name="x").for_model().label == "thota2009[tyre=magic_formula]"
+    # to another law: the values it does not read are dropped, the new ones required
+    lin = preset("thota2009").replace(laws={"tyre": "linear"})
+    assert lin.laws == (("tyre", "linear"),) and "alpha_m" not in lin.as_dict()
+    assert lin.k_lambda == TABLE_1["k_lambda"]
+    with pytest.raises(InputError) as err:
+        preset("thota2009").replace(laws={"tyre": "magic_formula"})
+    text = _check_message(err.value, "mf_B")
+    assert "also missing: mf_C, mf_mu, mf_E, mf_Bm, mf_Cm, mf_t, mf_Em" in text
+    back = a.replace(laws=(), k_alpha=1.0, k_lambda=0.002, alpha_m=0.1745)
+    assert back == preset("thota2009").replace(name="mf")
+    # a default law named explicitly is no variant
+    assert Gear(name="t", laws={"tyre": "stretched_string"}, **TABLE_1) == Gear(name="t",
+                                                                                **TABLE_1)
+
+
+def test_law_parameter_for_the_default_law_is_refused() -> None:
+    with pytest.raises(InputError) as err:
+        Gear(**TABLE_1, mf_B=3.0)
+    text = _check_message(err.value, "mf_B")
+    assert "tyre law 'magic_formula'" in text and "laws={'tyre': 'magic_formula'}" in text
+    with pytest.raises(InputError) as err:
+        Gear(**TABLE_1, c2_psi=10.0)
+    assert "damper law 'quadratic'" in _check_message(err.value, "c2_psi")
+
+
+@pytest.mark.parametrize(("laws", "name"), [
+    ({"tyre": "brush"}, "tyre.model"), ({"gearbox": "x"}, "gearbox"), ("magic", "laws")])
+def test_bad_laws_one_line(laws: object, name: str) -> None:
+    with pytest.raises(InputError) as err:
+        Gear(laws=laws, **TABLE_1)
+    _check_message(err.value, name)

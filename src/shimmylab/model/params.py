@@ -386,6 +386,19 @@ def _model_of(model: str, laws: tuple[tuple[str, str], ...]) -> Any:
     return built
 
 
+def _law_hint(model: Any, key: str) -> str:
+    """Which other law of the model's components reads ``key`` ('' if none)."""
+    from shimmylab.model.components import LAWS
+
+    for kind in model.laws:
+        chosen = model.law(kind).name
+        for name, cls in LAWS[kind].items():
+            if name != chosen and key in cls.parameters:
+                return (f" (a parameter of the {kind} law {name!r}, not of {chosen!r}: choose "
+                        f"it with laws={{{kind!r}: {name!r}}} or a [{kind}] table)")
+    return ""
+
+
 def _checked_gear_data(data: Any) -> dict[str, Any]:
     """Validate constructor input of :class:`Gear`; returns name, model, laws, SI floats."""
     if isinstance(data, Gear):
@@ -403,12 +416,12 @@ def _checked_gear_data(data: Any) -> dict[str, Any]:
     for key in data:
         if key not in keys:
             allowed = ", ".join(keys)
-            raise InputError(str(key), data[key], f"unknown parameter of a {model.label} gear; "
-                             f"allowed: {allowed}")
+            raise InputError(str(key), data[key], f"unknown parameter of a {model.label} gear"
+                             f"{_law_hint(model, str(key))}; allowed: {allowed}")
     missing = [n for n in specs if n not in data]
     if missing:
         spec = specs[missing[0]]
-        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        more = f" (also missing: {', '.join(missing[1:])})" if len(missing) > 1 else ""
         start = next(iter(model.presets), None)
         hint = (f"or start from a preset, e.g. preset({start!r}).replace(...)" if start else
                 "model " + model.label + " has no preset: give every parameter")
@@ -513,21 +526,34 @@ class Gear(BaseModel):
     def replace(self, **changes: Any) -> Gear:
         """A copy with some parameters changed (numbers in SI or strings with units).
 
-        The name, model and laws are kept unless among the changes.
+        The name, model and laws are kept unless among the changes; when ``model`` or
+        ``laws`` changes, the values the new model or law does not read are dropped (and
+        those it needs but the gear lacks must be among the changes).
 
         Raises
         ------
         InputError
             For unknown names or bad values.
         """
+        values = self.as_dict()
+        if "model" in changes or "laws" in changes:
+            # another model or law: keep the values the new one reads, drop the others
+            target = model_of(changes.get("model", self.model),
+                              _laws_of({"laws": changes.get("laws", self.laws)}))
+            values = {k: v for k, v in values.items() if k in target.param_specs}
         return type(self)(**{"name": self.name, "model": self.model, "laws": self.laws,
-                             **self.as_dict(), **changes})
+                             **values, **changes})
 
     def model_copy(self, *, update: Mapping[str, Any] | None = None, deep: bool = False) -> Gear:
         """A copy; changes in ``update`` are validated as in :meth:`replace`."""
         if update:
             return self.replace(**update)
         return super().model_copy(deep=deep)
+
+    def __hash__(self) -> int:
+        # pydantic's hash of a frozen model covers the declared fields only (not the
+        # parameters): equal gears hash equal, and gears that differ in a value hash apart
+        return hash((self.name, self.model, self.laws, tuple(self.as_dict().items())))
 
     def as_dict(self) -> dict[str, float]:
         """The parameters (SI) in the model's order, without name, model and laws."""
