@@ -206,3 +206,99 @@ def test_dump_keeps_permissions(tmp_path: Path) -> None:
     os.chmod(target, 0o640)
     dump_gear(preset("thota2009"), target)
     assert os.stat(target).st_mode & 0o777 == 0o640
+
+
+# ------------------------------------------------------------------ component laws
+_TABLE_1 = dict(preset("thota2009").as_dict())
+_MF = {"mf_B": 6.0, "mf_C": 1.9, "mf_mu": 1.2e-3, "mf_E": 0.1,
+       "mf_Bm": 5.4, "mf_Cm": 2.9, "mf_t": 0.057, "mf_Em": -3.7}
+
+
+def _gear_with(laws: dict[str, str], model: str = "thota2009", **extra: float):
+    from shimmylab.model.params import Gear, model_of
+
+    specs = model_of(model, tuple(sorted(laws.items()))).param_specs
+    values = {**_TABLE_1, "psi_fp": 0.5 * DEG, "c2_psi": 40.0, **_MF, **extra}
+    return Gear(name="laws", model=model, laws=laws,
+                **{k: v for k, v in values.items() if k in specs})
+
+
+@pytest.mark.parametrize(("laws", "model"), [
+    ({"tyre": "magic_formula"}, "thota2009"),
+    ({"tyre": "linear"}, "thota2009"),
+    ({"restoring": "freeplay", "damper": "quadratic"}, "thota2009"),
+    ({"tyre": "magic_formula", "damper": "quadratic"}, "torsion_only"),
+    ({}, "thota2009_freeplay"),
+    ({"restoring": "linear"}, "thota2009_freeplay"),
+])
+def test_round_trip_with_laws(tmp_path: Path, laws: dict[str, str], model: str) -> None:
+    gear = _gear_with(laws, model)
+    target = tmp_path / "g.toml"
+    dump_gear(gear, target)
+    back = load_gear(target)
+    assert back == gear and back.laws == gear.laws and back.model == gear.model
+    text = target.read_text(encoding="utf-8")
+    for kind, law in gear.laws:
+        assert f'[{kind}]\nmodel = "{law}"' in text
+
+
+def test_law_table_with_its_parameters(tmp_path: Path) -> None:
+    lines = "\n".join(f"{k} = {v}" for k, v in _MF.items())
+    g = load_gear(_write(tmp_path / "mf.toml", f'[tyre]\nmodel = "magic_formula"\n{lines}\n'
+                                                'L = "25 cm"\n'))
+    assert g.laws == (("tyre", "magic_formula"),) and g.L == pytest.approx(0.25)
+    assert g.mf_B == 6.0 and g.c_lambda == _TABLE_1["c_lambda"]  # from the preset
+    assert "alpha_m" not in g.as_dict()
+    fp = load_gear(_write(tmp_path / "fp.toml", '[restoring]\nmodel = "freeplay"\n'
+                                                'psi_fp = "0.5 deg"\n'))
+    assert fp.laws == (("restoring", "freeplay"),) and fp.psi_fp == pytest.approx(0.5 * DEG)
+    # the default law named: no variant, the preset's gear
+    same = load_gear(_write(tmp_path / "ss.toml", '[tyre]\nmodel = "stretched_string"\n'))
+    assert same.laws == () and same.as_dict() == _TABLE_1
+
+
+def test_unknown_law_one_line(tmp_path: Path) -> None:
+    path = _write(tmp_path / "g.toml", '[tyre]\nmodel = "brush"\n')
+    with pytest.raises(InputError) as err:
+        load_gear(path)
+    text = _one_line(err.value)
+    assert "[tyre] model = 'brush'" in text and "stretched_string, linear, magic_formula" in text
+    with pytest.raises(InputError) as err:
+        load_gear(_write(tmp_path / "h.toml", "[tyre]\nL = 0.3\n"))
+    assert "must be a table [tyre] with model = one of" in _one_line(err.value)
+
+
+@pytest.mark.parametrize(("text", "needle"), [
+    ("[gear]\nmf_B = 3.0\n", "(a parameter of the tyre law 'magic_formula', not of "
+     "'stretched_string'"),
+    ('[tyre]\nmodel = "stretched_string"\nmf_B = 3.0\n', "not a parameter of the tyre "
+     "law 'stretched_string'; allowed: model, L, c_lambda, k_alpha, k_lambda, alpha_m"),
+])
+def test_law_parameter_for_the_default_law_refused(tmp_path: Path, text: str,
+                                                   needle: str) -> None:
+    with pytest.raises(InputError) as err:
+        load_gear(_write(tmp_path / "g.toml", text))
+    msg = _one_line(err.value)
+    assert "mf_B = 3.0" in msg and needle in msg
+
+
+def test_parameter_of_another_component_in_a_law_table(tmp_path: Path) -> None:
+    path = _write(tmp_path / "g.toml", '[damper]\nmodel = "quadratic"\nc2_psi = 40\n'
+                                       "psi_fp = 0.01\n")
+    with pytest.raises(InputError) as err:
+        load_gear(path)
+    msg = _one_line(err.value)
+    assert "[damper] psi_fp = 0.01" in msg and "allowed: model, c_psi, c2_psi" in msg
+
+
+def test_missing_law_parameters_named(tmp_path: Path) -> None:
+    path = _write(tmp_path / "g.toml", '[tyre]\nmodel = "magic_formula"\nmf_B = 6\n')
+    with pytest.raises(InputError) as err:
+        load_gear(path)
+    msg = _one_line(err.value)
+    assert "[tyre] mf_C = (missing)" in msg
+    assert "also missing: mf_mu, mf_E, mf_Bm, mf_Cm, mf_t, mf_Em" in msg
+    path = _write(tmp_path / "d.toml", '[damper]\nmodel = "quadratic"\n')
+    with pytest.raises(InputError) as err:
+        load_gear(path)
+    assert "[damper] c2_psi = (missing)" in _one_line(err.value)

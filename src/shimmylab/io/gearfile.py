@@ -143,6 +143,11 @@ def _law_reader(kind: str) -> Callable[[_Draft, Any], None]:
         if not isinstance(law, str) or law not in LAWS[kind]:
             raise draft.error(f"[{kind}] model", law, f"one of {allowed}")
         draft.laws[kind] = law
+        own = LAWS[kind][law].parameters
+        for key, item in value.items():
+            if key != "model" and key not in own:
+                raise draft.error(f"[{kind}] {key}", item, f"not a parameter of the {kind} "
+                                  f"law {law!r}; allowed: model, {', '.join(own)}")
         _read_parameters(draft, kind, {k: v for k, v in value.items() if k != "model"})
     return read
 
@@ -326,7 +331,10 @@ def load_gear(path: str | PathLike[str]) -> Gear:
         return Gear(name=name, model=model_name, laws=tuple(draft.laws.items()),
                     **{**values, **draft.overrides})
     except InputError as err:
-        section = draft.where.get(err.parameter, "gear")
+        # where the value came from, else the table of the chosen law that reads it
+        section = draft.where.get(err.parameter) or next(
+            (kind for kind in draft.laws if err.parameter in model.law(kind).parameters),
+            "gear")
         raise draft.error(f"[{section}] {err.parameter}", err.value, err.allowed) from None
 
 
