@@ -234,3 +234,26 @@ def test_orbit_against_long_simulation(small_orbits, freeplay) -> None:
     up = np.nonzero((y[:-1] < 0) & (y[1:] >= 0) & late[1:])[0]
     tc = tr.t[up] - y[up] * (tr.t[up + 1] - tr.t[up]) / (y[up + 1] - y[up])
     assert np.diff(tc).mean() == pytest.approx(T, rel=1e-6)
+
+
+@pytest.mark.parametrize("tyre", ["stretched_string", "linear"])
+def test_small_orbits_scale_with_the_freeplay(freeplay, tyre: str) -> None:
+    """With a linear tyre the gear is piecewise linear up to its geometric sines and
+    cosines, and the dead band's moment kψ (ψ − clip(ψ, ±ψ_fp)) is homogeneous of degree 1
+    in (ψ, ψ_fp): orbits scale with ψ_fp.  At 1.3 m/s (150 kN) the stretched-string tyre is
+    nearly linear over these slip angles too: max ψ / ψ_fp is the same (1.129) for
+    ψ_fp = 0.25° and 1° to 2e-4 (simulated; the orbit is reached from ψ = 2 ψ_fp)."""
+    from shimmylab.model.params import Gear
+
+    model, gear = freeplay
+    if tyre != "stretched_string":
+        model = get_model("thota2009_freeplay", tyre=tyre)
+        gear = Gear(name="t1", model="thota2009_freeplay", laws={"tyre": tyre},
+                    **{k: v for k, v in gear.as_dict().items() if k in model.param_specs})
+    ratios = []
+    for fp in np.radians([0.25, 1.0]):
+        tr = simulate(1.3, FZ, gear=gear.replace(psi_fp=fp), model=model,
+                      x0={"psi": 2 * fp}, t_end=30.0, dt_out=1e-3, rtol=1e-9)
+        ratios.append(np.abs(tr.x[tr.t > 25.0, 0]).max() / fp)
+    assert ratios[0] == pytest.approx(1.129, abs=1e-3)
+    assert ratios[1] == pytest.approx(ratios[0], rel=2e-4)
