@@ -257,3 +257,14 @@ def test_small_orbits_scale_with_the_freeplay(freeplay, tyre: str) -> None:
         ratios.append(np.abs(tr.x[tr.t > 25.0, 0]).max() / fp)
     assert ratios[0] == pytest.approx(1.129, abs=1e-3)
     assert ratios[1] == pytest.approx(ratios[0], rel=2e-4)
+
+
+def test_the_freeplay_law_in_thota2009_is_the_freeplay_model(freeplay) -> None:
+    model, gear = freeplay
+    variant = get_model("thota2009", restoring="freeplay")
+    assert variant.parameters == model.parameters
+    x = _states(100)
+    p = model.param_vector(gear, 80.0, FZ)
+    for f in ("rhs", "jac", "switching"):
+        assert np.array_equal(getattr(variant.compiled(), f)(x, p),
+                              getattr(model.compiled(), f)(x, p)), f
