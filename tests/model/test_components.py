@@ -164,8 +164,8 @@ def _table_1_curves(alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def test_magic_formula_fit_to_table_1() -> None:
     """The documented fit is a least-squares optimum over |α| ≤ 10° (within the parameter
-    ranges) with the stated residuals: RMS 1e-6 of the peak for the force, 2.4 % for the
-    moment (whose shape factor sits at its upper bound 3)."""
+    ranges, the slopes at α = 0 held at the paper's) with the stated residuals: RMS 1.2e-6
+    of the peak for the force, 3.1 % for the moment (its shape factor at the bound 3)."""
     from scipy.optimize import least_squares
 
     from shimmylab.model.params import PARAM_SPECS
@@ -173,19 +173,32 @@ def test_magic_formula_fit_to_table_1() -> None:
     alpha = np.linspace(0.0, np.radians(10.0), 401)  # both curves are odd in α
     F, M = _table_1_curves(alpha)
     fit = MAGIC_FORMULA_TABLE_1
-    for keys, y, rms_max in ((("mf_B", "mf_C", "mf_mu", "mf_E"), F, 1e-6),
-                             (("mf_Bm", "mf_Cm", "mf_t", "mf_Em"), M, 0.024)):
+    for keys, y, slope, rms_max in (
+            (("mf_B", "mf_C", "mf_mu", "mf_E"), F, 7 * TABLE_1["k_lambda"], 1.2e-6),
+            (("mf_Bm", "mf_Cm", "mf_t", "mf_Em"), M, TABLE_1["k_alpha"], 0.0311)):
         q0 = np.array([fit[k] for k in keys])
+        assert q0[0] * q0[1] * q0[2] == pytest.approx(slope, rel=1e-15)
         res = _pacejka(alpha, *q0) - y
         assert np.sqrt(np.mean(res ** 2)) / np.abs(y).max() < rms_max
-        lb = [PARAM_SPECS[k].lower for k in keys]
-        ub = [PARAM_SPECS[k].upper for k in keys]
-        again = least_squares(lambda q, y=y: _pacejka(alpha, *q) - y, q0, bounds=(lb, ub),
-                              x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15)
-        np.testing.assert_allclose(again.x, q0, rtol=1e-5)  # the optimum, to its digits
-    # the fitted gear is a valid gear of the variant
-    gear = _gear({"tyre": "magic_formula"}, **fit)
-    assert gear.mf_C == fit["mf_C"]
+
+        def residual(q: np.ndarray, y: np.ndarray = y, slope: float = slope) -> np.ndarray:
+            return _pacejka(alpha, slope / (q[0] * q[1]), *q) - y
+
+        lb = [PARAM_SPECS[k].lower for k in keys[1:]]
+        ub = [PARAM_SPECS[k].upper for k in keys[1:]]
+        again = least_squares(residual, q0[1:], bounds=(lb, ub), xtol=1e-15, ftol=1e-15,
+                              gtol=1e-15)
+        np.testing.assert_allclose(again.x, q0[1:], rtol=2e-6)  # the optimum, to its digits
+
+
+@pytest.mark.parametrize("Fz", [150e3, 500e3])
+def test_magic_formula_fit_keeps_the_hopf_points(Fz: float) -> None:
+    ref = linear_hopf_points(get_model("thota2009"), preset("thota2009"), Fz)
+    mf = linear_hopf_points(get_model("thota2009", tyre="magic_formula"),
+                            _gear({"tyre": "magic_formula"}, **MAGIC_FORMULA_TABLE_1), Fz)
+    assert [h.mode for h in mf] == [h.mode for h in ref]
+    for a, b in zip(ref, mf, strict=True):
+        assert b.V == pytest.approx(a.V, rel=1e-9)
 
 
 # ------------------------------------------------------------------------- dampers

@@ -138,19 +138,23 @@ class MagicFormula(TyreLaw):
         return _magic(alpha, p["mf_Bm"], p["mf_Cm"], p["mf_t"] * Fz, p["mf_Em"])
 
 
+_MF_C, _MF_MU, _MF_CM, _MF_T = 1.897312, 1.181267e-3, 3.0, 5.709925e-2
 MAGIC_FORMULA_TABLE_1: Mapping[str, float] = {
-    "mf_B": 6.243838, "mf_C": 1.898155, "mf_mu": 1.181265e-3, "mf_E": 0.1315438,
-    "mf_Bm": 5.393438, "mf_Cm": 3.0, "mf_t": 5.703537e-2, "mf_Em": -3.719432,
+    # B and Bm from the slopes at α = 0: B C μ = 7 kλ = 0.014, Bm Cm t = kα = 1 m/rad
+    "mf_B": 7 * 0.002 / (_MF_C * _MF_MU), "mf_C": _MF_C, "mf_mu": _MF_MU, "mf_E": 0.1304246,
+    "mf_Bm": 1.0 / (_MF_CM * _MF_T), "mf_Cm": _MF_CM, "mf_t": _MF_T, "mf_Em": -2.617444,
 }
 """Magic-formula factors fitted to the stretched-string curves of Table 1 of the 2009 paper
-(kλ = 0.002, kα = 1 m/rad, αm = 0.1745 rad), per unit Fz: least squares on 401 equally
+(kλ = 0.002, kα = 1 m/rad, αm = 0.1745 rad), per unit Fz, with the slopes at α = 0 held at
+the paper's (B C μ = 7 kλ, Bm Cm t = kα), so that straight rolling has the paper's linear
+stability (the same Jacobian, hence the same Hopf points): least squares on 401 equally
 spaced slip angles over 0 ≤ α ≤ 10° (both curves are odd), within the ranges of the
-parameters.  The side force fits to an RMS residual of 9e-7 of its peak (max 4e-6); its
-slope at α = 0, B C μ = 0.014000, is the paper's 7 kλ.  The aligning moment, a half sine
-that is zero beyond αm, fits less well: RMS 2.4 % of the peak (max 7.9 %, near α = αm),
-with the shape factor Cm at its upper bound 3; its slope Bm Cm t = 0.923 m/rad against the
-paper's kα = 1 m/rad.  Use with ``[tyre] model = "magic_formula"`` and Table 1's L and cλ
-(the fit is checked in ``tests/model/test_components.py``)."""
+parameters.  The side force fits to an RMS residual of 1.2e-6 of its peak (max 4.7e-6).
+The aligning moment, a half sine that is zero beyond αm, fits less well: RMS 3.1 % of its
+peak (max 10 %, at α = αm), with the shape factor Cm at its upper bound 3; without the
+slope held, the fit is RMS 2.4 % (max 7.9 %) but its slope is 0.923 m/rad and the Hopf
+points move (93.4 → 85.5 m/s at 150 kN).  Use with ``[tyre] model = "magic_formula"`` and
+Table 1's L and cλ (the fit is checked in ``tests/model/test_components.py``)."""
 
 
 # --------------------------------------------------------------------------- restoring
