@@ -268,3 +268,30 @@ def test_the_freeplay_law_in_thota2009_is_the_freeplay_model(freeplay) -> None:
     for f in ("rhs", "jac", "switching"):
         assert np.array_equal(getattr(variant.compiled(), f)(x, p),
                               getattr(model.compiled(), f)(x, p)), f
+
+
+def test_polish_that_fails_returns_the_orbit_it_was_given(small_orbits, freeplay,
+                                                          monkeypatch) -> None:
+    """If the correction on the adapted mesh fails, the orbit comes back unchanged, on the
+    problem's own mesh (not re-expressed on the abandoned one)."""
+    from shimmylab.numerics.continuation import core
+    from shimmylab.numerics.periodic.collocation import PeriodicProblem
+
+    model, gear = freeplay
+    c = model.compiled()
+    ob = small_orbits
+    i = len(ob) - 1
+    p = model.param_vector(gear, float(ob["V"][i]), FZ)
+    prob = PeriodicProblem(c.rhs, c.jac, c.jac_p, p, model.param_index("V"), 5, ntst=40,
+                           switching=c.switching)
+    T = float(ob["period_s"][i])
+    u = prob.solve_fixed_parameter(prob.from_orbit(ob["profile_tau"][i] * T,
+                                                   ob["profile_x"][i], T, float(ob["V"][i])))
+    assert prob.drift(u) > 1e-9  # the crossings are off the (uniform) mesh points
+
+    def fail(*args, **kwargs):
+        raise core.NewtonFailure("forced")
+
+    monkeypatch.setattr(core, "correct", fail)
+    fit, back = prob.polished(u, np.ones_like(u))
+    assert fit is prob and back is u

@@ -694,13 +694,14 @@ class PeriodicProblem:
 
         other = copy.copy(self)
         t: np.ndarray | None = tangent
+        given = u
         for _ in range(4):  # adapting moves the orbit a little: repeat until it stays
             u, t = other.adapt_mesh(u, t)
             assert t is not None
             try:
                 u, _, _ = correct(other, u, t, Settings(newton_tol=1e-10, newton_max_iter=12))
             except NewtonFailure:
-                return self, u
+                return self, given  # (u is on the other mesh by now)
             if other.drift(u) <= tol:
                 break
         return other, u
