@@ -30,7 +30,8 @@ if TYPE_CHECKING:
 
 P = Mapping[str, "sp.Symbol"]
 
-__all__ = ["LAWS", "DamperLaw", "Law", "RestoringLaw", "TyreLaw", "law"]
+__all__ = ["LAWS", "MAGIC_FORMULA_TABLE_1", "DamperLaw", "Law", "RestoringLaw", "TyreLaw",
+           "law"]
 
 
 class Law(ABC):
@@ -137,6 +138,25 @@ class MagicFormula(TyreLaw):
         return _magic(alpha, p["mf_Bm"], p["mf_Cm"], p["mf_t"] * Fz, p["mf_Em"])
 
 
+_MF_C, _MF_MU, _MF_CM, _MF_T = 1.897312, 1.181267e-3, 3.0, 5.709925e-2
+MAGIC_FORMULA_TABLE_1: Mapping[str, float] = {
+    # B and Bm from the slopes at α = 0: B C μ = 7 kλ = 0.014, Bm Cm t = kα = 1 m/rad
+    "mf_B": 7 * 0.002 / (_MF_C * _MF_MU), "mf_C": _MF_C, "mf_mu": _MF_MU, "mf_E": 0.1304246,
+    "mf_Bm": 1.0 / (_MF_CM * _MF_T), "mf_Cm": _MF_CM, "mf_t": _MF_T, "mf_Em": -2.617444,
+}
+"""Magic-formula factors fitted to the stretched-string curves of Table 1 of the 2009 paper
+(kλ = 0.002, kα = 1 m/rad, αm = 0.1745 rad), per unit Fz, with the slopes at α = 0 held at
+the paper's (B C μ = 7 kλ, Bm Cm t = kα), so that straight rolling has the paper's linear
+stability (the same Jacobian, hence the same Hopf points): least squares on 401 equally
+spaced slip angles over 0 ≤ α ≤ 10° (both curves are odd), within the ranges of the
+parameters.  The side force fits to an RMS residual of 1.2e-6 of its peak (max 4.7e-6).
+The aligning moment, a half sine that is zero beyond αm, fits less well: RMS 3.1 % of its
+peak (max 10 %, at α = αm), with the shape factor Cm at its upper bound 3; without the
+slope held, the fit is RMS 2.4 % (max 7.9 %) but its slope is 0.923 m/rad and the Hopf
+points move (93.4 → 85.5 m/s at 150 kN).  Use with ``[tyre] model = "magic_formula"`` and
+Table 1's L and cλ (the fit is checked in ``tests/model/test_components.py``)."""
+
+
 # --------------------------------------------------------------------------- restoring
 class RestoringLaw(Law):
     """Torsional restoring moment of the strut (torque links), N m, as a function of ψ."""
@@ -160,8 +180,10 @@ class LinearRestoring(RestoringLaw):
 class Freeplay(RestoringLaw):
     """Dead band ±ψ_fp of worn torque links: zero moment inside, kψ (ψ ∓ ψ_fp) outside.
 
-    Written so that ψ_fp = 0 is exactly the linear law, derivative included (the branch
-    ψ ≥ ψ_fp holds ψ = 0).
+    Written as M = kψ (ψ − c(ψ)), c the clip of ψ to [−ψ_fp, ψ_fp] (the angle taken up in
+    the play), so that with ψ_fp = 0 the moment is kψ ψ − kψ·0: the linear law to the last
+    bit, derivatives included.  The switching functions are ψ − ψ_fp and ψ + ψ_fp (the
+    edges of the dead band).
     """
 
     name = "freeplay"
@@ -172,8 +194,10 @@ class Freeplay(RestoringLaw):
         import sympy as sp
 
         k, fp = p["k_psi"], p["psi_fp"]
-        return sp.Piecewise((k * (psi - fp), psi >= fp), (k * (psi + fp), psi <= -fp),
-                            (0, True))
+        taken_up = sp.Piecewise((fp, sp.GreaterThan(psi - fp, 0, evaluate=False)),
+                                (psi, sp.GreaterThan(psi + fp, 0, evaluate=False)),
+                                (-fp, True))
+        return k * psi - k * taken_up
 
 
 # --------------------------------------------------------------------------- damper
