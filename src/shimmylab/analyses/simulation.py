@@ -20,8 +20,10 @@ if TYPE_CHECKING:
     from shimmylab.model.base import Model
     from shimmylab.results import Trajectory
 
-DEFAULT_X0 = {"psi": 0.01}
-"""Default initial state: ψ = 0.01 rad (0.57°), all other states zero."""
+DISTURBANCE = 0.01
+"""Default disturbance: the model's leading oscillatory coordinate (the first state of its
+first oscillatory group, e.g. ψ of the 2009 model) displaced by 0.01 (its unit; 0.57° for an
+angle) from straight rolling, every other state at straight rolling."""
 
 STRAIGHT_ROLLING = "straight rolling"
 UNSETTLED = "quasiperiodic or not settled"
@@ -34,12 +36,52 @@ def default_model() -> Model:
     return Thota2009()
 
 
-def initial_state(model: Model, x0: dict[str, float] | np.ndarray | None) -> np.ndarray:
-    """A full initial state from a mapping of state names (others zero) or an array."""
-    if x0 is None:
-        x0 = {k: v for k, v in DEFAULT_X0.items() if k in model.state_names}
+def leading_state(model: Model, group: str | None = None) -> int:
+    """Index of the leading coordinate (first state) of ``group``, default of the model's
+    first oscillatory group (its first state if it has none)."""
+    if group is None:
+        groups = model.oscillatory_groups
+        return model.groups[groups[0]][0] if groups else 0
+    return model.groups[group][0]
+
+
+def equilibrium(model: Model, p: np.ndarray) -> np.ndarray:
+    """Straight rolling x*(p) (:meth:`~shimmylab.model.base.Model.straight_rolling`); a
+    point where the model's Newton iteration fails is one line naming the model."""
+    try:
+        return model.straight_rolling(np.asarray(p, dtype=float))
+    except RuntimeError as err:
+        raise InputError("parameters", DisplayValue(f"model {model.name}"),
+                         f"a gear and operating point with a straight-rolling equilibrium "
+                         f"({err})") from None
+
+
+def initial_state(model: Model, x0: dict[str, float] | np.ndarray | None,
+                  p: np.ndarray | None = None, *, disturbance: float = DISTURBANCE
+                  ) -> np.ndarray:
+    """A full initial state.
+
+    Parameters
+    ----------
+    model
+        The model.
+    x0
+        ``{state name: value}`` (SI; the states not named are at straight rolling), a full
+        array, or None: straight rolling with the leading oscillatory coordinate displaced
+        by ``disturbance`` (:func:`leading_state`).
+    p
+        Parameter vector (n_params,) at which straight rolling x*(p) is taken; without it
+        x* = 0.
+    """
+    if isinstance(x0, dict) or x0 is None:
+        base = (np.zeros(model.n_states) if p is None else
+                np.array(equilibrium(model, p), dtype=float).reshape(model.n_states))
+        if x0 is None:
+            base[leading_state(model)] += disturbance
+            model.check_state(base, "x0")
+            return base
     if isinstance(x0, dict):
-        out = np.zeros(model.n_states)
+        out = base
         for name, value in x0.items():
             if name not in model.state_names:
                 raise InputError("x0", name, f"a state of model {model.name!r}: "
@@ -107,7 +149,8 @@ def check_stiffness(model: Model, p: np.ndarray, duration: float, max_steps: int
     step limit.
     """
     n = model.n_states
-    jac = np.asarray(model.compiled().jac(np.zeros(n), np.asarray(p, dtype=float)), dtype=float)
+    p = np.asarray(p, dtype=float)
+    jac = np.asarray(model.compiled().jac(equilibrium(model, p), p), dtype=float)
     if not np.all(np.isfinite(jac)):
         raise InputError("parameters", DisplayValue("non-finite Jacobian"),
                          "a gear and operating point with a finite linearisation")
@@ -146,8 +189,9 @@ def simulate(
     model
         The model; default :class:`~shimmylab.model.thota2009.Thota2009`.
     x0
-        Initial state: a mapping ``{state name: value}`` in SI (missing states are zero), or
-        a full array; default ψ = 0.01 rad.
+        Initial state: a mapping ``{state name: value}`` in SI (missing states at straight
+        rolling), or a full array; default straight rolling with the leading oscillatory
+        coordinate displaced by 0.01 (:data:`DISTURBANCE`, e.g. ψ = 0.01 rad).
     t_end
         Simulated time, s, in (0, 3600] (:data:`~shimmylab.limits.MAX_SIMULATED_TIME_S`).
     dt_out
@@ -173,8 +217,8 @@ def simulate(
     Fz = OPERATING_SPECS["Fz"].check(Fz)
     n_out = check_times(t_end, dt_out, MAX_SAMPLES)
     max_steps = check_count("max_steps", max_steps, 1, MAX_STEPS, "steps")
-    x_init = initial_state(model, x0)
     p = model.param_vector(gear, V, Fz)
+    x_init = initial_state(model, x0, p)
     check_stiffness(model, p, t_end, max_steps)
     compiled = model.compiled()
     # the kernel reads the parameters and their hoisted combinations from one vector
@@ -287,13 +331,14 @@ def summarize(traj: Trajectory, settle_fraction: float = 0.5,
     amp = {s.name: _amplitude(traj.x[win, i]) for i, s in enumerate(model.states)}
     amp.update({q: _amplitude(v[win]) for q, v in traj.outputs.items()})
 
-    # energy-like size of the motion over time: sqrt(Σ w_i x_i²)
+    # energy-like size of the motion about straight rolling x*: sqrt(Σ w_i (x_i − x*_i)²)
     weights = model.energy_weights(traj.p)
-    size = np.sqrt(np.sum(weights * traj.x ** 2, axis=-1))
+    x_eq = equilibrium(model, traj.p)
+    size = np.sqrt(np.sum(weights * (traj.x - x_eq) ** 2, axis=-1))
     env = np.array([q.max() for q in np.array_split(size[win], 8)])
     change = float((env[-1] - env[0]) / env[0]) if env[0] > 0 else 0.0
     spread = float((env.max() - env.min()) / env.max()) if env.max() > 0 else 0.0
-    lin = modes(model, traj.p)
+    lin = modes(model, traj.p, x_eq)
     names = list(lin.names)
     mode_f = {g: float(lin.frequency_Hz[names.index(g)])
               for g in model.oscillatory_groups if g in names}

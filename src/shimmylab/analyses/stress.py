@@ -2,10 +2,11 @@
 
 :func:`shimmy_stress` simulates the gear from a small disturbance until the motion settles
 (:func:`~shimmylab.analyses.simulation.simulate`, classified by
-:func:`~shimmylab.analyses.simulation.summarize`).  Straight rolling carries no shimmy
-loads.  A settled single-frequency shimmy is refined to its periodic orbit by shooting and
-sampled over one period: the loads and stresses of that period are the limit cycle's, and
-the fatigue damage rate is f · Σ n/N of its cycles (no counting over time needed).  Motion
+:func:`~shimmylab.analyses.simulation.summarize`).  Straight rolling carries only the
+static loads of its computed equilibrium x*(p) (the model's load outputs there).  A
+settled single-frequency shimmy is refined to its periodic orbit by shooting and sampled
+over one period: the loads and stresses of that period are the limit cycle's, and the
+fatigue damage rate is f · Σ n/N of its cycles (no counting over time needed).  Motion
 that does not settle to one frequency (quasiperiodic shimmy, Fig. 5c) is treated as a
 transient: rainflow over the simulated stress history after the first quarter.
 
@@ -112,10 +113,19 @@ def shimmy_stress(
         (default 36, every 5°, as
         :data:`~shimmylab.structures.sections.DEFAULT_N_PLANES`).
     x0
-        Initial disturbance (default δ = 1e-3 rad, ψ = 1e-3 rad for a model without δ).
+        Initial state ``{state: value}`` (SI; the states not named at straight rolling);
+        default straight rolling with the leading coordinate of the model's last
+        oscillatory group displaced by 1e-3 (δ of the 2009 model, whose lateral
+        disturbance excites both of its modes through the tyre; ψ of a torsion-only model).
     """
     from shimmylab.analyses.one_param import _last_period
-    from shimmylab.analyses.simulation import default_model, simulate, summarize
+    from shimmylab.analyses.simulation import (
+        default_model,
+        equilibrium,
+        leading_state,
+        simulate,
+        summarize,
+    )
     from shimmylab.limits import check_count
     from shimmylab.model.params import check_operating_point
     from shimmylab.numerics.shooting import (
@@ -141,16 +151,23 @@ def shimmy_stress(
     scatter = fat.check_scatter(scatter)
     check_count("n_angles", n_angles, 16, MAX_ANGLES, "fibre angles")
     check_count("n_planes", n_planes, 1, MAX_ANGLES, "planes")
-    traj = simulate(V, Fz, gear=gear, model=model, t_end=t_settle,
-                    x0=x0 or {"delta" if "delta" in model.state_names else "psi": 1e-3},
-                    dt_out=1e-3)
+    from shimmylab.structures.loads import load_outputs
+
+    load_outputs(model)  # a model without a torsional moment: one line before simulating
+    p = model.param_vector(gear, V, Fz)
+    x_eq = equilibrium(model, p)
+    if x0 is None:
+        groups = model.oscillatory_groups
+        lead = leading_state(model, groups[-1] if groups else None)
+        x0 = {model.states[lead].name: float(x_eq[lead]) + 1e-3}
+    traj = simulate(V, Fz, gear=gear, model=model, t_end=t_settle, x0=x0, dt_out=1e-3)
     summary = summarize(traj)
     motion = summary.motion
     warnings: list[str] = []
     route = "none"
     if motion == "straight rolling":
         t = traj.t[-2:]
-        x = np.zeros((2, model.n_states))
+        x = np.tile(x_eq, (2, 1))  # static loads of straight rolling
         source: Any = (t, x, traj.p)
         freq = 0.0
     elif "quasiperiodic" in motion:
@@ -170,9 +187,10 @@ def shimmy_stress(
         freq = 1.0 / T
         route = "f · Σ n/N over one period of the orbit"
     loads = internal_loads(model, source, r_link_m=r_link_m)
-    static = stresses(section, loads.N_axial, loads.M_x, loads.M_t, n_angles, kind="static")
+    static = stresses(section, loads.N_axial, loads.M_x, loads.M_t, n_angles, kind="static",
+                      M_y=loads.M_y)
     fatigue = stresses(section, loads.N_axial, loads.M_x, loads.M_t, n_angles,
-                       kind="fatigue")
+                       kind="fatigue", M_y=loads.M_y)
     rate: float | None = None
     life: float | None = None
     angle: float | None = None

@@ -57,7 +57,8 @@ class Thota2009(Model):
                   "phi", "R", "h", "c_lambda", "k_alpha", "k_lambda", "L", "alpha_m")
     laws = {"tyre": "stretched_string", "restoring": "linear", "damper": "linear"}
     presets = {"thota2009": TABLE_1}
-    loads = {"torsion": "M_torsion", "bending_lateral": "M_bending"}
+    loads = {"torsion": "M_torsion", "bending_lateral": "M_bending",
+             "axial": "N_axial"}
     outputs = (
         Quantity("delta_star", "δ*", "m", "lateral bending stroke at ground level, lg sin δ"),
         Quantity("alpha", "α", "rad", "tyre slip angle, atan(λ/L)"),
@@ -68,6 +69,7 @@ class Thota2009(Model):
         Quantity("M_torsion", "M_t", "N*m", "strut torsional moment: restoring + damper laws "
                  "(kψ ψ + cψ ψ̇ when linear)"),
         Quantity("M_bending", "M_x", "N*m", "strut lateral bending moment kδ δ + cδ δ̇"),
+        Quantity("N_axial", "N", "N", "strut axial force Fz cos φ (compression positive)"),
     )
 
     def _terms(self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]) -> dict[str, sp.Expr]:
@@ -125,6 +127,7 @@ class Thota2009(Model):
             "M_K_alpha": t["M_K_alpha"],
             "M_torsion": t["M_restoring"] + t["M_damper"],
             "M_bending": p["k_delta"] * delta + p["c_delta"] * delta_dot,
+            "N_axial": p["Fz"] * sp.cos(p["phi"]),
         }
 
     def energy_weights(self, p: np.ndarray) -> np.ndarray:

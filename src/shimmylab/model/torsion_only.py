@@ -46,13 +46,14 @@ class TorsionOnly(Model):
     laws = {"tyre": "stretched_string", "restoring": "linear", "damper": "linear"}
     # the torsional and tyre parameters of Table 1 of the 2009 paper
     presets = {"torsion_only": {k: TABLE_1[k] for k in parameters[2:]}}
-    loads = {"torsion": "M_torsion"}
+    loads = {"torsion": "M_torsion", "axial": "N_axial"}
     outputs = (
         Quantity("alpha", "α", "rad", "tyre slip angle, atan(λ/L)"),
         Quantity("theta", "θ", "rad", "swivel angle of the wheel, ψ cos φ"),
         Quantity("F_K_lambda", "F_Kλ", "N", "tyre lateral restoring force (eq. 9)"),
         Quantity("M_K_alpha", "M_Kα", "N*m", "tyre self-aligning moment (eq. 8)"),
         Quantity("M_torsion", "M_t", "N*m", "strut torsional moment: restoring + damper laws"),
+        Quantity("N_axial", "N", "N", "strut axial force Fz cos φ (compression positive)"),
     )
 
     def equations(self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]) -> list[sp.Expr]:
@@ -89,6 +90,7 @@ class TorsionOnly(Model):
             "M_K_alpha": law.aligning_moment(alpha, p["Fz"], p),
             "M_torsion": (self.law("restoring").moment(psi, p)
                           + self.law("damper").moment(psi_dot, p)),
+            "N_axial": p["Fz"] * sp.cos(p["phi"]),
         }
 
     def energy_weights(self, p: np.ndarray) -> np.ndarray:

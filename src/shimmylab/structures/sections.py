@@ -200,10 +200,10 @@ class StressResult:
 
 
 def stresses(section: TubeSection, N_axial: object, M_x: object, M_t: object,
-             n_angles: int = 16, *, kind: str = "static") -> StressResult:
+             n_angles: int = 16, *, kind: str = "static", M_y: object = 0.0) -> StressResult:
     """Outer-fibre stresses of a tube under axial force, bending and torsion.
 
-    σ(t, θc) = K (−N/A + M_x (D/2) cos θc / I),  τ(t) = K M_t (D/2) / J,
+    σ(t, θc) = K (−N/A + (M_x cos θc + M_y sin θc) (D/2) / I),  τ(t) = K M_t (D/2) / J,
     von Mises √(σ² + 3τ²), with K = Kt (``kind="static"``) or Kf_effective
     (``kind="fatigue"``).
 
@@ -212,12 +212,15 @@ def stresses(section: TubeSection, N_axial: object, M_x: object, M_t: object,
     section
         The tube.
     N_axial, M_x, M_t
-        Axial force (N, compression positive), bending and torsional moments (N m): scalars
-        or arrays of shape (m,), broadcast against each other.
+        Axial force (N, compression positive), lateral bending and torsional moments (N m):
+        scalars or arrays of shape (m,), broadcast against each other.
     n_angles
         Number of equally spaced fibre angles θc = 2π k / n, k = 0 … n − 1 (≥ 1).
     kind
         ``"static"`` or ``"fatigue"``.
+    M_y
+        Longitudinal (fore–aft) bending moment, N m, about the axis normal to that of
+        ``M_x`` (its fibre is θc = 90°); scalar or (m,), default 0.
     """
     if not isinstance(section, TubeSection):
         raise InputError("section", section, "must be a TubeSection")
@@ -231,7 +234,7 @@ def stresses(section: TubeSection, N_axial: object, M_x: object, M_t: object,
     else:
         raise InputError("kind", kind, "must be 'static' (Kt) or 'fatigue' (Kf)")
     arrays = []
-    for name, value in (("N_axial", N_axial), ("M_x", M_x), ("M_t", M_t)):
+    for name, value in (("N_axial", N_axial), ("M_x", M_x), ("M_t", M_t), ("M_y", M_y)):
         arr = np.atleast_1d(np.asarray(value, dtype=float))
         if arr.ndim != 1 or arr.size == 0:
             raise InputError(name, arr.shape, "must be a scalar or a non-empty 1-D array")
@@ -239,14 +242,16 @@ def stresses(section: TubeSection, N_axial: object, M_x: object, M_t: object,
             raise InputError(name, "non-finite value", "all values must be finite")
         arrays.append(arr)
     try:
-        N, Mx, Mt = np.broadcast_arrays(*arrays)
+        N, Mx, Mt, My = np.broadcast_arrays(*arrays)
     except ValueError:
-        raise InputError("N_axial, M_x, M_t", tuple(a.shape for a in arrays),
+        raise InputError("N_axial, M_x, M_t, M_y", tuple(a.shape for a in arrays),
                          "shapes must broadcast (same length or scalars)") from None
     theta = 2 * np.pi * np.arange(n_angles) / n_angles
     r = section.D_m / 2
-    sigma = factor * (-N[:, None] / section.A
-                      + Mx[:, None] * r * np.cos(theta)[None, :] / section.I)
+    bend = Mx[:, None] * r * np.cos(theta)[None, :]
+    if np.any(My):
+        bend = bend + My[:, None] * r * np.sin(theta)[None, :]
+    sigma = factor * (-N[:, None] / section.A + bend / section.I)
     tau = factor * Mt * r / section.J
     vm = np.sqrt(sigma ** 2 + 3 * tau[:, None] ** 2)
     i, k = np.unravel_index(int(np.argmax(vm)), vm.shape)
