@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.errors import InputError
-from shimmylab.model.params import OPERATING_SPECS, Gear, preset
+from shimmylab.model.params import OPERATING_SPECS, Gear
 from shimmylab.results import StateHistory
 from shimmylab.units import DisplayValue
 
@@ -49,7 +49,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEFAULT_PSI_THRESHOLD",
-    "DEFAULT_X0",
+    "DEFAULT_THRESHOLD",
+    "DISTURBANCE",
     "PROFILES",
     "Kick",
     "Profile",
@@ -67,11 +68,17 @@ __all__ = [
     "taxi",
 ]
 
-DEFAULT_PSI_THRESHOLD = math.radians(0.1)
-"""Onset threshold of the torsional amplitude: 0.1° in ψ, rad."""
+DEFAULT_THRESHOLD = math.radians(0.1)
+"""Onset threshold of the first oscillatory group's amplitude in its leading coordinate:
+0.1° (of ψ for the 2009 model), rad."""
 
-DEFAULT_X0 = {"psi": 1e-3}
-"""Default initial state: ψ = 1e-3 rad (0.057°, below the onset threshold), others zero."""
+DEFAULT_PSI_THRESHOLD = DEFAULT_THRESHOLD
+"""Earlier name of :data:`DEFAULT_THRESHOLD`."""
+
+DISTURBANCE = 1e-3
+"""Default initial state: straight rolling at the first row of the table with the leading
+oscillatory coordinate displaced by 1e-3 (ψ = 1e-3 rad, 0.057°, below the onset threshold,
+for the 2009 model)."""
 
 
 # --------------------------------------------------------------------------- profiles
@@ -378,14 +385,16 @@ def _factor(unit: str | None, si: str, name: str) -> float:
     return 1.0 if unit is None else parse_quantity(f"1 {unit}", si, name)
 
 
-def read_table(path: str | os.PathLike[str]) -> tuple[Profile, list[Kick]]:
+def read_table(path: str | os.PathLike[str], model: Model | None = None
+               ) -> tuple[Profile, list[Kick]]:
     """A scenario table from a CSV or TOML file, and the kicks the TOML file lists.
 
     CSV: a header naming the columns ``t``, ``V``, ``Fz`` with optional units in brackets,
     e.g. ``t [s],V [m/s],Fz [kN]`` (other columns are ignored), then one row per time.
     TOML: ``[scenario]`` with arrays ``t``, ``V``, ``Fz`` of numbers (SI) or strings with
     units (``"150 kN"``), and optionally ``[[scenario.kick]]`` tables with the keys of
-    :func:`parse_kick` (``t = "2 s"``, ``torsion_impulse = 5.0``, …).
+    :func:`parse_kick` (``t = "2 s"``, ``torsion_impulse = 5.0``, …) for ``model`` (default
+    the 2009 model).
     """
     from shimmylab._inputs import regular_file
 
@@ -394,7 +403,7 @@ def read_table(path: str | os.PathLike[str]) -> tuple[Profile, list[Kick]]:
     if suffix == ".csv":
         return _read_csv(p), []
     if suffix == ".toml":
-        return _read_toml(p)
+        return _read_toml(p, model)
     raise InputError("table", str(p), "a file ending in .csv or .toml")
 
 
@@ -427,7 +436,7 @@ def _read_csv(path: Path) -> Profile:
     return Profile(path.name, *(table[k] * scale[k] for k in range(3)))
 
 
-def _read_toml(path: Path) -> tuple[Profile, list[Kick]]:
+def _read_toml(path: Path, model: Model | None) -> tuple[Profile, list[Kick]]:
     from shimmylab._inputs import read_toml
     from shimmylab.units import parse_quantity
 
@@ -445,95 +454,138 @@ def _read_toml(path: Path) -> tuple[Profile, list[Kick]]:
     kicks_raw = sc.get("kick", [])
     if not isinstance(kicks_raw, list):
         raise InputError("scenario.kick", kicks_raw, "an array of tables [[scenario.kick]]")
-    kicks = [_kick_from_mapping(k, f"scenario.kick[{i}]") for i, k in enumerate(kicks_raw)]
+    kicks = [_kick_from_mapping(k, f"scenario.kick[{i}]", model)
+             for i, k in enumerate(kicks_raw)]
     t, V, Fz = (np.array(a, dtype=float) for a in arrays)
     return Profile(path.name, t, V, Fz), kicks
 
 
 # --------------------------------------------------------------------------- disturbances
-_KICK_UNITS = {"t": "s", "torsion_impulse": "N*m*s", "bending_impulse": "N*m*s", "lam": "m",
-               "psi_dot": "rad/s", "delta_dot": "rad/s"}
+IMPULSE = "_impulse"
+"""Suffix of a kick key that is a moment impulse (N m s) on an oscillatory group:
+``<group>_impulse`` makes that group's velocity coordinate jump by J / w, w the group's
+kinetic-energy weight (its inertia, kg m²; :meth:`~shimmylab.model.base.Model.energy_weights`)."""
+
+LEGACY_IMPULSES = {"torsion_impulse": 0, "bending_impulse": 1}
+"""Earlier names of the impulses on the model's first and second oscillatory groups (of
+the 2009 model: the torsional and the lateral-bending mode)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Kick:
     """An instantaneous disturbance at time ``t`` (s): a jump of the state.
+
+    ``Kick(t, **values)``: each key is a state of the model (its value, in the state's
+    unit, is added to that state), ``<group>_impulse`` (a moment impulse J, N m s, on an
+    oscillatory group: its velocity jumps by J over the group's inertia, see
+    :data:`IMPULSE`) or an earlier impulse name (:data:`LEGACY_IMPULSES`).  Keys are
+    checked against the model when the kick is applied (:meth:`jump`).  A value is read as
+    ``kick.<key>``.
 
     Attributes
     ----------
     t
         Time, s.
-    torsion_impulse
-        Moment impulse about the strut axis, N m s: ψ̇ jumps by J/Iz.
-    bending_impulse
-        Moment impulse about the bending axis, N m s: δ̇ jumps by J/Ix (a lateral force
-        impulse P, N s, at the wheel gives J = lg P).
-    lam
-        Jump of the tyre's lateral deformation λ, m (runway unevenness, lateral kick).
-    psi_dot, delta_dot
-        Direct jumps of ψ̇ and δ̇, rad/s.
+    values
+        ``(key, value)`` pairs in the order given (SI).
     """
 
     t: float
-    torsion_impulse: float = 0.0
-    bending_impulse: float = 0.0
-    lam: float = 0.0
-    psi_dot: float = 0.0
-    delta_dot: float = 0.0
+    values: tuple[tuple[str, float], ...]
 
-    def __post_init__(self) -> None:
-        for name in _KICK_UNITS:
-            v = getattr(self, name)
+    def __init__(self, t: float, **values: float) -> None:
+        for name, v in (("t", t), *values.items()):
             if isinstance(v, bool) or not isinstance(v, int | float | np.floating) \
                     or not math.isfinite(float(v)):
-                raise InputError(f"kick {name}", v, f"a finite number ({_KICK_UNITS[name]})")
-            object.__setattr__(self, name, float(v))
+                raise InputError(f"kick {name}", v, "a finite number (SI)")
+        object.__setattr__(self, "t", float(t))
+        object.__setattr__(self, "values", tuple((k, float(v)) for k, v in values.items()))
+
+    def __getattr__(self, name: str) -> float:
+        for k, v in self.__dict__.get("values", ()):
+            if k == name:
+                return v
+        raise AttributeError(name)
+
+    def as_dict(self) -> dict[str, float]:
+        """``{"t": t, key: value, …}`` (SI)."""
+        return {"t": self.t, **dict(self.values)}
 
     def jump(self, model: Model, p: np.ndarray) -> np.ndarray:
-        """The jump of the state (model units) for the parameter vector ``p``."""
+        """The jump of the state (model units) for the parameter vector ``p``.
+
+        Raises
+        ------
+        InputError
+            In one line, for a key that is neither a state nor an impulse on an oscillatory
+            group of the model.
+        """
         dx = np.zeros(model.n_states)
-        parts = (("psi_dot", self.psi_dot + (self.torsion_impulse / p[model.param_index("Iz")]
-                                             if self.torsion_impulse else 0.0)),
-                 ("delta_dot", self.delta_dot + (self.bending_impulse
-                                                 / p[model.param_index("Ix")]
-                                                 if self.bending_impulse else 0.0)),
-                 ("lam", self.lam))
-        for name, value in parts:
+        groups = model.oscillatory_groups
+        weights = None
+        for key, value in self.values:
+            if key in model.state_names:
+                dx[model.index(key)] += value
+                continue
+            group = (key[: -len(IMPULSE)] if key.endswith(IMPULSE) else None)
+            if key in LEGACY_IMPULSES and LEGACY_IMPULSES[key] < len(groups):
+                group = groups[LEGACY_IMPULSES[key]]
+            if group not in groups:
+                allowed = [*model.state_names, *(g + IMPULSE for g in groups)]
+                raise InputError(f"kick {key}", value, f"a state of model {model.name} or "
+                                 f"an impulse on one of its oscillatory groups: "
+                                 f"{', '.join(allowed)}")
             if value == 0.0:
                 continue
-            if name not in model.state_names:
-                raise InputError("kick", self, f"no state {name} in model {model.name!r}")
-            dx[model.index(name)] = value
+            if weights is None:
+                weights = np.asarray(model.energy_weights(np.asarray(p, dtype=float)))
+            rate = model.groups[group][1]
+            dx[rate] += value / weights[rate]
         return dx
 
 
-def _kick_from_mapping(values: Mapping[str, Any], name: str) -> Kick:
+def _kick_units(model: Model) -> dict[str, str]:
+    units = {"t": "s", **{s.name: s.unit for s in model.states}}
+    units.update({g + IMPULSE: "N*m*s" for g in model.oscillatory_groups})
+    units.update({k: "N*m*s" for k, i in LEGACY_IMPULSES.items()
+                  if i < len(model.oscillatory_groups)})
+    return units
+
+
+def _kick_from_mapping(values: Mapping[str, Any], name: str, model: Model | None = None
+                       ) -> Kick:
+    from shimmylab.analyses.simulation import default_model
     from shimmylab.units import parse_quantity
 
     if not isinstance(values, Mapping):
         raise InputError(name, values, "a table of kick values")
-    unknown = [k for k in values if k not in _KICK_UNITS]
+    units = _kick_units(model or default_model())
+    unknown = [k for k in values if k not in units]
     if unknown:
-        raise InputError(name, unknown[0], f"a kick key: {', '.join(_KICK_UNITS)}")
+        raise InputError(name, unknown[0], f"a kick key: {', '.join(units)}")
     if "t" not in values:
         raise InputError(name, dict(values), "a time t, e.g. t=2s")
-    return Kick(**{k: parse_quantity(v, _KICK_UNITS[k], f"{name}.{k}")
-                   for k, v in values.items()})
+    got = {k: parse_quantity(v, units[k], f"{name}.{k}") for k, v in values.items()}
+    return Kick(got.pop("t"), **got)
 
 
-def parse_kick(text: str) -> Kick:
-    """A :class:`Kick` from ``"t=2s,torsion_impulse=5"`` (keys: t, torsion_impulse (N m s),
-    bending_impulse (N m s), lam (m), psi_dot, delta_dot (rad/s); units allowed)."""
+def parse_kick(text: str, model: Model | None = None) -> Kick:
+    """A :class:`Kick` from ``"t=2s,torsion_impulse=5"``: keys t, the model's states (in
+    their units) and ``<group>_impulse`` (N m s) of its oscillatory groups; units allowed.
+    ``model`` (default the 2009 model) gives the keys and units."""
     from shimmylab.units import parse_assignments
 
-    return _kick_from_mapping(parse_assignments(text, "--kick"), "--kick")
+    return _kick_from_mapping(parse_assignments(text, "--kick"), "--kick", model)
 
 
 def runway_kicks(t_start: float, t_end: float, rate: float = 2.0, lam_std: float = 2e-3,
-                 seed: int = 0) -> list[Kick]:
+                 seed: int = 0, *, model: Model | None = None, state: str | None = None
+                 ) -> list[Kick]:
     """Random tyre-deflection kicks of an uneven runway: a Poisson process of ``rate`` kicks
-    per second in [t_start, t_end) s, each a jump of λ drawn from N(0, lam_std²), m;
-    reproducible from ``seed``.  The defaults are illustrative."""
+    per second in [t_start, t_end) s, each a jump of the tyre state drawn from
+    N(0, lam_std²) (its unit, m for a tyre deformation); reproducible from ``seed``.  The
+    defaults are illustrative.  ``state`` is the jumping state, default the first state of
+    ``model`` (default the 2009 model) outside its oscillatory groups (the tyre's)."""
     rate = _nonnegative("rate", rate, "a kick rate >= 0 per second")
     std = _nonnegative("lam_std", lam_std, "a standard deviation >= 0 m")
     if not t_end > t_start:
@@ -546,7 +598,21 @@ def runway_kicks(t_start: float, t_end: float, rate: float = 2.0, lam_std: float
         if t >= t_end:
             break
         times.append(t)
-    return [Kick(t=s, lam=float(rng.normal(0.0, std))) for s in times]
+    name = state or _tyre_state(model)
+    return [Kick(s, **{name: float(rng.normal(0.0, std))}) for s in times]
+
+
+def _tyre_state(model: Model | None) -> str:
+    from shimmylab.analyses.simulation import default_model
+
+    model = model or default_model()
+    inside = {i for g in model.oscillatory_groups for i in model.groups[g]}
+    rest = [s.name for i, s in enumerate(model.states) if i not in inside]
+    if not rest:
+        raise InputError("state", None, f"a state to kick: model {model.name} has no state "
+                         f"outside its oscillatory groups; name one of "
+                         f"{', '.join(model.state_names)}")
+    return rest[0]
 
 
 # --------------------------------------------------------------------------- results
@@ -647,7 +713,7 @@ class ScenarioResult(StateHistory):
                 "t_start_s": float(self.t[0]), "t_end_s": float(self.t[-1]),
                 "status": self.status, "message": self.message, "nfev": self.nfev,
                 "runtime_s": self.runtime_s,
-                "kicks": [{k: getattr(kk, k) for k in _KICK_UNITS} for kk in self.kicks],
+                "kicks": [kk.as_dict() for kk in self.kicks],
                 "thresholds_rad": self.thresholds,
                 "events": [e.as_dict() for e in self.events],
                 "max_amplitude_rad": {m: float(a.max()) for m, a in self.amplitude.items()},
@@ -692,13 +758,15 @@ class ScenarioResult(StateHistory):
 
 
 # --------------------------------------------------------------------------- amplitudes
-def mode_amplitudes(model: Model, x: np.ndarray, p: np.ndarray) -> dict[str, np.ndarray]:
+def mode_amplitudes(model: Model, x: np.ndarray, p: np.ndarray,
+                    x_eq: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Amplitude of each oscillatory mode of straight rolling in the state ``x``.
 
-    The state is expanded in the eigenvectors of the Jacobian at x = 0 for the parameters of
-    each instant, x = Σ_k c_k v_k (c = V⁻¹ x); a mode's oscillation is c v + conj(c v), so
-    its amplitude in its group's leading coordinate (ψ for the torsional mode, δ for the
-    lateral) is 2 |c_k v_k,lead|.  For small motions this is the envelope of that mode's
+    The departure from straight rolling x* is expanded in the eigenvectors of the Jacobian
+    at x* for the parameters of each instant, x − x* = Σ_k c_k v_k (c = V⁻¹ (x − x*)); a
+    mode's oscillation is c v + conj(c v), so its amplitude in its group's leading
+    coordinate (ψ for the torsional mode of the 2009 model, δ for the lateral) is
+    2 |c_k v_k,lead|.  For small motions this is the envelope of that mode's
     share; the modes separate even where the other coordinate moves with it.
 
     Parameters
@@ -707,21 +775,29 @@ def mode_amplitudes(model: Model, x: np.ndarray, p: np.ndarray) -> dict[str, np.
         States, shape (N, n).
     p
         Parameter vectors, shape (N, n_params).
+    x_eq
+        Straight rolling x*(p), shape (N, n); default computed
+        (:meth:`~shimmylab.model.base.Model.straight_rolling`).
 
     Returns
     -------
     dict
-        Mode name → amplitude (rad for ψ, δ), shape (N,).
+        Oscillatory group → amplitude in its leading coordinate (its unit), shape (N,).
     """
     from shimmylab.analyses.stability import modes
     from shimmylab.numerics.eig import eig as batched_eig
 
     x = np.asarray(x, dtype=float)
     p = np.broadcast_to(np.asarray(p, dtype=float), x.shape[:-1] + (model.n_params,))
-    jac = model.compiled().jac(np.zeros(model.n_states), p)
+    if x_eq is None:
+        from shimmylab.analyses.simulation import equilibrium
+
+        x_eq = equilibrium(model, p)
+    x_eq = np.broadcast_to(np.asarray(x_eq, dtype=float), x.shape)
+    jac = model.compiled().jac(x_eq, p)
     w, v = batched_eig(jac)
-    c = np.linalg.solve(v, x[..., None].astype(complex))[..., 0]
-    named = modes(model, p)
+    c = np.linalg.solve(v, (x - x_eq)[..., None].astype(complex))[..., 0]
+    named = modes(model, p, x_eq)
     out = {}
     for group in model.oscillatory_groups:
         lam = named.of(group)
@@ -770,14 +846,14 @@ def _event(kind: str, mode: str, i: int, level: float, t: np.ndarray, V: np.ndar
 
 
 # --------------------------------------------------------------------------- run
-def _solver(model: Model) -> tuple[Any, Any]:
+def _solver(model: Model, gear: Gear) -> tuple[Any, Any]:
     from shimmylab.model._codegen import scenario_module
     from shimmylab.numerics.integrate import build_solver
 
     module = scenario_module(model)
     if module.__name__ not in _CHECKED:
         # the hoisted entries of rhs_extend_k must be those of rhs_extend, in its order
-        p = model.param_vector(preset("thota2009"), 37.0, 123e3)
+        p = model.param_vector(gear, 37.0, 123e3)
         q = module_extend(model, p)
         q2 = q.copy()
         q2[module.N_PARAMS:] = np.nan
@@ -804,8 +880,8 @@ def run_scenario(
     rtol: float = 1e-8,
     atol: float | np.ndarray | None = None,
     max_steps: int = 10_000_000,
-    psi_threshold: float = DEFAULT_PSI_THRESHOLD,
-    delta_threshold: float | None = None,
+    threshold: float = DEFAULT_THRESHOLD,
+    thresholds: Mapping[str, float] | None = None,
     stop_fraction: float = 0.5,
     section: TubeSection | None = None,
     r_link_m: float = 0.15,
@@ -821,12 +897,14 @@ def run_scenario(
     profile
         V(t) (m/s) and Fz(t) (N); held at the last row after the table ends.
     gear, model
-        Default the ``thota2009`` preset (Table 1) and the 5-state model.
+        Default the 5-state model and its first preset (Table 1).
     x0
-        Initial state at the table's first time: ``{state: value}`` (SI, others zero) or an
-        array; default :data:`DEFAULT_X0` (ψ = 1e-3 rad).
+        Initial state at the table's first time: ``{state: value}`` (SI; the states not
+        named at straight rolling x* of the first row) or an array; default x* with the
+        leading oscillatory coordinate displaced by :data:`DISTURBANCE` (ψ = 1e-3 rad).
     kicks
-        Disturbances within [t_start, t_end) s; the integration restarts at each.
+        Disturbances within [t_start, t_end) s, keys checked against the model's states and
+        oscillatory groups (:class:`Kick`); the integration restarts at each.
     t_end
         End time, s (default the table's last time); at most 3600 s after the start.
     dt_out
@@ -834,11 +912,15 @@ def run_scenario(
         :data:`~shimmylab.limits.MAX_SCENARIO_SAMPLES` output samples.
     rtol, atol, max_steps
         Integrator settings as for :func:`~shimmylab.analyses.simulation.simulate`.
-    psi_threshold
-        Onset threshold of the torsional amplitude in ψ, rad (default 0.1°).
-    delta_threshold
-        Onset threshold of the lateral amplitude in δ, rad; default the strain-energy
-        equivalent of ``psi_threshold``, ψ_th √(kψ/kδ) (0.025° = 1.1 mm of δ* for Table 1).
+    threshold
+        Onset threshold of the amplitude of the model's first oscillatory group in its
+        leading coordinate (its unit; default 0.1°, of ψ for the 2009 model).
+    thresholds
+        Oscillatory group → onset threshold in its leading coordinate, overriding
+        ``threshold`` for the first group; a group not given gets the strain-energy
+        equivalent of the first group's threshold, th √(w₁/w_g) with the energy weights of
+        the two leading coordinates at the first row (for Table 1: ψ_th √(kψ/kδ) = 0.025°
+        = 1.1 mm of δ*).  A group the model lacks is a one-line error.
     stop_fraction
         A shimmy stops where its amplitude falls below this fraction of the threshold
         (0 < f ≤ 1).
@@ -854,18 +936,20 @@ def run_scenario(
         check_stiffness,
         check_times,
         default_model,
+        equilibrium,
         initial_state,
     )
     from shimmylab.limits import MAX_SCENARIO_SAMPLES, MAX_STEPS, check_count
+    from shimmylab.model.params import default_gear
     from shimmylab.numerics.integrate import integrate
     from shimmylab.structures import default_section, stresses
     from shimmylab.structures import fatigue as fat
-    from shimmylab.structures.loads import InternalLoads, check_r_link
+    from shimmylab.structures.loads import check_r_link, load_outputs, loads_from_outputs
     from shimmylab.structures.sections import MAX_ANGLES, plane_angles, plane_normal_stress
 
     start = time.perf_counter()
     model = model or default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     section = section or default_section()
     if not isinstance(profile, Profile):
         raise InputError("profile", type(profile).__name__, "a Profile")
@@ -881,13 +965,11 @@ def run_scenario(
     max_steps = check_count("max_steps", max_steps, 1, MAX_STEPS, "steps")
     if not (math.isfinite(stop_fraction) and 0 < stop_fraction <= 1):
         raise InputError("stop_fraction", stop_fraction, "a fraction in (0, 1]")
-    psi_th = _positive("psi_threshold", psi_threshold, "an angle in (0, 90 deg]")
-    if psi_th > 0.5 * math.pi:
-        raise InputError("psi_threshold", psi_threshold, "an angle in (0, 90 deg] (the "
-                         "largest steering angle of the model)")
-    if delta_threshold is not None:
-        _positive("delta_threshold", delta_threshold, "an angle > 0 rad")
+    V0, F0 = profile.at(t0)
+    p0 = model.param_vector(gear, float(V0), float(F0))
+    ths = _thresholds(model, p0, threshold, thresholds)
     r_link_m = check_r_link(r_link_m)
+    load_outputs(model)
     fat.check_mean_stress(method, gamma)
     check_count("n_angles", n_angles, 1, MAX_ANGLES, "fibre angles")
     check_count("n_planes", n_planes, 1, MAX_ANGLES, "planes")
@@ -898,16 +980,14 @@ def run_scenario(
         V_k, F_k = profile.at(k.t)
         model.check_state(k.jump(model, model.param_vector(gear, float(V_k), float(F_k))),
                           "kick jump")
-    x = initial_state(model, DEFAULT_X0 if x0 is None else x0)
+    x = initial_state(model, x0, p0, disturbance=DISTURBANCE)
     # the stiffness where the tyre lag V/L or the load is largest, and along the table
     pick = np.unique(np.concatenate([np.linspace(0, profile.t.size - 1, 64).astype(int),
                                      [np.argmax(profile.V), np.argmax(profile.Fz)]]))
     check_stiffness(model, model.param_vector(gear, profile.V[pick], profile.Fz[pick]),
                     t1 - t0, max_steps, "t_end")
 
-    module, solver = _solver(model)
-    V0, F0 = profile.at(t0)
-    p0 = model.param_vector(gear, float(V0), float(F0))
+    module, solver = _solver(model, gear)
     n = profile.t.size
     q = np.concatenate([module_extend(model, p0), [float(n)], profile.t, profile.V,
                         profile.Fz])
@@ -952,35 +1032,21 @@ def run_scenario(
     # shimmy amplitudes and events
     from shimmylab.analyses.stability import modes
 
-    amp = mode_amplitudes(model, y, P)
-    ths = {"torsional": psi_th}
-    if "lateral" in amp:
-        ths["lateral"] = (_positive("delta_threshold", delta_threshold, "an angle > 0 rad")
-                          if delta_threshold is not None else
-                          psi_th * math.sqrt(gear.k_psi / gear.k_delta))
+    x_eq = equilibrium(model, P)
+    amp = mode_amplitudes(model, y, P, x_eq)
     amp = {m: a for m, a in amp.items() if m in ths}
-    lin = modes(model, P)
+    lin = modes(model, P, x_eq)
     growth = {m: np.nan_to_num(lin.of(m).real, nan=-1.0) for m in amp}
     events = shimmy_events(t_out, V_t, F_t, amp, ths, growth, stop_fraction)
 
     # loads, stresses, fatigue
     out = model.compiled().outputs(y, P)
-    r = r_link_m
-
-    def series(name: str) -> np.ndarray:
-        if name not in out:
-            return np.zeros(t_out.shape)
-        return np.array(np.broadcast_to(np.asarray(out[name], dtype=float), t_out.shape))
-
-    Mt = series("M_torsion")
-    phi = P[:, model.param_index("phi")]
-    loads = InternalLoads(t=t_out, M_t=Mt, M_x=series("M_bending"), F_link=Mt / r,
-                          F_K_lambda=series("F_K_lambda"), M_K_alpha=series("M_K_alpha"),
-                          N_axial=F_t * np.cos(phi), r_link_m=r)
-    peaks = {k: float(np.abs(loads[k]).max())
-             for k in ("M_t", "M_x", "F_link", "F_K_lambda", "M_K_alpha", "N_axial")}
-    static = stresses(section, loads.N_axial, loads.M_x, loads.M_t, n_angles, kind="static")
-    fatigue = stresses(section, loads.N_axial, loads.M_x, loads.M_t, n_angles, kind="fatigue")
+    loads = loads_from_outputs(model, t_out, out, F_t, r_link_m)
+    peaks = loads.peak_all()
+    static = stresses(section, loads.N_axial, loads.M_x, loads.M_t, n_angles, kind="static",
+                      M_y=loads.M_y)
+    fatigue = stresses(section, loads.N_axial, loads.M_x, loads.M_t, n_angles, kind="fatigue",
+                       M_y=loads.M_y)
     sigma_f, b = section.material.require_fatigue()
     # rainflow of σ_n(t, θc, β), one history per fibre angle and plane; one plane at a time
     # (the history may be long)
@@ -1001,6 +1067,39 @@ def run_scenario(
         damage=float(np.max(damages)), damage_angle_rad=float(fatigue.theta[kd]),
         damage_plane_rad=float(beta[jd]),
         section=section.name, material=section.material.name)
+
+
+def _thresholds(model: Model, p0: np.ndarray, threshold: float,
+                thresholds: Mapping[str, float] | None) -> dict[str, float]:
+    """Onset threshold of each oscillatory group (see :func:`run_scenario`)."""
+    groups = model.oscillatory_groups
+    given = dict(thresholds or {})
+    for g, value in given.items():
+        if g not in groups:
+            raise InputError(f"thresholds.{g}", value, f"an oscillatory group of model "
+                             f"{model.name}: {', '.join(groups) or 'none'}")
+    if not groups:
+        return {}
+    out: dict[str, float] = {}
+    for g in groups:
+        lead = model.states[model.groups[g][0]]
+        name = "threshold" if g == groups[0] and g not in given else f"thresholds.{g}"
+        value = given.get(g, threshold if g == groups[0] else None)
+        if value is None:
+            continue
+        th = _positive(name, value, f"an amplitude > 0 {lead.unit} of {lead.name}")
+        if th > lead.bound:
+            raise InputError(name, value, f"an amplitude in (0, {lead.bound:g}] {lead.unit} "
+                             f"(the largest {lead.name} of model {model.name})")
+        out[g] = th
+    w = np.asarray(model.energy_weights(p0), dtype=float)
+    first = out[groups[0]]
+    w0 = float(w[model.groups[groups[0]][0]])
+    for g in groups[1:]:
+        if g not in out:
+            wg = float(w[model.groups[g][0]])
+            out[g] = first * math.sqrt(w0 / wg) if wg > 0 and w0 > 0 else first
+    return out
 
 
 def module_extend(model: Model, p: np.ndarray) -> np.ndarray:

@@ -80,14 +80,20 @@ def scenario(
     settings: Annotated[list[str] | None, typer.Option(
         "--set", help="Profile setting, e.g. accel=2 or 'V_R=75 m/s' (repeatable).")] = None,
     kick: Annotated[list[str] | None, typer.Option(
-        "--kick", help="Disturbance, e.g. 't=2s,torsion_impulse=5' (N m s), "
-        "bending_impulse (N m s), lam (m), psi_dot, delta_dot (rad/s); repeatable.")] = None,
+        "--kick", help="Disturbance, e.g. 't=2s,torsional_impulse=5': keys t, the model's "
+        "states (a jump, in their units) and <group>_impulse (N m s) of its oscillatory "
+        "groups; repeatable.")] = None,
     t_end: Annotated[str | None, typer.Option("--t-end", help="End time (s); default the "
                                               "profile's end.")] = None,
     x0: Annotated[str, typer.Option("--x0", help="Initial state, e.g. psi=0.001 (others "
-                                    "zero).")] = "psi=1e-3",
-    psi_threshold: Annotated[str, typer.Option("--psi-threshold", help="Onset threshold of "
-                                               "the torsional amplitude.")] = "0.1 deg",
+                                    "at straight rolling); default straight rolling with "
+                                    "the leading oscillatory coordinate displaced by "
+                                    "1e-3.")] = "",
+    threshold: Annotated[str | None, typer.Option(
+        "--threshold", help="Onset threshold: a value for the model's first oscillatory "
+        "group (default 0.1 deg), or group=value pairs, e.g. 'lateral=0.05deg'.")] = None,
+    psi_threshold: Annotated[str | None, typer.Option(
+        "--psi-threshold", hidden=True, help="Earlier name of --threshold VALUE.")] = None,
     gear: GearOpt = None,
     model: ModelOpt = "thota2009",
     out: Annotated[Path | None, typer.Option("--out", help="Folder for history.nc, "
@@ -106,13 +112,13 @@ def scenario(
     m = _model(model)
     g = _gear(gear)
     _out_folder(out)
-    kicks = [sc.parse_kick(k) for k in kick or []]
+    kicks = [sc.parse_kick(k, m) for k in kick or []]
     if profile == "table":
         if table is None:
             raise InputError("--table", None, "a CSV or TOML file for the profile 'table'")
         if settings:
             raise InputError("--set", settings, "settings of a built-in profile, not a table")
-        prof, listed = sc.read_table(table)
+        prof, listed = sc.read_table(table, m)
         kicks = listed + kicks
     elif profile in sc.PROFILES:
         if table is not None:
@@ -126,10 +132,11 @@ def scenario(
         if name not in units:
             raise InputError("--x0", name, f"a state of {m.name}: {', '.join(units)}")
         init[name] = parse_quantity(text, units[name], f"x0.{name}")
+    first, per_group = _thresholds(m, threshold, psi_threshold)
     result = sc.run_scenario(
-        prof, gear=g, model=m, x0=init, kicks=kicks,
+        prof, gear=g, model=m, x0=init or None, kicks=kicks,
         t_end=None if t_end is None else parse_quantity(t_end, "s", "--t-end"),
-        psi_threshold=parse_quantity(psi_threshold, "rad", "--psi-threshold"))
+        threshold=first, thresholds=per_group)
     summary = result.summary()
     if out is not None:
         from shimmylab import plot as plots
@@ -154,6 +161,33 @@ def scenario(
     _print_summary(result, out)
 
 
+def _thresholds(m: Any, text: str | None, legacy: str | None
+                ) -> tuple[float, dict[str, float]]:
+    """``--threshold``: a bare value (the first oscillatory group's) or group=value pairs,
+    each in the unit of the group's leading coordinate."""
+    from shimmylab.analyses.scenario import DEFAULT_THRESHOLD
+    from shimmylab.units import parse_assignments, parse_quantity
+
+    if legacy is not None:
+        if text is not None:
+            raise InputError("--psi-threshold", legacy, "only one of --threshold and "
+                             "--psi-threshold (its earlier name)")
+        text = legacy
+    if text is None:
+        return DEFAULT_THRESHOLD, {}
+    groups = m.oscillatory_groups
+    if "=" not in text:
+        unit = m.states[m.groups[groups[0]][0]].unit if groups else "rad"
+        return parse_quantity(text, unit, "--threshold"), {}
+    out = {}
+    for g, value in parse_assignments(text, "--threshold").items():
+        if g not in groups:
+            raise InputError("--threshold", g, f"an oscillatory group of model {m.name}: "
+                             f"{', '.join(groups) or 'none'}")
+        out[g] = parse_quantity(value, m.states[m.groups[g][0]].unit, f"--threshold {g}")
+    return DEFAULT_THRESHOLD, out
+
+
 def _print_summary(result: Any, out: Path | None) -> None:
     import math
 
@@ -176,12 +210,16 @@ def _print_summary(result: Any, out: Path | None) -> None:
                           "unstable" if e.linearly_unstable else "stable")
         con.print(table)
     else:
-        th = ", ".join(f"{m} {math.degrees(v):.3g}°" for m, v in result.thresholds.items())
+        model = result.model
+        unit = {g: model.states[model.groups[g][0]].unit for g in result.thresholds}
+        th = ", ".join(f"{m} {math.degrees(v):.3g}°" if unit[m] == "rad" else
+                       f"{m} {v:.3g} {unit[m]}" for m, v in result.thresholds.items())
         con.print(f"no shimmy: no mode amplitude reached its threshold ({th})")
-    pk = result.peak_loads
-    con.print(f"peak loads: M_t {pk['M_t'] / 1e3:.2f} kN m, M_x {pk['M_x'] / 1e3:.2f} kN m, "
-              f"F_link {pk['F_link'] / 1e3:.1f} kN, F_Kλ {pk['F_K_lambda'] / 1e3:.2f} kN, "
-              f"N {pk['N_axial'] / 1e3:.1f} kN")
+    units = {q.name: q.unit for q in result.model.outputs}
+    units.update({"M_t": "N*m", "M_x": "N*m", "M_y": "N*m", "F_link": "N", "N_axial": "N"})
+    con.print("peak loads: " + ", ".join(
+        f"{k} {v / 1e3:.2f} {'kN m' if units.get(k) == 'N*m' else 'kN'}"
+        for k, v in result.peak_loads.items()))
     con.print(f"von Mises max {result.von_mises_max_Pa / 1e6:.1f} MPa at t = "
               f"{result.critical_time_s:.3f} s; fatigue damage {result.damage:.3g} "
               f"({result.section}, {result.material})")

@@ -25,6 +25,8 @@ __all__ = ["history", "path", "relative_amplitude"]
 def relative_amplitude(result: ScenarioResult) -> np.ndarray:
     """The larger of each mode's amplitude divided by its onset threshold, shape (N,)."""
     ratios = [a / result.thresholds[m] for m, a in result.amplitude.items()]
+    if not ratios:  # a model without oscillatory groups
+        return np.zeros(np.shape(result.t))
     return np.max(np.stack(ratios), axis=0)
 
 
@@ -36,11 +38,25 @@ def _mark_events(ax: Any, result: ScenarioResult) -> None:
         ax.axvline(t, color="0.5", lw=0.8, ls=":")
 
 
+def _colour(group: str, k: int) -> str:
+    return MODE_COLOURS.get(group, f"C{k % 10}")
+
+
+def _scaled(unit: str) -> tuple[float, str]:
+    """Display factor and unit of a state: degrees for an angle, mm for a length."""
+    return {"rad": (180.0 / np.pi, "deg"), "m": (1e3, "mm")}.get(unit, (1.0, unit))
+
+
 def history(result: ScenarioResult, title: str | None = None) -> Figure:
-    """Time history: V (m/s) and Fz (kN); ψ (deg) with the torsional amplitude; δ* (mm)
-    with the lateral amplitude; torsional and bending moments (kN m).  Onsets are solid,
-    stops dashed vertical lines in the mode's colour, kicks dotted grey."""
-    fig, axes = _figure(4, 1, figsize=(8.0, 8.5), sharex=True)
+    """Time history: V (m/s) and Fz (kN); per oscillatory group of the model its leading
+    coordinate (deg for an angle, mm for a length) with the group's modal amplitude and
+    onset threshold (a model without one: its first state); the torsional and bending
+    moments (kN m).  Onsets are solid, stops dashed vertical lines in the mode's colour,
+    kicks dotted grey."""
+    model = result.model
+    groups = list(model.oscillatory_groups)
+    n_panels = 2 + max(1, len(groups))
+    fig, axes = _figure(n_panels, 1, figsize=(8.0, 2.1 * n_panels), sharex=True)
     t = result.t
     ax = axes[0]
     ax.plot(t, result.V, color="k", lw=1.2, label="V")
@@ -48,31 +64,24 @@ def history(result: ScenarioResult, title: str | None = None) -> Figure:
     twin = ax.twinx()
     twin.plot(t, result.Fz / 1e3, color="tab:green", lw=1.2, label="Fz")
     twin.set_ylabel("Fz (kN)", color="tab:green")
-    ax = axes[1]
-    ax.plot(t, np.degrees(result["psi"]), color="k", lw=0.5)
-    if "torsional" in result.amplitude:
-        ax.plot(t, np.degrees(result.amplitude["torsional"]), color=MODE_COLOURS["torsional"],
-                lw=1.0, label="torsional amplitude")
-        ax.axhline(np.degrees(result.thresholds["torsional"]), color="0.4", lw=0.6, ls=":")
-        ax.legend(loc="upper left", fontsize=8)
-    ax.set_ylabel("ψ (deg)")
-    ax = axes[2]
-    if "delta" in result.model.state_names:
-        lg = result.gear.lg
-        ax.plot(t, 1e3 * lg * np.sin(result["delta"]), color="k", lw=0.5)
-        if "lateral" in result.amplitude:
-            ax.plot(t, 1e3 * lg * np.sin(result.amplitude["lateral"]),
-                    color=MODE_COLOURS["lateral"], lw=1.0, label="lateral amplitude")
-            ax.axhline(1e3 * lg * np.sin(result.thresholds["lateral"]), color="0.4", lw=0.6,
-                       ls=":")
+    leads = [(g, model.states[model.groups[g][0]]) for g in groups] or \
+        [("", model.states[0])]
+    for k, (g, state) in enumerate(leads):
+        ax = axes[1 + k]
+        f, unit = _scaled(state.unit)
+        ax.plot(t, f * result[state.name], color="k", lw=0.5)
+        if g in result.amplitude:
+            ax.plot(t, f * result.amplitude[g], color=_colour(g, k), lw=1.0,
+                    label=f"{g} amplitude")
+            ax.axhline(f * result.thresholds[g], color="0.4", lw=0.6, ls=":")
             ax.legend(loc="upper left", fontsize=8)
-        ax.set_ylabel("δ* (mm)")
-    else:
-        ax.plot(t, 1e3 * result["lam"], color="k", lw=0.5)
-        ax.set_ylabel("λ (mm)")
-    ax = axes[3]
-    ax.plot(t, result.loads.M_t / 1e3, color=MODE_COLOURS["torsional"], lw=0.5, label="M_t")
-    ax.plot(t, result.loads.M_x / 1e3, color=MODE_COLOURS["lateral"], lw=0.5, label="M_x")
+        ax.set_ylabel(f"{state.symbol} ({unit})")
+    ax = axes[-1]
+    ax.plot(t, result.loads.M_t / 1e3, color=_colour(groups[0] if groups else "", 0),
+            lw=0.5, label="M_t")
+    for k, name in enumerate(("M_x", "M_y")):
+        if name in result.loads.components:
+            ax.plot(t, result.loads[name] / 1e3, color=f"C{k + 1}", lw=0.5, label=name)
     ax.set_ylabel("moment (kN m)")
     ax.set_xlabel("t (s)")
     ax.legend(loc="upper left", fontsize=8)
