@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.errors import InputError
-from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS, Gear, preset
+from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS, Gear
 from shimmylab.numerics.continuation.core import Continuation, Point, Settings
 from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem
 from shimmylab.numerics.continuation.hopf_extremum import HopfExtremumProblem
@@ -47,7 +47,6 @@ if TYPE_CHECKING:
 __all__ = ["Candidate", "DamperStudy", "HopfBoundary", "StableInterval", "UnstableRegion",
            "damper_study", "envelope_max_real"]
 
-C = "c_psi"
 Progress = Callable[[str], None]
 
 
@@ -285,17 +284,47 @@ class DamperStudy:
 
 
 # --------------------------------------------------------------------------- helpers
+def damper_parameter(model: Model, parameter: str | None = None) -> str:
+    """The parameter a damper study varies: ``parameter`` (checked against the model) or
+    the linear coefficient of the model's damper law (its first parameter, the torsional
+    damping cψ of the 2009 model).
+
+    Raises
+    ------
+    InputError
+        In one line, naming the model and the parameter it lacks (or its missing damper).
+    """
+    if parameter is not None:
+        if parameter not in model.gear_parameters:
+            raise InputError("parameter", parameter, f"a gear parameter of model "
+                             f"{model.name}, which has no {parameter}: "
+                             f"{', '.join(model.gear_parameters)}")
+        return parameter
+    if "damper" not in model.laws:
+        raise InputError("model", model.name, "a model with a damper law (a damper "
+                         "component) for the damper study")
+    names = [n for n in model.law("damper").parameters if n in model.parameters]
+    if not names:
+        raise InputError("model", model.name, "a model whose damper law has a coefficient "
+                         "among its parameters")
+    return names[0]
+
+
 def envelope_max_real(model: Model, gear: Gear, c_psi: float | np.ndarray,
-                      V: np.ndarray, Fz: np.ndarray, by_mode: bool = False) -> Any:
+                      V: np.ndarray, Fz: np.ndarray, by_mode: bool = False,
+                      parameter: str | None = None) -> Any:
     """Largest real part (1/s) of straight rolling over the grid V × Fz (m/s × N, 1-D) at
-    each damping ``c_psi`` (N m s/rad, scalar or 1-D); with ``by_mode`` a dict mode →
-    largest real part of that named mode as well (key ``"all"`` for all eigenvalues)."""
+    each damping ``c_psi`` (N m s/rad, scalar or 1-D; the damper parameter
+    :func:`damper_parameter`); with ``by_mode`` a dict mode → largest real part of that
+    named mode as well (key ``"all"`` for all eigenvalues)."""
+    from shimmylab.analyses.simulation import equilibrium
     from shimmylab.analyses.stability import modes
 
+    name = damper_parameter(model, parameter)
     c = np.atleast_1d(np.asarray(c_psi, dtype=float))
     p = model.param_vector(gear, np.asarray(V)[None, None, :], np.asarray(Fz)[None, :, None],
-                           c_psi=c[:, None, None])
-    m = modes(model, p)
+                           **{name: c[:, None, None]})
+    m = modes(model, p, equilibrium(model, p))
     out = m.max_real.max(axis=(1, 2))
     if not by_mode:
         return out if np.ndim(c_psi) else float(out[0])
@@ -305,8 +334,15 @@ def envelope_max_real(model: Model, gear: Gear, c_psi: float | np.ndarray,
     return res
 
 
+def _modes(model: Model, p: np.ndarray) -> Any:
+    """Eigenmodes of straight rolling x*(p) (computed) at parameter points ``p``."""
+    from shimmylab.analyses.stability import modes
+
+    return modes(model, p, model.straight_rolling(p))
+
+
 def _point_eig(model: Model, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    jac = model.compiled().jac(np.zeros(model.n_states), p)
+    jac = model.compiled().jac(model.straight_rolling(p), p)
     return np.linalg.eig(jac)
 
 
@@ -343,7 +379,7 @@ class _Scaled:
 
     def __init__(self, c: tuple[float, float], V: tuple[float, float],
                  Fz: tuple[float, float]) -> None:
-        self.s = {C: (c[1] - c[0]) / 100, "V": (V[1] - V[0]) / 100,
+        self.s = {"c": (c[1] - c[0]) / 100, "V": (V[1] - V[0]) / 100,
                   "Fz": (Fz[1] - Fz[0]) / 100}
 
     def __getitem__(self, name: str) -> float:
@@ -372,6 +408,8 @@ class _Work:
     scale: _Scaled
     progress: Progress | None
     n_seed: tuple[int, int] = (61, 121)
+    param: str = ""
+    """The damper parameter varied (:func:`damper_parameter`)."""
     candidates: list[Candidate] = field(default_factory=list)
     boundaries: list[HopfBoundary] = field(default_factory=list)
     extremum_seeds: list[tuple[np.ndarray, float, float, float, float]] = field(
@@ -382,7 +420,7 @@ class _Work:
             self.progress(text)
 
     def base(self, V: float, Fz: float, c: float) -> np.ndarray:
-        return self.model.param_vector(self.gear, V, Fz, c_psi=c)
+        return self.model.param_vector(self.gear, V, Fz, **{self.param: c})
 
     @property
     def c_wide(self) -> tuple[float, float]:
@@ -402,6 +440,7 @@ def damper_study(
     levels: int = 3,
     n_test: int = 61,
     progress: Progress | None = None,
+    parameter: str | None = None,
 ) -> DamperStudy:
     """The range of torsional damping cψ that keeps straight rolling stable over an envelope.
 
@@ -425,6 +464,10 @@ def damper_study(
         Envelope grid (n_test × n_test) of the stability test of each interval.
     progress
         Called with a short text before each stage.
+    parameter
+        The gear parameter varied; default the linear coefficient of the model's damper
+        law (:func:`damper_parameter`: cψ of the 2009 model).  The ``c_psi`` names of the
+        results and of the arguments stand for it.
 
     Returns
     -------
@@ -439,13 +482,12 @@ def damper_study(
     import time
 
     start = time.perf_counter()
-    if model is None:
-        from shimmylab.model.thota2009 import Thota2009
+    from shimmylab.analyses.simulation import default_model
+    from shimmylab.model.params import default_gear
 
-        model = Thota2009()
-    gear = gear or preset("thota2009")
-    if C not in model.parameters:
-        raise InputError("model", model.name, "a model with the torsional damping c_psi")
+    model = model or default_model()
+    name = damper_parameter(model, parameter)
+    gear = gear or default_gear(model)
     V = _check_envelope("V", V)
     Fz = _check_envelope("Fz", Fz)
     from shimmylab.limits import check_count
@@ -458,9 +500,9 @@ def damper_study(
     levels = check_count("levels", levels, 0, 50, "levels")
     n_test = check_count("n_test", n_test, 3, 1000, "points per side")
     if c_psi is None:
-        c_psi = (0.0, max(20.0 * gear.c_psi, 1000.0))
-    c_psi = _check_c_range(c_psi)
-    w = _Work(model, gear, V, Fz, c_psi, _Scaled(c_psi, V, Fz), progress, n_seed)
+        c_psi = (0.0, max(20.0 * float(gear.as_dict()[name]), 1000.0))
+    c_psi = _check_c_range(c_psi, name, model)
+    w = _Work(model, gear, V, Fz, c_psi, _Scaled(c_psi, V, Fz), progress, n_seed, name)
 
     w.say("corners")
     for v in V:
@@ -487,9 +529,11 @@ def damper_study(
                        tests, scan, unstable, time.perf_counter() - start)
 
 
-def _checked_range(name: str, rng: tuple[float, float], what: str) -> tuple[float, float]:
+def _checked_range(name: str, rng: tuple[float, float], what: str,
+                   model: Model | None = None) -> tuple[float, float]:
     """Both ends of a range of the parameter ``name`` valid (its spec), start below stop."""
-    spec = OPERATING_SPECS.get(name) or PARAM_SPECS[name]
+    spec = OPERATING_SPECS.get(name) or (model.param_specs[name] if model is not None
+                                         else PARAM_SPECS[name])
     try:
         lo, hi = (float(x) for x in rng)
     except (TypeError, ValueError):
@@ -505,8 +549,8 @@ def _check_envelope(name: str, rng: tuple[float, float]) -> tuple[float, float]:
     return _checked_range(name, rng, "an envelope")
 
 
-def _check_c_range(rng: tuple[float, float]) -> tuple[float, float]:
-    return _checked_range(C, rng, "a search range")
+def _check_c_range(rng: tuple[float, float], name: str, model: Model) -> tuple[float, float]:
+    return _checked_range(name, rng, "a search range", model)
 
 
 def _unique(cands: list[Candidate]) -> list[Candidate]:
@@ -527,11 +571,10 @@ def _corner_candidates(w: _Work, V: float, Fz: float, n: int = 801) -> None:
     """Roots in cψ of the largest real part at the corner (V, Fz)."""
     from scipy.optimize import brentq
 
-    from shimmylab.analyses.stability import modes
 
     lo, hi = w.c
     cs = np.linspace(lo, hi, n)
-    r = modes(w.model, w.model.param_vector(w.gear, V, Fz, c_psi=cs)).max_real
+    r = _modes(w.model, w.model.param_vector(w.gear, V, Fz, **{w.param: cs})).max_real
 
     def f(c: float) -> float:
         return _top(w.model, w.base(V, Fz, c))[0]
@@ -558,18 +601,17 @@ def _edge_candidates(w: _Work, fixed: str, value: float, kind: str) -> None:
     seeds of the interior extremum curves."""
     from scipy.optimize import brentq
 
-    from shimmylab.analyses.stability import modes
 
     s_name = "Fz" if fixed == "V" else "V"
     s_lo, s_hi = w.Fz if s_name == "Fz" else w.V
     n_s, n_c = w.n_seed
     s = np.linspace(s_lo, s_hi, n_s)
     cs = np.linspace(w.c[0], w.c[1], n_c)
-    p = (w.model.param_vector(w.gear, value, s[None, :], c_psi=cs[:, None]) if fixed == "V"
-         else w.model.param_vector(w.gear, s[None, :], value, c_psi=cs[:, None]))
-    m = modes(w.model, p)
+    p = (w.model.param_vector(w.gear, value, s[None, :], **{w.param: cs[:, None]}) if fixed == "V"
+         else w.model.param_vector(w.gear, s[None, :], value, **{w.param: cs[:, None]}))
+    m = _modes(w.model, p)
     curves: list[np.ndarray] = []  # scaled (c, s) polylines of this edge
-    sc, ss = w.scale[C], w.scale[s_name]
+    sc, ss = w.scale["c"], w.scale[s_name]
 
     def at(x: float, cell: tuple[int, int, int, int]) -> np.ndarray:
         i, j, i2, j2 = cell
@@ -625,11 +667,11 @@ def _continue_edge(w: _Work, fixed: str, value: float, s_name: str, p: np.ndarra
     model = w.model
     c = model.compiled()
     n = model.n_states
-    ic, i_s = model.param_index(C), model.param_index(s_name)
+    ic, i_s = model.param_index(w.param), model.param_index(s_name)
     s_lo, s_hi = w.Fz if s_name == "Fz" else w.V
-    sc, ss = w.scale[C], w.scale[s_name]
+    sc, ss = w.scale["c"], w.scale[s_name]
     prob = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (ic, i_s), n, (sc, ss))
-    x0 = np.zeros(n)
+    x0 = model.straight_rolling(p)
     u0 = prob.start(x0, float(omega), q, float(p[ic]), float(p[i_s]))
     c_lo, c_hi = w.c_wide
     settings = Settings(ds=0.5, ds_min=1e-9, ds_max=3.0, max_points=2000, newton_tol=1e-10,
@@ -753,8 +795,8 @@ def _interior_candidates(w: _Work) -> None:
     model = w.model
     c = model.compiled()
     n = model.n_states
-    ic, iv, iz = (model.param_index(x) for x in (C, "V", "Fz"))
-    sc, sv, sz = w.scale[C], w.scale["V"], w.scale["Fz"]
+    ic, iv, iz = (model.param_index(x) for x in (w.param, "V", "Fz"))
+    sc, sv, sz = w.scale["c"], w.scale["V"], w.scale["Fz"]
     done: list[np.ndarray] = []
     c_lo, c_hi = w.c_wide
     m = 3 * n + 1  # size of y = (x, v_r, v_i, ω) in the extremum problem's unknowns
@@ -763,6 +805,7 @@ def _interior_candidates(w: _Work) -> None:
         if any(_polyline_distance(d, here) < 0.5 for d in done):
             continue
         p = w.base(V0, Fz0, cc)
+        x_eq = model.straight_rolling(p)
         ab = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (ic, iv), n, (sc, sv))
         ac = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (ic, iz), n, (sc, sz))
         prob = _BatchedExtremum(ab, ac, iz, sv)
@@ -781,7 +824,7 @@ def _interior_candidates(w: _Work) -> None:
 
         runs = []
         for sign in (1, -1):
-            u_curve = ab.start(np.zeros(n), om0, qv, cc, V0)
+            u_curve = ab.start(x_eq, om0, qv, cc, V0)
             u0 = prob.from_curve(u_curve, Fz0)
             direction = np.zeros(u0.size)
             direction[-1] = sign
@@ -824,13 +867,12 @@ def _grid(w: _Work, n: int) -> tuple[np.ndarray, np.ndarray]:
 def _max_real_at(w: _Work, c: float, V: np.ndarray, Fz: np.ndarray,
                  extra: list[tuple[float, float]]) -> float:
     """Largest real part over the grid and the extra points (V, Fz) at damping c."""
-    from shimmylab.analyses.stability import modes
 
     r = envelope_max_real(w.model, w.gear, c, V, Fz)
     if extra:
         pts = np.array(extra)
-        p = w.model.param_vector(w.gear, pts[:, 0], pts[:, 1], c_psi=c)
-        r = max(r, float(modes(w.model, p).max_real.max()))
+        p = w.model.param_vector(w.gear, pts[:, 0], pts[:, 1], **{w.param: c})
+        r = max(r, float(_modes(w.model, p).max_real.max()))
     return float(r)
 
 
@@ -879,10 +921,10 @@ def _scan(w: _Work, c_map: float, n_c: int = 81, n_env: int = 31,
     V, Fz = _grid(w, n_env)
     cs = np.linspace(w.c[0], w.c[1], n_c)
     res = envelope_max_real(w.model, w.gear, cs, V, Fz, by_mode=True)
-    from shimmylab.analyses.stability import modes
 
     Vm, Fm = _grid(w, n_map)
-    mm = modes(w.model, w.model.param_vector(w.gear, Vm[None, :], Fm[:, None], c_psi=c_map))
+    mm = _modes(w.model, w.model.param_vector(w.gear, Vm[None, :], Fm[:, None],
+                                               **{w.param: c_map}))
     return {"c_psi": cs, **{k: np.asarray(v) for k, v in res.items()},
             "map_c_psi": np.array(c_map), "map_V": Vm, "map_Fz": Fm,
             "map_max_real": mm.max_real}
@@ -894,19 +936,18 @@ def _unstable_regions(w: _Work, tests: list[dict[str, Any]], n: int = 201,
     of the range and 21 values across it) with the smallest unstable share of the envelope
     (on an ``n_try`` grid), measured on an ``n`` × ``n`` grid; the persistent region is the
     part unstable at every damping tried (``n_try`` grid)."""
-    from shimmylab.analyses.stability import modes
 
     tried = sorted({w.c[0], w.c[1], *(t["c_psi_tested_N_m_s_rad"] for t in tests),
                     *np.linspace(w.c[0], w.c[1], 21)})
     Vt, Ft = _grid(w, n_try)
     p = w.model.param_vector(w.gear, Vt[None, :], Ft[:, None])
-    ic = w.model.param_index(C)
+    ic = w.model.param_index(w.param)
     best: tuple[float, float, float] | None = None
     persistent: dict[str, np.ndarray] = {}
     always = dict.fromkeys(w.model.oscillatory_groups, True)
     for c in tried:
         p[..., ic] = c
-        m = modes(w.model, p)
+        m = _modes(w.model, p)
         share = float(np.mean(m.max_real >= 0))
         for g in w.model.oscillatory_groups:
             un = m.of(g).real >= 0
@@ -918,7 +959,8 @@ def _unstable_regions(w: _Work, tests: list[dict[str, Any]], n: int = 201,
     assert best is not None
     c_best = best[2]
     V, Fz = _grid(w, n)
-    m = modes(w.model, w.model.param_vector(w.gear, V[None, :], Fz[:, None], c_psi=c_best))
+    m = _modes(w.model, w.model.param_vector(w.gear, V[None, :], Fz[:, None],
+                                              **{w.param: c_best}))
     out = []
     res = (float(V[1] - V[0]), float(Fz[1] - Fz[0]))
     for g in w.model.oscillatory_groups:

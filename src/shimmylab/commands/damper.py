@@ -38,17 +38,19 @@ def _envelope(text: str, unit: str, name: str) -> tuple[float, float]:
     return lo, hi
 
 
-def _c_range(text: str | None) -> tuple[float, float] | None:
+def _c_range(text: str | None, m: Any) -> tuple[float, float] | None:
+    from shimmylab.analyses.damper import damper_parameter
+
+    spec = m.param_specs[damper_parameter(m)]  # a model without a damper: one line
     if text is None:
         return None
-    from shimmylab.model.params import PARAM_SPECS
     from shimmylab.units import parse_range
 
-    lo, hi, num = parse_range(text, _C_UNIT, "--c-psi")
+    lo, hi, num = parse_range(text, spec.unit, "--c-psi")
     if num is not None:
         raise InputError("--c-psi", text, "a search range start:stop (no number of points)")
     for value in (lo, hi):
-        PARAM_SPECS["c_psi"].check(value)
+        spec.check(value)
     return lo, hi
 
 
@@ -83,7 +85,7 @@ def damper(
     g = _gear(gear)
     v = _envelope(V, "m/s", "V")
     fz = _envelope(Fz, "N", "Fz")
-    rng = _c_range(c_psi)
+    rng = _c_range(c_psi, m)
     _out_file(plot, "--plot", PLOT_SUFFIXES)
     status = _console(stderr=True)
     with status.status("damper study", spinner="dots") as spin:
