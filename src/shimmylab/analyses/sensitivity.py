@@ -58,10 +58,13 @@ SINGULAR_CONDITION = 1e12
 NEAR_DOUBLE_HOPF = 1e-3
 
 
-def parameter_spec(name: str) -> Any:
-    """The :class:`~shimmylab.model.params.ParamSpec` of a gear parameter or of V, Fz."""
+def parameter_spec(name: str, model: Model | None = None) -> Any:
+    """The :class:`~shimmylab.model.params.ParamSpec` of a gear parameter (of ``model``
+    if given, its own specs included) or of V, Fz."""
     from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS
 
+    if model is not None and name in model.gear_parameters:
+        return model.param_specs[name]
     return PARAM_SPECS.get(name) or OPERATING_SPECS[name]
 
 
@@ -118,7 +121,8 @@ def solve_hopf_point(model: Model, gear: Gear, Fz: float, V: float, omega: float
         Vertical force, N.
     V, omega
         Starting guesses for the critical velocity (m/s) and the frequency (rad/s); the
-        eigenvector starts from the eigenvalue of J(0) closest to iω.
+        state starts from straight rolling x*(p) and the eigenvector from the eigenvalue
+        of J(x*) closest to iω.
     tol
         Relative tolerance on the Newton step in V and ω.
     max_iter
@@ -135,7 +139,7 @@ def solve_hopf_point(model: Model, gear: Gear, Fz: float, V: float, omega: float
     n = model.n_states
     iV, iF = model.param_index("V"), model.param_index("Fz")
     p = model.param_vector(gear, V, Fz, **overrides)
-    x = np.zeros(n)
+    x = model.straight_rolling(p)
     w, vecs = np.linalg.eig(c.jac(x, p))
     k = int(np.argmin(np.abs(w - 1j * abs(omega))))
     prob = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (iF, iV), n)
@@ -458,7 +462,7 @@ def boundary_sensitivity(model: Model, gear: Gear, Fz: float, V: float, omega: f
     order = sorted(gear_rows, key=lambda i: -abs(el[i]))
     rank = {i: r + 1 for r, i in enumerate(order)}
     def row(i: int, nm: str) -> ParameterSensitivity:
-        spec = parameter_spec(nm)
+        spec = parameter_spec(nm, model)
         return ParameterSensitivity(nm, spec.symbol, spec.unit, float(sol.p[idx[i]]),
                                     float(d[i]), float(el[i]), rank.get(i))
 

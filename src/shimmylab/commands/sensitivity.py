@@ -100,7 +100,7 @@ def sensitivity(
         for s in shown:
             table.add_row("" if s.rank is None else str(s.rank),
                           s.name if s.symbol == s.name else f"{s.name} ({s.symbol})",
-                          parameter_spec(s.name).format(s.value), format_number(s.dV_dp, 5),
+                          parameter_spec(s.name, m).format(s.value), format_number(s.dV_dp, 5),
                           s.dV_dp_unit.removeprefix("m/s per "), format_number(s.elasticity, 4))
         con.print(table)
         for note in b.notes:

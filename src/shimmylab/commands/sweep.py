@@ -12,7 +12,9 @@ from shimmylab.cli import (
     PLOT_SUFFIXES,
     GearOpt,
     JsonOpt,
+    ModelOpt,
     _console,
+    _model,
     _out_file,
     _print_json,
     _quantity,
@@ -131,43 +133,48 @@ def basin(
     direction: Annotated[str, typer.Option("--direction", help="Directions, e.g. "
                                            "0deg:360deg:24 (0: the first state).")
                          ] = "0deg:345deg:24",
-    states: Annotated[str, typer.Option("--states", help="The two disturbed states.")
-                      ] = "psi,delta",
+    states: Annotated[str, typer.Option("--states", help="The two disturbed states; default "
+                                        "the leading coordinates of the model's first two "
+                                        "oscillatory groups.")] = "",
     scales: Annotated[str, typer.Option("--scales", help="One unit of amplitude in each "
                                         "state, e.g. '1deg,0.1deg'.")] = "1deg,0.1deg",
     out: Annotated[Path, typer.Option("--out", help="Result .nc file.")] = Path("basin.nc"),
     plot: Annotated[Path | None, typer.Option("--plot", help="Map of the outcomes "
                                               "(.png, .svg, .pdf).")] = None,
     gear: GearOpt = None,
+    model: ModelOpt = "thota2009",
     scheduler: SchedulerOpt = None,
     workers: WorkersOpt = None,
     resume: ResumeOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
-    """Basin map at one operating point: which motion (none, torsional or lateral shimmy)
-    a disturbance of each size and direction leads to.  A sweep of the basin analysis."""
+    """Basin map at one operating point: which motion (none or the shimmy of one of the
+    model's modes) a disturbance of each size and direction away from straight rolling
+    leads to.  A sweep of the basin analysis."""
     import json
 
-    from shimmylab.model import get_model
     from shimmylab.sweep import parse_spec
+    from shimmylab.sweep.analyses import basin_outcomes, basin_states
     from shimmylab.units import parse_quantity
 
     v = _quantity(V, "m/s", "V")
     fz = _quantity(Fz, "N", "Fz")
-    names = [s.strip() for s in states.split(",")]
-    model = get_model("thota2009")
-    if len(names) != 2 or any(n not in model.state_names for n in names) or \
+    m = _model(model)
+    names = ([s.strip() for s in states.split(",")] if states.strip() else
+             basin_states(m, {}))
+    if len(names) != 2 or any(n not in m.state_names for n in names) or \
             names[0] == names[1]:
-        raise InputError("--states", states, "two different states of thota2009: "
-                         f"{', '.join(model.state_names)}")
-    units = {s.name: s.unit for s in model.states}
+        raise InputError("--states", states, f"two different states of {m.name}: "
+                         f"{', '.join(m.state_names)}")
+    model_obj = m
+    units = {s.name: s.unit for s in m.states}
     parts = [s.strip() for s in scales.split(",")]
     if len(parts) != 2:
         raise InputError("--scales", scales, "two values, e.g. '1deg,0.1deg'")
     scale = [parse_quantity(p, units[n], "--scales") for p, n in zip(parts, names, strict=True)]
     if not all(s > 0 and math.isfinite(s) for s in scale):
         raise InputError("--scales", scales, "values > 0")
-    head = ["[sweep]", 'analysis = "basin"', "chunk = 8"]
+    head = ["[sweep]", 'analysis = "basin"', "chunk = 8", f"model = {json.dumps(model)}"]
     if gear is not None:
         head.append(f"gear = {_toml_path(gear, '--gear')}")
     text = "\n".join([
@@ -182,7 +189,7 @@ def basin(
     outcome = _run(spec, out, scheduler, workers, resume, as_json)
     ds = outcome.dataset
     shares = {k: float((ds["outcome"].values == k).mean())
-              for k in ("none", "torsional", "lateral", "unsettled")}
+              for k in basin_outcomes(model_obj)}
     if plot is not None:
         from shimmylab import plot as plots
         from shimmylab.plot.sweep import basin_map

@@ -13,8 +13,22 @@ if TYPE_CHECKING:
     import xarray as xr
     from matplotlib.figure import Figure
 
-OUTCOME_COLOURS = {"none": "0.85", "torsional": MODE_COLOURS["torsional"],
-                   "lateral": MODE_COLOURS["lateral"], "unsettled": "gold"}
+OUTCOME_COLOURS = {"none": "0.85", **MODE_COLOURS, "unsettled": "gold"}
+"""Colour of each outcome; a mode without its own colour takes one of the default cycle."""
+
+
+def _outcomes(ds: xr.Dataset) -> list[str]:
+    """Outcome names of a basin map: none, the modes in the order of their codes,
+    unsettled."""
+    labels = ds["outcome"].values.ravel()
+    codes = ds["outcome_code"].values.ravel() if "outcome_code" in ds else np.zeros(labels.size)
+    by_code = {str(n): int(c) for n, c in zip(labels, codes, strict=True)
+               if n not in ("none", "unsettled", "")}
+    return ["none", *sorted(by_code, key=lambda n: by_code[n]), "unsettled"]
+
+
+def _outcome_colour(name: str, k: int) -> str:
+    return OUTCOME_COLOURS.get(name, f"C{k % 10}")
 
 
 def _edges(values: np.ndarray, low: float | None = None) -> np.ndarray:
@@ -40,8 +54,10 @@ def basin_map(ds: xr.Dataset) -> Figure:
 
     options = json.loads(ds.attrs["options_SI"])
     fixed = json.loads(ds.attrs["fixed_SI"])
-    a_name, b_name = options["states"]
-    names = list(OUTCOME_COLOURS)
+    a_name, b_name = (options.get("states") or
+                      [str(v).removesuffix("_0") for v in ds.data_vars if str(v).endswith("_0")])
+    names = _outcomes(ds)
+    colours = {n: _outcome_colour(n, k) for k, n in enumerate(names)}
     grid = ds["outcome"].transpose("amplitude", "direction")
     amp = grid["amplitude"].values
     theta = grid["direction"].values
@@ -51,7 +67,7 @@ def basin_map(ds: xr.Dataset) -> Figure:
     t_edges = np.concatenate([theta - step / 2, [theta[-1] + step / 2]])
     fig = plt.figure(figsize=(6.4, 6.0))
     ax = fig.add_subplot(projection="polar")
-    cmap = ListedColormap([OUTCOME_COLOURS[n] for n in names])
+    cmap = ListedColormap([colours[n] for n in names])
     ax.pcolormesh(t_edges, _edges(amp, 0.0), codes, cmap=cmap,
                   norm=BoundaryNorm(np.arange(len(names) + 1) - 0.5, len(names)),
                   edgecolors="w", linewidth=0.3)
@@ -61,7 +77,7 @@ def basin_map(ds: xr.Dataset) -> Figure:
                  fontsize=10)
     ax.set_xlabel(f"θ (0°: {a_name}, 90°: {b_name}); radius: a")
     present = set(codes.ravel())
-    handles = [Patch(facecolor=OUTCOME_COLOURS[n], edgecolor="k", label=n)
+    handles = [Patch(facecolor=colours[n], edgecolor="k", label=n)
                for i, n in enumerate(names) if i in present]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8,
               title="leads to")

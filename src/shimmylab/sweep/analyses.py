@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -24,13 +23,33 @@ from shimmylab.units import parse_quantity
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
 
-__all__ = ["ANALYSES", "BASIN_OUTCOMES", "Option", "Output", "PointAnalysis", "evaluate_point"]
+__all__ = ["ANALYSES", "Option", "Output", "PointAnalysis", "basin_outcomes", "basin_states",
+           "evaluate_point"]
 
 MAX_HOPF = 6
 """Hopf points kept per point by the ``continuation`` analysis (the ``hopf`` dimension)."""
 
-BASIN_OUTCOMES = {"none": 0, "torsional": 1, "lateral": 2, "unsettled": -1}
-"""Outcome codes of the ``basin`` analysis (``none``: straight rolling)."""
+def basin_outcomes(model: Model) -> dict[str, int]:
+    """Outcome codes of the ``basin`` analysis: ``none`` (straight rolling) 0, the shimmy of
+    the k-th oscillatory group of the model k (1 torsional, 2 lateral for the 2009 model),
+    ``unsettled`` -1."""
+    return {"none": 0, **{g: k + 1 for k, g in enumerate(model.oscillatory_groups)},
+            "unsettled": -1}
+
+
+def basin_states(model: Model, options: Mapping[str, Any]) -> list[str]:
+    """The two disturbed states of the ``basin`` analysis: ``options["states"]``, default
+    the leading coordinates of the model's first two oscillatory groups (ψ and δ of the
+    2009 model), or the position and velocity of its only one."""
+    if options.get("states"):
+        return list(options["states"])
+    groups = model.oscillatory_groups
+    if len(groups) >= 2:
+        return [model.states[model.groups[g][0]].name for g in groups[:2]]
+    if groups:
+        return [model.states[i].name for i in model.groups[groups[0]][:2]]
+    raise InputError("options.states", None, f"two states of model {model.name} to disturb "
+                     f"(it has no oscillatory mode): {', '.join(model.state_names)}")
 
 
 @dataclass(frozen=True)
@@ -167,11 +186,17 @@ def _option(name: str, opt: Option, value: Any, model: Model) -> Any:
     return number
 
 
-@lru_cache(maxsize=8)
-def _model(name: str) -> Model:
-    from shimmylab.model import get_model
+def _model(which: Any) -> Model:
+    """The model of a sweep: a :class:`~shimmylab.sweep.spec.SweepSpec` (its
+    ``model_spec``), a :data:`~shimmylab.model.ModelSpec` or a model name; built once per
+    process (:func:`~shimmylab.model.from_spec`)."""
+    from shimmylab.model import from_spec
 
-    return get_model(name)
+    if hasattr(which, "model_spec"):
+        which = which.model_spec if which.model_spec[0] else which.model
+    if isinstance(which, str):
+        which = (which, ())
+    return from_spec(which)
 
 
 def point_gear(gear: Gear, values: Mapping[str, float], model: Model) -> Gear:
@@ -181,10 +206,13 @@ def point_gear(gear: Gear, values: Mapping[str, float], model: Model) -> Gear:
     return gear.replace(**changes) if changes else gear
 
 
-def evaluate_point(analysis: str, model_name: str, gear: Gear, values: Mapping[str, float],
+def evaluate_point(analysis: str, model: Any, gear: Gear, values: Mapping[str, float],
                    options: Mapping[str, Any]) -> tuple[dict[str, Any], str]:
-    """Run one point: (outputs, status) with status ``"ok"`` or the one-line reason it failed."""
-    model = _model(model_name)
+    """Run one point: (outputs, status) with status ``"ok"`` or the one-line reason it failed.
+
+    ``model`` is what :func:`_model` takes: the sweep's :data:`~shimmylab.model.ModelSpec`
+    (pass this to worker processes) or a model name."""
+    model = _model(model)
     spec = ANALYSES[analysis]
     try:
         for name, value in values.items():
@@ -216,7 +244,7 @@ def _stability(model: Model, gear: Gear, values: Mapping[str, float],
     from shimmylab.analyses.stability import modes
 
     p = model.param_vector(gear, values["V"], values["Fz"])
-    m = modes(model, p)
+    m = modes(model, p, model.straight_rolling(p))
     out: dict[str, Any] = {"max_real": float(m.max_real), "stable": int(bool(m.stable))}
     names = list(m.names)
     for g in model.oscillatory_groups:
@@ -241,7 +269,8 @@ _SIM_OPTIONS = {
     "dt_out": Option("s", 2e-3, "output interval"),
     "rtol": Option("", 1e-8, "relative tolerance of the integrator", lower=1e-13, upper=0.1,
                    reason="the range of the integrator: finer is below round-off"),
-    "x0": Option("", {"psi": 0.01}, "initial state, state → value (others zero)", "states"),
+    "x0": Option("", {}, "initial state, state → value (others at straight rolling; "
+                 "default the leading oscillatory coordinate displaced by 0.01)", "states"),
 }
 
 
@@ -271,7 +300,8 @@ def _summary(model: Model, gear: Gear, values: Mapping[str, float],
              options: Mapping[str, Any]) -> dict[str, Any]:
     from shimmylab.analyses.simulation import simulate, summarize
 
-    traj = simulate(values["V"], values["Fz"], gear=gear, model=model, x0=dict(options["x0"]),
+    traj = simulate(values["V"], values["Fz"], gear=gear, model=model,
+                    x0=dict(options["x0"]) or None,
                     t_end=options["t_end"], dt_out=options["dt_out"], rtol=options["rtol"])
     if not traj.success:
         raise RuntimeError(traj.message)
@@ -390,7 +420,8 @@ _BASIN_INPUTS = {
                            "two states (0: the first)", "rad", display_unit="deg"),
 }
 _BASIN_OPTIONS = {
-    "states": Option("", ["psi", "delta"], "the two disturbed states", "state_pair"),
+    "states": Option("", None, "the two disturbed states (default the leading coordinates "
+                     "of the first two oscillatory groups)", "state_pair"),
     "scales": Option("", [0.0174533, 0.00174533], "size of one unit of amplitude in each "
                      "state (SI; default 1 deg and 0.1 deg)", "quantities"),
     "t_end": Option("s", 60.0, "time after which the motion is classified", upper=MAX_SIM_S,
@@ -402,21 +433,25 @@ _BASIN_OPTIONS = {
 
 
 def _basin_outputs(model: Model, options: Mapping[str, Any]) -> list[Output]:
-    a, b = options["states"]
+    a, b = basin_states(model, options)
     units = {s.name: s.unit for s in model.states}
+    codes = basin_outcomes(model)
+    shimmy = [g for g in codes if g not in ("none", "unsettled")]
     return [Output("outcome", "", "where the disturbance leads: none (straight rolling), "
-                   "torsional, lateral or unsettled", "s"),
-            Output("outcome_code", "1", "0 none, 1 torsional, 2 lateral, -1 unsettled", "i"),
+                   f"{', '.join(shimmy)} (shimmy) or unsettled", "s"),
+            Output("outcome_code", "1", ", ".join(f"{c} {k}" for k, c in codes.items()), "i"),
             Output("frequency", "Hz", "frequency of the settled shimmy (0: none)"),
             Output("settle_time", "s", "simulated time until the outcome was clear"),
             Output(f"{a}_0", units[a], f"initial {a}"),
             Output(f"{b}_0", units[b], f"initial {b}")]
 
 
-def basin_initial_state(options: Mapping[str, Any], amplitude: float, direction: float
-                        ) -> dict[str, float]:
-    """The disturbed state: amplitude · (cos θ · scale_a, sin θ · scale_b) (SI)."""
-    (a, b), (sa, sb) = options["states"], options["scales"]
+def basin_initial_state(options: Mapping[str, Any], amplitude: float, direction: float,
+                        model: Model | None = None) -> dict[str, float]:
+    """The disturbance: amplitude · (cos θ · scale_a, sin θ · scale_b) (SI) of the two
+    states (:func:`basin_states`), added to straight rolling."""
+    (a, b) = (options["states"] if model is None else basin_states(model, options))
+    sa, sb = options["scales"]
     return {a: amplitude * np.cos(direction) * sa, b: amplitude * np.sin(direction) * sb}
 
 
@@ -424,20 +459,27 @@ def _basin(model: Model, gear: Gear, values: Mapping[str, float],
            options: Mapping[str, Any]) -> dict[str, Any]:
     from shimmylab.analyses.regions import settled_motion, shimmy_name
 
-    x0 = basin_initial_state(options, values.get("amplitude", 1.0),
-                             values.get("direction", 0.0))
+    dx = basin_initial_state(options, values.get("amplitude", 1.0),
+                             values.get("direction", 0.0), model)
+    # the disturbance is about straight rolling x*(V, Fz, gear)
+    x0 = np.array(model.straight_rolling(model.param_vector(gear, values["V"], values["Fz"])),
+                  dtype=float)
+    for k, v in dx.items():
+        x0[model.index(k)] += v
+    model.check_state(x0, "x0")
     run = settled_motion(model, gear, values["V"], values["Fz"], x0, t_end=options["t_end"],
                          t_max=max(options["t_max"], options["t_end"]))
+    codes = basin_outcomes(model)
     label = shimmy_name(run, options["naming"])
     if label.endswith(" shimmy"):
         outcome = label.removesuffix(" shimmy")
-        outcome = outcome if outcome in BASIN_OUTCOMES else "unsettled"
+        outcome = outcome if outcome in codes else "unsettled"
     else:
         outcome = "none" if label == "straight rolling" else "unsettled"
-    a, b = options["states"]
-    return {"outcome": outcome, "outcome_code": BASIN_OUTCOMES[outcome],
+    a, b = dx
+    return {"outcome": outcome, "outcome_code": codes[outcome],
             "frequency": run.frequency_Hz if outcome not in ("none",) else 0.0,
-            "settle_time": run.t_s, f"{a}_0": x0[a], f"{b}_0": x0[b]}
+            "settle_time": run.t_s, f"{a}_0": dx[a], f"{b}_0": dx[b]}
 
 
 ANALYSES: dict[str, PointAnalysis] = {
@@ -455,7 +497,7 @@ ANALYSES: dict[str, PointAnalysis] = {
                       "(default strut station)", ("V", "Fz"), {}, _STRESS_OPTIONS,
                       _stress_outputs, _stress),
         PointAnalysis("basin", "which motion a disturbance of given size and direction "
-                      "leads to (none, torsional or lateral shimmy)", ("V", "Fz"),
+                      "leads to (none or the shimmy of one of the model's modes)", ("V", "Fz"),
                       _BASIN_INPUTS, _BASIN_OPTIONS, _basin_outputs, _basin),
     )
 }

@@ -124,16 +124,21 @@ def run_chunk(spec: SweepSpec, indices: np.ndarray) -> dict[str, np.ndarray]:
     from shimmylab.sweep.analyses import _model
 
     analysis = ANALYSES[spec.analysis]
-    outputs = analysis.outputs(_model(spec.model), spec.options)
+    outputs = analysis.outputs(_model(spec), spec.options)
     arrays = {o.name: o.empty(len(indices)) for o in outputs}
     status = np.full(len(indices), "", dtype=object)
     for j, i in enumerate(indices):
-        result, status[j] = evaluate_point(spec.analysis, spec.model, spec.gear,
+        result, status[j] = evaluate_point(spec.analysis, _spec_of(spec), spec.gear,
                                            spec.point(int(i)), spec.options)
         for name, value in result.items():
             arrays[name][j] = value
     arrays["status"] = status
     return arrays
+
+
+def _spec_of(spec: SweepSpec) -> Any:
+    """The model spec of a sweep (or its model name for a spec without one)."""
+    return spec.model_spec if spec.model_spec[0] else spec.model
 
 
 def warm_up(spec: SweepSpec) -> None:
@@ -404,7 +409,7 @@ def assemble(spec: SweepSpec, store: Checkpoint) -> xr.Dataset:
     """The Dataset of a sweep whose chunks are all stored."""
     from shimmylab.sweep.analyses import _model
 
-    model = _model(spec.model)
+    model = _model(spec)
     analysis = ANALYSES[spec.analysis]
     outputs: list[Output] = analysis.outputs(model, spec.options)
     n = spec.n_points

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from shimmylab.errors import InputError
-from shimmylab.model.params import OPERATING_SPECS, Gear, ParamSpec, preset
+from shimmylab.model.params import OPERATING_SPECS, Gear, ParamSpec
 from shimmylab.units import DisplayValue, parse_quantity, parse_range
 
 __all__ = ["DISTRIBUTIONS", "SweepSpec", "load_spec", "parse_spec"]
@@ -68,7 +68,7 @@ class SweepSpec:
     analysis
         Name of the per-point analysis (a key of :data:`shimmylab.sweep.ANALYSES`).
     model
-        Model name.
+        Model name (as the sweep file gives it).
     gear
         The base gear; fixed, grid and sampled gear parameters are applied per point.
     fixed
@@ -102,6 +102,9 @@ class SweepSpec:
     chunk: int = DEFAULT_CHUNK
     source: str = ""
     units: dict[str, str] = field(default_factory=dict)
+    model_spec: tuple[str, tuple[tuple[str, str], ...]] = ("", ())
+    """How worker processes build the model (:func:`shimmylab.model.model_spec`); empty:
+    from :attr:`model`."""
 
     @property
     def dims(self) -> tuple[str, ...]:
@@ -210,7 +213,7 @@ def parse_spec(text: str, *, base: Path | None = None, name: str = "SPEC") -> Sw
         model = get_model(model_name)
     except InputError as err:
         raise InputError("sweep.model", model_name, err.allowed) from None
-    gear = _gear(head.get("gear"), base)
+    gear = _gear(head.get("gear"), base, model)
     chunk = _integer(head.get("chunk", DEFAULT_CHUNK), "sweep.chunk", 1, 100_000)
     seed = _integer(head.get("seed", 0), "sweep.seed", 0, 2**63 - 1)
 
@@ -265,10 +268,12 @@ def parse_spec(text: str, *, base: Path | None = None, name: str = "SPEC") -> Sw
         raise InputError(missing[0], None, f"required by the {analysis.name} analysis: give it "
                          "in [fixed], [grid] or [sample]")
     options = analysis.check_options(data.get("options", {}), model)
+    from shimmylab.model import model_spec
+
     spec = SweepSpec(analysis=analysis.name, model=model.name, gear=gear, fixed=fixed, grid=grid,
                      samples=samples, distributions=dists, n_samples=n_samples, options=options,
                      seed=seed, chunk=chunk, source=text,
-                     units={k: specs[k].unit for k in seen})
+                     units={k: specs[k].unit for k in seen}, model_spec=model_spec(model))
     if spec.n_points > MAX_POINTS:
         raise InputError("SPEC", f"{spec.n_points} points", f"at most {MAX_POINTS} points")
     return spec
@@ -285,9 +290,11 @@ def _integer(value: Any, name: str, low: int, high: int) -> int:
     return value
 
 
-def _gear(value: Any, base: Path | None) -> Gear:
+def _gear(value: Any, base: Path | None, model: Any) -> Gear:
     if value is None:
-        return preset("thota2009")
+        from shimmylab.model.params import default_gear
+
+        return default_gear(model)
     if not isinstance(value, str):
         raise InputError("sweep.gear", value, "a path to a gear TOML file")
     from shimmylab.io.gearfile import load_gear

@@ -257,7 +257,7 @@ class Checkpoint:
         if self._layout is None:
             from shimmylab.sweep.analyses import ANALYSES, _model
 
-            outputs = ANALYSES[self.spec.analysis].outputs(_model(self.spec.model),
+            outputs = ANALYSES[self.spec.analysis].outputs(_model(self.spec),
                                                            self.spec.options)
             kinds = {"f": "f", "i": "i", "s": "U"}
             self._layout = {o.name: (kinds[o.kind], o.shape) for o in outputs}
