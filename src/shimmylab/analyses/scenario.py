@@ -6,7 +6,8 @@ Fz (N), linear between its rows and constant outside them: a built-in profile
 CSV or TOML).  :func:`run_scenario` integrates the model with V and Fz following the table,
 applies the :class:`Kick` disturbances as jumps of the state, and reports
 
-* the **shimmy events**: where the amplitude of the torsional or the lateral mode crosses a
+* the **shimmy events**: where the modal amplitude of one of the model's oscillatory groups
+  (for the 2009 model the torsional and the lateral mode) about straight rolling crosses a
   threshold (:func:`mode_amplitudes`, :func:`shimmy_events`);
 * the peak **internal loads** and the largest von Mises stress of the strut section;
 * the **fatigue damage** of the whole history (rainflow, Miner) at the worst fibre angle and
@@ -650,10 +651,11 @@ class ScenarioResult(StateHistory):
     V, Fz
         The prescribed V(t) (m/s) and Fz(t) (N) at ``t``.
     amplitude
-        Mode (``"torsional"``, ``"lateral"``) → amplitude in ψ resp. δ, rad, shape (N,)
+        Oscillatory group (mode; ``"torsional"``, ``"lateral"`` for the 2009 model) →
+        amplitude in its leading coordinate (ψ resp. δ, rad), shape (N,)
         (:func:`mode_amplitudes`).
     thresholds
-        Mode → onset threshold, rad.
+        Mode → onset threshold, in the unit of its leading coordinate.
     events
         The :class:`ShimmyEvent` list in time order.
     kicks_applied

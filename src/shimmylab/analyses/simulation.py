@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from shimmylab.errors import InputError
-from shimmylab.model.params import OPERATING_SPECS, Gear, preset
+from shimmylab.model.params import OPERATING_SPECS, Gear, default_gear
 from shimmylab.units import DisplayValue
 
 if TYPE_CHECKING:
@@ -185,7 +185,7 @@ def simulate(
     Fz
         Vertical force, N (>= 0).
     gear
-        Gear parameters; default the ``thota2009`` preset (Table 1).
+        Gear parameters; default the model's first preset (Table 1 for the 2009 model).
     model
         The model; default :class:`~shimmylab.model.thota2009.Thota2009`.
     x0
@@ -210,7 +210,7 @@ def simulate(
     from shimmylab.results import Trajectory
 
     model = model or default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     from shimmylab.limits import MAX_SAMPLES, MAX_STEPS, check_count
 
     V = OPERATING_SPECS["V"].check(V)

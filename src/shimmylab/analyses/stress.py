@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.errors import InputError
-from shimmylab.model.params import Gear, preset
+from shimmylab.model.params import Gear, default_gear
 
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
@@ -140,7 +140,7 @@ def shimmy_stress(
     from shimmylab.structures.sections import MAX_ANGLES, plane_angles, plane_normal_stress
 
     model = model or default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     section = section or default_section()
     # every input checked before the simulation starts
     V, Fz = check_operating_point(V, Fz)

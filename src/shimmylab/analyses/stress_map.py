@@ -13,7 +13,7 @@ frequency against the frequency bands of the shimmy families (not by the nearest
 mode: around the exceptional points of the strongly coupled region of the 2009 model,
 5–30 m/s and 494–556 kN, its lateral mode of straight rolling is the lower-frequency one,
 by up to 2.3 Hz, while the orbits of the two families keep to their bands,
-:data:`THOTA2009_BANDS`); without bands, by the family whose coordinates carry most of the
+:data:`DEFAULT_BANDS`); without bands, by the family whose coordinates carry most of the
 oscillation's energy (energy weights of the model).  Its loads and the stresses at the
 station are evaluated vectorised over time and fibre angle.  Fatigue is the
 Smith–Watson–Topper critical-plane measure (Socie & Marquis, *Multiaxial Fatigue*, SAE 2000,
@@ -48,9 +48,10 @@ first oscillatory group displaced by 10° (0.1745 rad) from straight rolling, th
 other group by the displacement of the same strain energy, START √(w₁/w_g) (energy weights
 of the two leading coordinates; 0.0436 rad of δ for Table 1)."""
 
-THOTA2009_BANDS = {"torsional": (9.0, 14.0), "lateral": (15.0, 17.5)}
-"""Frequency bands (Hz) of the orbits of the two shimmy families of the 2009 model with the
-Table 1 gear over 5–200 m/s and 20–700 kN (``bands`` of :func:`stress_map`)."""
+DEFAULT_BANDS = ((9.0, 14.0), (15.0, 17.5))
+"""Frequency bands (Hz) of the orbits of the shimmy families of the default model (2009,
+torsional and lateral, in the order of its oscillatory groups) with its Table 1 gear over
+5–200 m/s and 20–700 kN (the default ``bands`` of :func:`stress_map` there)."""
 
 
 def shimmy_families(model: Model, wanted: tuple[str, ...] | None = None) -> tuple[str, ...]:
@@ -110,15 +111,15 @@ def stress_map(
 
     ``families`` are the model's oscillatory groups swept (default all; one the model lacks
     is a one-line error).  ``bands`` (family → (f_lo, f_hi) Hz) name each settled motion by
-    frequency; default :data:`THOTA2009_BANDS` for the 2009 model with its Table 1 gear,
+    frequency; default :data:`DEFAULT_BANDS` for the 2009 model with its Table 1 gear,
     otherwise naming by energy (module docstring).
 
     Returns
     -------
     xarray.Dataset
         Dimensions ``family`` (the sweep), ``Fz``, ``V``; variables ``motion`` (0 straight
-        rolling, k the shimmy of the k-th family: for the 2009 model 1 torsional, 2 lateral
-        shimmy), ``frequency_Hz``, ``M_t_amplitude_Nm``,
+        rolling, k the shimmy of the model's k-th oscillatory group: for the 2009 model 1
+        torsional, 2 lateral shimmy), ``frequency_Hz``, ``M_t_amplitude_Nm``,
         ``M_x_amplitude_Nm``, ``von_mises_max_Pa``, ``stress_amplitude_Pa`` (amplitude of
         the critical plane's normal stress, Kf, at the worst angle and plane),
         ``damage_per_s``, ``seconds_to_failure`` (safe life), and with ``limit_loads``
@@ -146,11 +147,12 @@ def stress_map(
     section = section or default_section()
     section.material.require_fatigue()
     if bands is None and _is_table1(model, gear):
-        bands = dict(THOTA2009_BANDS)
+        bands = dict(zip(model.oscillatory_groups, DEFAULT_BANDS, strict=False))
     if bands is not None:
         for k in bands:
-            if k not in fams:
-                raise InputError("bands", k, f"a family mapped: {', '.join(fams)}")
+            if k not in model.oscillatory_groups:
+                raise InputError("bands", k, f"a mode of model {model.name}: "
+                                 f"{', '.join(model.oscillatory_groups)}")
     # every input checked before any simulation
     counts: dict[str, int] = {}
     for name, axis in (("V", V), ("Fz", Fz)):
@@ -196,7 +198,8 @@ def stress_map(
     ds["bistable"] = (("Fz", "V"), np.logical_or.reduce(shimmy) if shimmy
                       else np.zeros(mot.shape[1:], dtype=bool))
     ds["motion"].attrs["labels"] = ", ".join(
-        ["0 straight rolling"] + [f"{k + 1} {g} shimmy" for k, g in enumerate(fams)])
+        ["0 straight rolling"] + [f"{k + 1} {g} shimmy"
+                                  for k, g in enumerate(model.oscillatory_groups)])
     units = {"frequency_Hz": "Hz", "M_t_amplitude_Nm": "N m", "M_x_amplitude_Nm": "N m",
              "M_y_amplitude_Nm": "N m",
              "von_mises_max_Pa": "Pa", "stress_amplitude_Pa": "Pa", "damage_per_s": "1/s",
@@ -215,7 +218,7 @@ def stress_map(
 
 def _is_table1(model: Model, gear: Gear) -> bool:
     """The default model (2009) without other laws, with its first preset's values: where
-    :data:`THOTA2009_BANDS` were measured."""
+    :data:`DEFAULT_BANDS` were measured."""
     from shimmylab.analyses.simulation import default_model
     from shimmylab.model.params import default_gear
 
@@ -268,7 +271,8 @@ def _row(spec: tuple[str, tuple[tuple[str, str], ...]], gear: Gear, section: Tub
         "von_mises_max_Pa", "stress_amplitude_Pa", "damage_per_s", "seconds_to_failure",
         "MS_yield")}
     n_out = int(round(window_s / 1e-3)) + 1
-    codes = {"straight rolling": 0, **{f"{g} shimmy": k + 1 for k, g in enumerate(fams)}}
+    groups = model.oscillatory_groups
+    codes = {"straight rolling": 0, **{f"{g} shimmy": k + 1 for k, g in enumerate(groups)}}
 
     def kicked(p: np.ndarray) -> np.ndarray:
         return _starts(model, p, model.straight_rolling(p))[family]
@@ -298,11 +302,11 @@ def _row(spec: tuple[str, tuple[tuple[str, str], ...]], gear: Gear, section: Tub
         energy = {g: float(np.sum(w[list(model.groups[g])]
                                   * (xs[:, list(model.groups[g])]
                                      - x_eq[list(model.groups[g])]) ** 2))
-                  for g in fams}
+                  for g in groups}
         code = codes.get(_name(freq, amp, bands, energy), 0)
         # follow the family's attractor; where the point settles to something else (its
         # attractor does not exist here), disturb the next point afresh
-        x, fresh = ((res.y_end.copy(), False) if code == fams.index(family) + 1
+        x, fresh = ((res.y_end.copy(), False) if code == groups.index(family) + 1
                     else (kicked(model.param_vector(gear, nxt, fz)), True))
         loads = loads_from_outputs(model, res.t, c.outputs(xs, p),
                                    p[model.param_index("Fz")], 0.15)
