@@ -831,3 +831,26 @@ def test_continuation_and_stress_points(gear, thota):
     # checked against rainflow over 60 s of simulated shimmy in
     # tests/structures/test_shimmy_stress.py (was 3.74e-10 with the signed von Mises stress)
     assert result["damage_rate"] == pytest.approx(2.127e-12, rel=0.01)
+
+
+def test_sweep_of_another_model_carries_its_spec_and_groups(torsion, gear):
+    """A sweep names its model by spec (what worker processes build it from); the points of
+    a torsion-only stability sweep are its eigenvalues at straight rolling, with outputs of
+    its one oscillatory group; the basin analysis disturbs that group's two states."""
+    from shimmylab.analyses.stability import modes
+    from shimmylab.sweep.analyses import ANALYSES, basin_outcomes, basin_states
+    from shimmylab.sweep.run import run_chunk
+
+    spec = parse_spec('[sweep]\nanalysis = "stability"\nmodel = "torsion_only"\n'
+                      '[fixed]\nFz = 150e3\n[grid]\nV = "20:60:3"\n')
+    assert spec.model_spec == ("torsion_only", ())
+    assert spec.gear.name == "torsion_only"  # the model's own preset by default
+    out = run_chunk(spec, np.arange(spec.n_points))
+    assert set(out) == {"max_real", "stable", "torsional_growth_rate", "torsional_frequency",
+                        "torsional_damping_ratio", "status"}
+    p = torsion.param_vector(gear, np.array([20.0, 40.0, 60.0]), 150e3)
+    assert np.allclose(out["max_real"], modes(torsion, p).max_real, rtol=1e-12)
+    assert basin_states(torsion, {}) == ["psi", "psi_dot"]
+    assert basin_outcomes(torsion) == {"none": 0, "torsional": 1, "unsettled": -1}
+    names = [o.name for o in ANALYSES["basin"].outputs(torsion, {"states": None})]
+    assert "psi_0" in names and "psi_dot_0" in names

@@ -742,8 +742,10 @@ class ScenarioResult(StateHistory):
             data[q.name] = ("t", self.outputs[q.name], {"units": q.unit,
                                                        "long_name": q.description})
         for mode, a in self.amplitude.items():
-            data[f"amplitude_{mode}"] = ("t", a, {"units": "rad", "long_name":
-                                                  f"amplitude of the {mode} mode"})
+            lead = self.model.states[self.model.groups[mode][0]]
+            data[f"amplitude_{mode}"] = ("t", a, {"units": lead.unit, "long_name":
+                                                  f"amplitude of the {mode} mode in "
+                                                  f"{lead.name}"})
         for name, unit in (("F_link", "N"), ("N_axial", "N")):
             data[name] = ("t", getattr(self.loads, name), {"units": unit})
         attrs = {"model": self.model.name, "gear": self.gear.name,
