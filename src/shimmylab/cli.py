@@ -420,9 +420,9 @@ def continue_(
             notes = list(branches[0].attrs.get("notes", []))  # type: ignore[call-overload]
     specials = [sp.as_dict() | {"branch": i} for i, b in enumerate(branches)
                 for sp in b.special_points]
-    from shimmylab.results import _UNIT_SUFFIX
+    from shimmylab.results import unit_suffix
 
-    suffix = _UNIT_SUFFIX.get(param, "SI")
+    suffix = unit_suffix(param)
 
     def about(b: Any) -> dict[str, Any]:  # what a branch is, where it lies, where it is from
         d: dict[str, Any] = {"kind": b.kind, "points": len(b), "stop": b.stop,

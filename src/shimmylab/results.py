@@ -193,7 +193,7 @@ class SpecialPoint:
 
     def as_dict(self) -> dict[str, object]:
         out: dict[str, object] = {"type": self.kind, "label": self.label, "index": self.index}
-        out.update({f"{k}_{_UNIT_SUFFIX.get(k, 'SI')}": v for k, v in self.values.items()})
+        out.update({f"{k}_{unit_suffix(k)}": v for k, v in self.values.items()})
         out.update({"period_s": _finite_or_none(self.period_s),
                     "frequency_Hz": _finite_or_none(self.frequency_Hz),
                     "stability_change": self.stability})
@@ -201,10 +201,17 @@ class SpecialPoint:
         return out
 
 
-_UNIT_SUFFIX = {"V": "m_s", "Fz": "N", "phi": "rad", "c_psi": "N_m_s_rad", "c_delta": "N_m_s_rad",
-                "k_psi": "N_m_rad", "k_delta": "N_m_rad", "e": "m", "lg": "m", "R": "m", "h": "m",
-                "L": "m", "Iz": "kg_m2", "Ix": "kg_m2", "c_lambda": "N_m2_rad",
-                "k_alpha": "m_rad", "k_lambda": "1_rad", "alpha_m": "rad"}
+def unit_suffix(name: str) -> str:
+    """The unit suffix of a parameter's JSON key, from its spec's SI unit: ``m_s`` for V,
+    ``N_m_s_rad`` for a damping in N*m*s/rad, ``kg_m2`` for kg*m**2; ``SI`` if unknown."""
+    from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS
+
+    spec = OPERATING_SPECS.get(name) or PARAM_SPECS.get(name)
+    if spec is None:
+        return "SI"
+    if spec.unit in ("", "1"):
+        return "1"
+    return spec.unit.replace("**", "").replace("*", "_").replace("/", "_")
 
 
 def _finite_or_none(x: float) -> float | None:

@@ -158,5 +158,5 @@ def test_outputs_and_loads(m7, g7):
     assert out["M_bending"] == pytest.approx(g7.k_delta * 2e-3 + g7.c_delta * 0.04)
     assert out["M_torsion"] == pytest.approx(g7.k_psi * 0.05 + g7.c_psi * -1.3)
     assert out["phi_beta"] == pytest.approx(g7.phi + 0.015)
-    assert set(m7.loads) == {"torsion", "bending_lateral", "bending_longitudinal"}
+    assert set(m7.loads) == {"torsion", "bending_lateral", "bending_longitudinal", "axial"}
     assert m7.oscillatory_groups == ("torsional", "lateral", "longitudinal")

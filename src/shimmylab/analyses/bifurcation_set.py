@@ -33,7 +33,7 @@ import numpy as np
 
 from shimmylab.analyses import two_param
 from shimmylab.model import ModelSpec, model_spec
-from shimmylab.model.params import OPERATING_SPECS, Gear, check_window, preset
+from shimmylab.model.params import OPERATING_SPECS, Gear, check_window, default_gear
 from shimmylab.results import Branch, SpecialPoint, load_branches, save_branches
 
 if TYPE_CHECKING:
@@ -170,7 +170,7 @@ def bifurcation_set(
     from shimmylab.analyses.two_param import _default_model
 
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     fixed = dict(fixed or {})
     operating: dict[str, float] = {k: float(fixed.pop(k)) for k in ("V", "Fz")
                                    if k in fixed}

@@ -273,9 +273,9 @@ class DamperStudy:
             "stable_intervals": [i.as_dict() for i in self.intervals],
             "unstable": [u.as_dict() | {"summary": u.describe(self.c_range, self.Fz_range)}
                          for u in self.unstable],
-            "scan": {"c_psi_N_m_s_rad": self.scan["c_psi"],
+            "scan": {"c_psi_N_m_s_rad": self.scan["coefficient"],
                      **{f"{k}_max_real_1_s": v for k, v in self.scan.items()
-                        if k != "c_psi" and not k.startswith("map")}},
+                        if k != "coefficient" and not k.startswith("map")}},
             "candidates": [c.as_dict() for c in self.candidates],
             "interval_tests": self.tests,
             "hopf_boundaries": [b.as_dict() for b in self.boundaries],
@@ -925,8 +925,8 @@ def _scan(w: _Work, c_map: float, n_c: int = 81, n_env: int = 31,
     Vm, Fm = _grid(w, n_map)
     mm = _modes(w.model, w.model.param_vector(w.gear, Vm[None, :], Fm[:, None],
                                                **{w.param: c_map}))
-    return {"c_psi": cs, **{k: np.asarray(v) for k, v in res.items()},
-            "map_c_psi": np.array(c_map), "map_V": Vm, "map_Fz": Fm,
+    return {"coefficient": cs, **{k: np.asarray(v) for k, v in res.items()},
+            "map_coefficient": np.array(c_map), "map_V": Vm, "map_Fz": Fm,
             "map_max_real": mm.max_real}
 
 

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.errors import InputError
-from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS, Gear, preset
+from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS, Gear, default_gear
 from shimmylab.numerics.continuation.core import Continuation, Point, Settings, Stop
 from shimmylab.numerics.continuation.equilibria import EquilibriumProblem, equilibrium_tests
 from shimmylab.results import Branch, SpecialPoint
@@ -165,7 +165,7 @@ def equilibrium_branch(
     from shimmylab.numerics.normal_forms import lyapunov_at
 
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     _check_parameter(model, parameter)
     start, stop = _check_range(parameter, start, stop)
     ops = {"V": V, "Fz": Fz}
@@ -394,7 +394,7 @@ def orbit_branch(
         and left it again (used to follow a branch from outside into a window).
     """
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     fixed = dict(fixed or {})
     _check_parameter(model, parameter)
     _check_mesh(ntst, ncol)
@@ -742,7 +742,7 @@ def diagram(
     periodic orbit.
     """
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     _check_mesh(ntst, ncol)
     counts: dict[str, int] = {}
     eq = equilibrium_branch(model, gear, parameter, start, stop, V=V, Fz=Fz,
@@ -852,9 +852,9 @@ _SEARCH = {"V": (0.5, 180.0), "Fz": (1e3, 1e6)}
 
 def _si_key(parameter: str) -> str:
     """The JSON key of a value of ``parameter`` in SI units, e.g. ``V_m_s``."""
-    from shimmylab.results import _UNIT_SUFFIX
+    from shimmylab.results import unit_suffix
 
-    return f"{parameter}_{_UNIT_SUFFIX.get(parameter, 'SI')}"
+    return f"{parameter}_{unit_suffix(parameter)}"
 
 
 def _describe(parameter: str, value: float) -> str:
@@ -1057,7 +1057,7 @@ def window_orbits(
         is none, a note that says why.
     """
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     lo, hi = _check_range(parameter, lower, upper)
     lo, hi = min(lo, hi), max(lo, hi)
     kw: dict[str, Any] = {"V": V, "Fz": Fz, "ntst": ntst, "ncol": ncol, "progress": progress,
@@ -1158,7 +1158,7 @@ def attractor_branches(
     from shimmylab.analyses.simulation import STRAIGHT_ROLLING, simulate, summarize
 
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     lo, hi = _check_range(parameter, lower, upper)
     lo, hi = min(lo, hi), max(lo, hi)
     known = list(known or [])

@@ -35,7 +35,7 @@ import numpy as np
 
 from shimmylab.analyses.simulation import STRAIGHT_ROLLING, UNSETTLED
 from shimmylab.errors import InputError
-from shimmylab.model.params import OPERATING_SPECS, Gear, preset
+from shimmylab.model.params import OPERATING_SPECS, Gear, default_gear
 from shimmylab.results import Branch
 
 if TYPE_CHECKING:
@@ -809,7 +809,7 @@ def region_map(
     from scipy import ndimage
 
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     table = RegionTable.of(model.oscillatory_groups)
     for name, value, low in (("margin", margin, 0), ("min_face_pixels", min_face_pixels, 1),
                              ("conflict_pixels", conflict_pixels, 1),
@@ -1409,7 +1409,7 @@ def check_by_simulation(
         harmonics to the sixth, so none is aliased into a false second frequency.
     """
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     if not isinstance(n_points, int | np.integer) or n_points < 1:
         raise InputError("n_points", n_points, "an integer >= 1")
     if naming not in NAMINGS:

@@ -26,7 +26,7 @@ from shimmylab.analyses.one_param import (
     join_branches,
     mu_scale,
 )
-from shimmylab.model.params import Gear, preset
+from shimmylab.model.params import Gear, default_gear
 from shimmylab.numerics.continuation.core import Continuation, Point, Settings, Stop
 from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem, remaining_tests
 from shimmylab.results import Branch, SpecialPoint
@@ -81,7 +81,7 @@ def hopf_curve(
     from shimmylab.analyses.stability import LinearHopf
 
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     p1, p2 = params
     for name in params:
         _check_parameter(model, name)
@@ -297,7 +297,7 @@ def hopf_curves(
     from shimmylab.analyses.one_param import equilibrium_branch
 
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     p1, p2 = params
     window = {**DEFAULT_WINDOW, **(bounds or {})}
     lo1, hi1 = window[p1]
@@ -352,7 +352,7 @@ def hopf_extremum_curve(
     gear: Gear | None = None,
     curve: Branch | None = None,
     label: str = "Vmax1",
-    parameter: str = "phi",
+    parameter: str | None = None,
     start: float | None = None,
     stop: float | None = None,
     *,
@@ -386,15 +386,26 @@ def hopf_extremum_curve(
     from shimmylab.numerics.continuation.hopf_extremum import HopfExtremumProblem
 
     model = model or _default_model()
-    gear = gear or preset("thota2009")
-    if curve is None or curve.kind != "hopf":
-        from shimmylab.errors import InputError
+    gear = gear or default_gear(model)
+    from shimmylab.errors import InputError
 
+    if curve is None or curve.kind != "hopf":
         raise InputError("curve", type(curve).__name__, "a Hopf curve from hopf_curve()")
+    if parameter is None:
+        parameter = model.roles.get("rake")
+        if parameter is None:
+            raise InputError("parameter", None, f"model {model.label} declares no rake "
+                             "angle (roles['rake']): name the parameter to continue in")
     _check_parameter(model, parameter)
     sp = curve.special(label)
     p1, p2 = (str(x) for x in curve.attrs["params"])  # type: ignore[attr-defined]
-    lo, hi = (0.0, np.radians(10.0)) if start is None or stop is None else (start, stop)
+    if start is None or stop is None:
+        if parameter != model.roles.get("rake"):
+            raise InputError("start, stop", (start, stop), f"a window of {parameter} is "
+                             "required (the default 0–10° is for the rake angle)")
+        lo, hi = 0.0, float(np.radians(10.0))
+    else:
+        lo, hi = start, stop
     _check_range(parameter, lo, hi)
     lo, hi = min(lo, hi), max(lo, hi)
     p = model.param_vector(gear, sp.values["V"], sp.values["Fz"])
@@ -596,7 +607,7 @@ def fold_of_cycles_curve(
     from shimmylab.numerics.periodic.fold_curve import FoldOfCyclesProblem
 
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     if branch is None or branch.kind != "periodic":
         from shimmylab.errors import InputError
 
@@ -722,7 +733,7 @@ def cycle_curve(
     from shimmylab.numerics.shooting import orbit_states
 
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     if branch is None or branch.kind != "periodic":
         from shimmylab.errors import InputError
 
@@ -989,7 +1000,7 @@ def fold_curve_from_dh(
     from shimmylab.errors import InputError
 
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     if curve is None or curve.kind != "hopf":
         raise InputError("curve", type(curve).__name__, "a Hopf curve from hopf_curve()")
     dh = curve.special(label)
@@ -1033,7 +1044,7 @@ def torus_curves_from_hh(
     from shimmylab.errors import InputError
 
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     if hh is None or hh.kind != "HH" or not curves:
         raise InputError("hh", getattr(hh, "label", hh), "a double-Hopf point of the curves")
     p1, p2 = (str(x) for x in curves[0].attrs["params"])  # type: ignore[attr-defined]
@@ -1087,7 +1098,7 @@ def torus_criticality(model: Model | None, gear: Gear | None, curve: Branch, *,
     from shimmylab.numerics.neimark_sacker import torus_coefficient_at
 
     model = model or _default_model()
-    gear = gear or preset("thota2009")
+    gear = gear or default_gear(model)
     if curve.kind != "torus":
         from shimmylab.errors import InputError
 

@@ -137,6 +137,16 @@ def _plugin(name: str) -> str:
     raise InputError("model", name, _ALLOWED)
 
 
+def group_colour(group: str, default: str = "k") -> str:
+    """The plot colour the built-in models give a mode group (``Model.group_colours``),
+    else ``default``."""
+    for name in MODELS:
+        colours = model_class(name).group_colours
+        if group in colours:
+            return colours[group]
+    return default
+
+
 def installed_plugins() -> dict[str, str]:
     """Installed model plugins: name → ``module:Class``."""
     from importlib.metadata import entry_points

@@ -95,6 +95,11 @@ class Model(ABC):
     """:class:`~shimmylab.model.params.ParamSpec` of parameters not in ``PARAM_SPECS``."""
     presets: ClassVar[Mapping[str, Mapping[str, float]]] = {}
     """Named gears of this model: name → parameter values (SI), every gear parameter."""
+    group_colours: ClassVar[Mapping[str, str]] = {}
+    """Matplotlib colour of each mode group in plots (groups without one get the palette)."""
+    roles: ClassVar[Mapping[str, str]] = {}
+    """Parameters that studies look for by what they are: ``"rake"`` (the rake angle, rad,
+    varied by the rake study).  A study that needs a role the model lacks says so."""
     loads: ClassVar[Mapping[str, str]] = {}
     """Structural load → output name: ``"torsion"`` (N m, about the strut axis),
     ``"bending_lateral"`` and ``"bending_longitudinal"`` (N m at the strut root) and

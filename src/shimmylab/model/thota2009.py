@@ -58,6 +58,8 @@ class Thota2009(Model):
         "h", "c_lambda", "k_alpha", "k_lambda", "L", "alpha_m")
     laws = {"tyre": "stretched_string", "restoring": "linear", "damper": "linear"}
     presets = {"thota2009": TABLE_1}
+    group_colours = {"torsional": "tab:red", "lateral": "tab:blue"}
+    roles = {"rake": "phi"}
     loads = {"torsion": "M_torsion", "bending_lateral": "M_bending", "axial": "N_axial"}
     initial_conditions = {
         "small": {"psi": 1e-3, "delta": 1e-3},

@@ -63,8 +63,10 @@ class Thota2010(Model):
                   "k_lambda", "L", "alpha_m")
     laws = {"tyre": "stretched_string", "restoring": "linear", "damper": "linear"}
     presets = {"thota2010": THOTA_2010}
+    group_colours = {"torsional": "tab:red", "lateral": "tab:blue", "longitudinal": "tab:green"}
+    roles = {"rake": "phi"}
     loads = {"torsion": "M_torsion", "bending_lateral": "M_bending",
-             "bending_longitudinal": "M_bending_y"}
+             "bending_longitudinal": "M_bending_y", "axial": "N_axial"}
     outputs = (
         Quantity("delta_star", "δ*", "m", "lateral bending stroke at ground level, lg sin δ"),
         Quantity("beta_star", "β*", "m", "longitudinal bending stroke at ground level, "
@@ -79,6 +81,7 @@ class Thota2010(Model):
                  "(kψ ψ + cψ ψ̇ when linear)"),
         Quantity("M_bending", "M_x", "N*m", "strut lateral bending moment kδ δ + cδ δ̇"),
         Quantity("M_bending_y", "M_y", "N*m", "strut longitudinal bending moment kβ β + cβ β̇"),
+        Quantity("N_axial", "N", "N", "strut axial force Fz cos(φ + β) (compression positive)"),
     )
 
     def _terms(self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]) -> dict[str, sp.Expr]:
@@ -144,6 +147,7 @@ class Thota2010(Model):
             "M_torsion": t["M_restoring"] + t["M_damper"],
             "M_bending": p["k_delta"] * delta + p["c_delta"] * delta_dot,
             "M_bending_y": p["k_beta"] * beta + p["c_beta"] * beta_dot,
+            "N_axial": p["Fz"] * sp.cos(t["phi_b"]),
         }
 
     def energy_weights(self, p: np.ndarray) -> np.ndarray:

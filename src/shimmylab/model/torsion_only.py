@@ -46,6 +46,8 @@ class TorsionOnly(Model):
     laws = {"tyre": "stretched_string", "restoring": "linear", "damper": "linear"}
     # the torsional and tyre parameters of Table 1 of the 2009 paper
     presets = {"torsion_only": {k: TABLE_1[k] for k in parameters[2:]}}
+    group_colours = {"torsional": "tab:red"}
+    roles = {"rake": "phi"}
     loads = {"torsion": "M_torsion", "axial": "N_axial"}
     outputs = (
         Quantity("alpha", "α", "rad", "tyre slip angle, atan(λ/L)"),

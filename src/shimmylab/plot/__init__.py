@@ -19,7 +19,17 @@ if TYPE_CHECKING:
     from shimmylab.analyses.stability import DoubleHopf, LinearHopf
     from shimmylab.results import Trajectory
 
-MODE_COLOURS = {"torsional": "tab:red", "lateral": "tab:blue"}
+class _ModeColours:
+    """Colour of a mode group in plots: as the models declare (``Model.group_colours``),
+    else black (``MODE_COLOURS.get(name, default)``)."""
+
+    def get(self, group: object, default: str = "k") -> str:
+        from shimmylab.model import group_colour
+
+        return group_colour(str(group), default)
+
+
+MODE_COLOURS = _ModeColours()
 
 
 def _figure(*args: Any, **kw: Any) -> tuple[Figure, Any]:
@@ -56,18 +66,36 @@ def save(fig: Figure, path: str | os.PathLike[str], dpi: int = 130,
         plt.close(fig)
 
 
+def _shown(unit: str) -> tuple[float, str]:
+    """Scale and unit label for a state of SI ``unit`` in a time series."""
+    return {"rad": (180.0 / np.pi, "deg"), "m": (1e3, "mm")}.get(unit, (1.0, unit))
+
+
 def time_series(traj: Trajectory, title: str | None = None) -> Figure:
-    """Fig. 5 style: ψ (deg) on top; δ* (mm, black) and λ (mm, blue) below."""
-    fig, axes = _figure(2, 1, figsize=(7.5, 5.0), sharex=True)
-    top, bottom = axes
-    top.plot(traj.t, np.degrees(traj["psi"]), color="k", lw=0.8)
-    top.set_ylabel("ψ (deg)")
-    bottom.plot(traj.t, 1e3 * traj["lam"], color="tab:blue", lw=0.8, label="λ")
-    if "delta_star" in traj.outputs:
-        bottom.plot(traj.t, 1e3 * traj["delta_star"], color="k", lw=0.8, label="δ*")
-    bottom.set_ylabel("δ*, λ (mm)")
-    bottom.set_xlabel("t (s)")
-    bottom.legend(loc="upper right", fontsize=8)
+    """The motion in time, one panel per oscillatory mode group (its coordinate, e.g. ψ in
+    deg) and one for the other states (e.g. the tyre's λ in mm), coloured by group."""
+    model = traj.model
+    groups = model.groups
+    osc = list(model.oscillatory_groups)
+    rest = [i for g, idx in groups.items() if g not in osc for i in idx]
+    panels = [[groups[g][0]] for g in osc] + ([rest] if rest else [])
+    fig, axes = _figure(len(panels), 1, figsize=(7.5, 2.2 + 1.4 * len(panels)), sharex=True,
+                        squeeze=False)
+    axes = axes[:, 0]
+    for ax, idx in zip(axes, panels, strict=True):
+        labels = []
+        for k, i in enumerate(idx):
+            s = model.states[i]
+            scale, unit = _shown(s.unit)
+            colour = MODE_COLOURS.get(s.group, f"C{k}") if len(idx) == 1 else f"C{k}"
+            ax.plot(traj.t, scale * traj[s.name], color=colour, lw=0.8, label=s.symbol)
+            labels.append(f"{s.symbol} ({unit})")
+        ax.set_ylabel(", ".join(labels))
+        ax.ticklabel_format(axis="y", useOffset=False)
+        if len(idx) > 1:
+            ax.legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    top = axes[0]
     s = traj.summary()
     top.set_title(title or f"V = {traj.V:g} m/s, Fz = {traj.Fz / 1e3:g} kN: {s.motion}",
                   fontsize=10)

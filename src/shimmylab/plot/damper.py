@@ -22,9 +22,9 @@ def damper_study(study: DamperStudy) -> Figure:
     critical points."""
     fig, (left, right) = _figure(1, 2, figsize=(12.0, 4.8))
     scan = study.scan
-    cs = np.asarray(scan["c_psi"])
+    cs = np.asarray(scan["coefficient"])
     for name, values in scan.items():
-        if name in ("c_psi", "all") or name.startswith("map"):
+        if name in ("coefficient", "all") or name.startswith("map"):
             continue
         left.plot(cs, values, color=MODE_COLOURS.get(name, "k"), lw=1.2, label=name)
     left.axhline(0.0, color="k", lw=0.6)
@@ -60,7 +60,7 @@ def damper_study(study: DamperStudy) -> Figure:
         if point is not None:
             right.plot(point.V, point.Fz / 1e3, "o", mfc="none",
                        color=MODE_COLOURS.get(point.mode, "k"), ms=8)
-    c_map = float(scan["map_c_psi"])
+    c_map = float(scan["map_coefficient"])
     state = "stable envelope" if study.intervals else "no stabilising cψ in the range"
     right.set_title(f"cψ = {c_map:.5g} N m s/rad: {state}", fontsize=10)
     right.set_xlabel("V (m/s)")
