@@ -38,28 +38,90 @@ app = typer.Typer(
          "(Thota, Krauskopf & Lowenberg 2009 model).",
 )
 
-GearOpt = Annotated[Path | None, typer.Option("--gear", help="Gear TOML file (overrides a "
-                                              "preset); default: Table 1 (thota2009).")]
-ModelOpt = Annotated[str, typer.Option("--model", help="Model: thota2009 (5 states) or "
-                                       "torsion_only (3 states).")]
+GearOpt = Annotated[Path | None, typer.Option("--gear", help="Gear TOML file; its model "
+                                              "is used unless --model is given. Default: "
+                                              "the model's first preset.")]
+ModelOpt = Annotated[str | None, typer.Option(
+    "--model", help="Model: a built-in name (see `shimmylab models`), an installed plugin, "
+    "file.py:Class or package.module:Class. Default: the gear file's model, else "
+    "thota2009.", show_default=False)]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print results as JSON (SI units).")]
+
+DEFAULT_MODEL = "thota2009"
 
 
 # --------------------------------------------------------------------------- helpers
-def _gear(path: Path | None) -> Any:
-    from shimmylab.model.params import preset
+def _current_context() -> Any:
+    """The context of the running command (None outside one)."""
+    try:  # typer >= 0.20 runs on its own copy of click
+        from typer._click.globals import get_current_context
+    except ImportError:
+        from click import get_current_context
+    return get_current_context(silent=True)
 
-    if path is None:
-        return preset("thota2009")
-    from shimmylab.io.gearfile import load_gear
 
-    return load_gear(path)
+def _given(option: str, value: Any) -> bool:
+    """Whether ``option`` was given on the command line (not its default)."""
+    if value is None:
+        return False
+    ctx = _current_context()
+    if ctx is None or option not in ctx.params:
+        return True
+    source = ctx.get_parameter_source(option)
+    return source is None or source.name not in ("DEFAULT", "DEFAULT_MAP")
 
 
-def _model(name: str) -> Any:
+def _context_value(option: str) -> Any:
+    ctx = _current_context()
+    return None if ctx is None else ctx.params.get(option)
+
+
+def model_and_gear(name: str | None, path: Path | None) -> tuple[Any, Any]:
+    """The model and the gear of ``--model NAME`` and ``--gear FILE``.
+
+    Only ``--gear``: the gear file's model (with the laws it picks).  Only ``--model``:
+    the model's first preset.  Both: they must name the same model, else one line.
+    Neither: ``thota2009`` and Table 1.  Memoised per command invocation.
+    """
+    ctx = _current_context()
+    path = None if path is None else Path(path)
+    key = ("shimmylab.model_and_gear", name if _given("model", name) else None, path)
+    if ctx is not None and key in ctx.meta:
+        return ctx.meta[key]
     from shimmylab.model import get_model
+    from shimmylab.model.params import default_gear
 
-    return get_model(name)
+    given = _given("model", name)
+    if path is None:
+        m = get_model(name if given and name else DEFAULT_MODEL)
+        g = default_gear(m)
+    else:
+        from shimmylab.io.gearfile import load_gear
+
+        g = load_gear(path)
+        m = g.for_model()
+        if given and name:
+            asked = get_model(name)
+            if type(asked) is not type(m):
+                raise InputError("--model", name, f"the gear file {path} is for model "
+                                 f"{m.label} (model = {g.model!r}): drop --model, or give "
+                                 f"a gear file for {asked.label}")
+    if ctx is not None:
+        ctx.meta[key] = (m, g)
+    return m, g
+
+
+def _gear(path: Path | None) -> Any:
+    """The gear of ``--gear`` (see :func:`model_and_gear`; ``--model`` is read from the
+    running command)."""
+    return model_and_gear(_context_value("model"), path)[1]
+
+
+def _model(name: str | None) -> Any:
+    """The model of ``--model`` (see :func:`model_and_gear`; ``--gear`` is read from the
+    running command)."""
+    gear = _context_value("gear")  # click keeps the text, typer passes a Path
+    return model_and_gear(name, Path(gear) if isinstance(gear, str | Path) else None)[0]
 
 
 def _quantity(value: str, unit: str, name: str) -> float:
@@ -138,12 +200,14 @@ def simulate(
     V: Annotated[str, typer.Option("--V", help="Forward velocity, e.g. 40 or '144 km/h'.")],
     Fz: Annotated[str, typer.Option("--Fz", help="Vertical force, e.g. 150kN.")],
     t_end: Annotated[str, typer.Option("--t-end", help="Simulated time (s).")] = "20",
-    x0: Annotated[str, typer.Option("--x0", help="Initial state, e.g. psi=0.01,delta=1e-4 "
-                                    "or psi=0.5deg (others zero).")] = "psi=0.01",
+    x0: Annotated[str | None, typer.Option(
+        "--x0", help="Initial state NAME=VALUE,... with the model's state names (see "
+        "`shimmylab models NAME`), values with units allowed (others zero). Default: the "
+        "first state 0.01 in its unit.", show_default=False)] = None,
     rtol: Annotated[float, typer.Option("--rtol", help="Relative tolerance.")] = 1e-8,
     dt_out: Annotated[str, typer.Option("--dt-out", help="Output interval (s).")] = "1e-3",
     gear: GearOpt = None,
-    model: ModelOpt = "thota2009",
+    model: ModelOpt = None,
     out: Annotated[Path | None, typer.Option("--out", help="Write the time series: .nc "
                                              "(netCDF) or .csv.")] = None,
     plot: Annotated[Path | None, typer.Option("--plot", help="Write a Fig. 5-style plot "
@@ -155,12 +219,13 @@ def simulate(
     from shimmylab.units import parse_assignments, parse_quantity
 
     m = _model(model)
-    values = parse_assignments(x0, "x0")
+    values = (parse_assignments(x0, "x0") if x0 is not None
+              else {m.states[0].name: "0.01"})
     units = {s.name: s.unit for s in m.states}
     init = {}
     for name, text in values.items():
         if name not in units:
-            raise InputError("x0", name, f"a state of {m.name}: {', '.join(units)}")
+            raise InputError("x0", name, f"a state of {m.label}: {', '.join(units)}")
         init[name] = parse_quantity(text, units[name], f"x0.{name}")
     _out_file(out, "--out", (".nc", ".csv"))
     _out_file(plot, "--plot", PLOT_SUFFIXES)
@@ -176,11 +241,11 @@ def simulate(
         plots.save(plots.time_series(traj), plot, parameter="--plot")
     if as_json:
         _print_json({"V_m_s": traj.V, "Fz_N": traj.Fz, "t_end_s": float(traj.t[-1]),
-                     "model": m.name, "gear": traj.gear.name, "status": traj.status,
+                     "model": m.label, "gear": traj.gear.name, "status": traj.status,
                      "nfev": traj.nfev, **summary.as_dict()})
         return
     con = _console()
-    con.print(f"{m.name} at V = {traj.V:g} m/s, Fz = {traj.Fz / 1e3:g} kN, "
+    con.print(f"{m.label}, gear {traj.gear.name} at V = {traj.V:g} m/s, Fz = {traj.Fz / 1e3:g} kN, "
               f"t = 0…{traj.t[-1]:g} s ({traj.nfev} evaluations): {summary.motion}",
               style="bold")
     from rich.table import Table
@@ -189,8 +254,9 @@ def simulate(
     for s in m.states:
         table.add_row(s.symbol, f"{summary.frequency_Hz[s.name]:.3f}",
                       f"{summary.amplitude[s.name]:.4g} {s.unit}")
-    if "delta_star" in summary.amplitude:
-        table.add_row("δ*", "", f"{1e3 * summary.amplitude['delta_star']:.3f} mm")
+    for q in m.outputs:  # derived outputs of the model: amplitudes only
+        if q.name in summary.amplitude and q.name not in units:
+            table.add_row(q.symbol, "", f"{summary.amplitude[q.name]:.4g} {q.unit}")
     con.print(table)
     for note in summary.notes:
         con.print(f"note: {note}")
@@ -217,18 +283,18 @@ def stability(
     V: Annotated[str, typer.Option("--V", help="Forward velocity, e.g. 40.")],
     Fz: Annotated[str, typer.Option("--Fz", help="Vertical force, e.g. 150kN.")],
     gear: GearOpt = None,
-    model: ModelOpt = "thota2009",
+    model: ModelOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Eigenmodes of straight rolling at one operating point (frequency, damping, mode)."""
     from shimmylab.analyses.stability import modes
 
-    m = _model(model)
+    m, g = _model(model), _gear(gear)
     v, fz = _quantity(V, "m/s", "V"), _quantity(Fz, "N", "Fz")
-    result = modes(m, m.param_vector(_gear(gear), v, fz))
+    result = modes(m, m.param_vector(g, v, fz))
     rows = _mode_rows(m, result)
     if as_json:
-        _print_json({"V_m_s": v, "Fz_N": fz, "model": m.name,
+        _print_json({"V_m_s": v, "Fz_N": fz, "model": m.label, "gear": g.name,
                      "straight_rolling_stable": bool(result.stable), "modes": rows})
         return
     from rich.table import Table
@@ -252,7 +318,7 @@ def stability_map(
     Fz: Annotated[str, typer.Option("--Fz", help="start:stop[:num], e.g. 10kN:700kN:400."
                                     )] = "10kN:700kN:400",
     gear: GearOpt = None,
-    model: ModelOpt = "thota2009",
+    model: ModelOpt = None,
     out: Annotated[Path | None, typer.Option("--out", help="Write the map as netCDF.")] = None,
     plot: Annotated[Path | None, typer.Option("--plot", help="Write a plot.")] = None,
     as_json: JsonOpt = False,
@@ -274,7 +340,7 @@ def stability_map(
 
         plots.save(plots.stability_map(ds), plot, parameter="--plot")
     stable = ds["stable"].values
-    info = {"model": m.name, "n_V": ds.sizes["V"], "n_Fz": ds.sizes["Fz"],
+    info = {"model": m.label, "gear": g.name, "n_V": ds.sizes["V"], "n_Fz": ds.sizes["Fz"],
             "stable_fraction": float(stable.mean()),
             "max_real_1_s": float(ds["max_real"].max())}
     if as_json:
@@ -291,20 +357,20 @@ def hopf(
     V: Annotated[str, typer.Option("--V", help="Velocity window start:stop in m/s.")]
     = "0.5:300",
     gear: GearOpt = None,
-    model: ModelOpt = "thota2009",
+    model: ModelOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Linear Hopf points of straight rolling in V at fixed Fz (V, frequency, mode)."""
     from shimmylab.analyses.stability import linear_hopf_points
     from shimmylab.units import parse_range
 
-    m = _model(model)
+    m, g = _model(model), _gear(gear)
     fz = _quantity(Fz, "N", "Fz")
     lo, hi, _ = parse_range(V, "m/s", "V")
     _quantity(str(lo), "m/s", "V")
-    points = linear_hopf_points(m, _gear(gear), fz, lo, hi)
+    points = linear_hopf_points(m, g, fz, lo, hi)
     if as_json:
-        _print_json({"Fz_N": fz, "model": m.name, "V_window_m_s": [lo, hi],
+        _print_json({"Fz_N": fz, "model": m.label, "gear": g.name, "V_window_m_s": [lo, hi],
                      "hopf_points": [h.as_dict() for h in points]})
         return
     from rich.table import Table
@@ -344,7 +410,7 @@ def continue_(
                                                    "point: FILE.nc:LABEL.")] = None,
     ntst: Annotated[int, typer.Option("--ntst", help="Collocation mesh intervals.")] = 40,
     gear: GearOpt = None,
-    model: ModelOpt = "thota2009",
+    model: ModelOpt = None,
     out: Annotated[Path | None, typer.Option("--out", help="Write the branches (netCDF, "
                                              "one group per branch).")] = None,
     plot: Annotated[Path | None, typer.Option("--plot", help="Fig. 2-style plot.")] = None,
@@ -355,13 +421,13 @@ def continue_(
     from rich.progress import BarColumn, Progress, TextColumn
 
     from shimmylab.analyses import one_param
-    from shimmylab.model.params import PARAM_SPECS
     from shimmylab.results import find_special, load_branches, save_branches
 
     m = _model(model)
     g = _gear(gear)
     if param not in m.parameters:
-        raise InputError("--param", param, f"a parameter of {m.name}: {', '.join(m.parameters)}")
+        raise InputError("--param", param, f"a parameter of {m.label}: "
+                         f"{', '.join(m.parameters)}")
     _out_file(out, "--out", (".nc",))
     _out_file(plot, "--plot", PLOT_SUFFIXES)
     v = _range_or_value(V, "m/s", "V")
@@ -382,7 +448,7 @@ def continue_(
             raise InputError("--range", None, f"start:stop of {param} when continuing in it")
         from shimmylab.units import parse_range
 
-        lo, hi, _ = parse_range(range_, PARAM_SPECS[param].unit, param)
+        lo, hi, _ = parse_range(range_, m.param_specs[param].unit, param)
     fixed_v = v if not isinstance(v, tuple) else v[0]
     fixed_fz = fz if not isinstance(fz, tuple) else fz[0]
     if param != "V" and isinstance(v, tuple):
@@ -451,7 +517,7 @@ def continue_(
 
         plots.save(plots.bifurcation_diagram(branches), plot, parameter="--plot")
     if as_json:
-        _print_json({"model": m.name, "gear": g.name, "parameter": param,
+        _print_json({"model": m.label, "gear": g.name, "parameter": param,
                      "branches": [about(b) for b in branches],
                      "special_points": specials, "notes": notes})
         return
@@ -538,7 +604,7 @@ def diagram(
     Fz: Annotated[str, typer.Option("--Fz", help="Window start:stop, e.g. 0kN:700kN.")]
     = "10kN:700kN",
     gear: GearOpt = None,
-    model: ModelOpt = "thota2009",
+    model: ModelOpt = None,
     out: Annotated[Path | None, typer.Option("--out", help="Write the curves (netCDF).")]
     = None,
     plot: Annotated[Path | None, typer.Option("--plot", help="Fig. 3-style plot.")] = None,
@@ -558,7 +624,6 @@ def diagram(
     their double-Hopf (HH) and degenerate-Hopf (DH) points, the fold-of-cycles (SL) curves
     born at DH and the torus curves born at HH."""
     from shimmylab.analyses.bifurcation_set import bifurcation_set
-    from shimmylab.model.params import PARAM_SPECS
     from shimmylab.results import save_branches
     from shimmylab.units import parse_range
 
@@ -569,7 +634,7 @@ def diagram(
     for name in names:
         if name not in m.parameters:
             raise InputError("--params", params, f"names of parameters of the model "
-                             f"{m.name}: {', '.join(m.parameters)}")
+                             f"{m.label}: {', '.join(m.parameters)}")
     window: dict[str, tuple[float, float]] = {}
     operating: dict[str, float] = {}
     for name, text, unit in (("V", V, "m/s"), ("Fz", Fz, "N")):
@@ -588,10 +653,10 @@ def diagram(
     for item in ranges or []:
         name, _, text = item.partition("=")
         name = name.strip()
-        if name not in names or name in ("V", "Fz") or name not in PARAM_SPECS:
+        if name not in names or name in ("V", "Fz") or name not in m.param_specs:
             raise InputError("--range", item, "NAME=start:stop for a gear parameter of "
                              "--params, e.g. phi=0deg:10deg")
-        lo, hi, _ = parse_range(text, PARAM_SPECS[name].unit, name)
+        lo, hi, _ = parse_range(text, m.param_specs[name].unit, name)
         window[name] = (lo, hi)
     for name in names:
         if name not in window:
@@ -641,7 +706,7 @@ def diagram(
         fig = (plots.region_map(ds, curves, points=points) if ds is not None
                else plots.two_parameter_diagram(curves, points))
         plots.save(fig, plot, parameter="--plot")
-    data = {"model": m.name, "parameters": list(names),
+    data = {"model": m.label, "gear": g.name, "parameters": list(names),
             "window": {name: list(window[name]) for name in names},
             "operating": operating,
             "codimension_two_points": [_point_summary(sp, names) for sp in points],
@@ -728,7 +793,7 @@ def stress(
     V: Annotated[str, typer.Option("--V", help="Forward speed (m/s), e.g. 40.")] = "40",
     Fz: Annotated[str, typer.Option("--Fz", help="Vertical force, e.g. 150kN.")] = "150kN",
     gear: GearOpt = None,
-    model: ModelOpt = "thota2009",
+    model: ModelOpt = None,
     station: Annotated[str | None, typer.Option("--station", help="Station of the gear "
                                                 "file ([[station]] name); default the "
                                                 "first, or the derived strut tube.")] = None,
@@ -781,9 +846,8 @@ def stress(
     con = _console()
     con.print(f"{report.motion} at V = {v:g} m/s, Fz = {fz / 1e3:g} kN"
               + (f", {report.frequency_Hz:.3f} Hz" if report.frequency_Hz > 0 else ""))
-    for name, unit in (("M_t", "kN m"), ("M_x", "kN m"), ("F_link", "kN"),
-                       ("F_K_lambda", "kN"), ("M_K_alpha", "kN m"), ("N_axial", "kN")):
-        d = report.loads[name]
+    for name, d in report.loads.items():
+        unit = _kilo_unit(name)
         con.print(f"  {name:10s} amplitude {d['amplitude'] / 1e3:9.3f}  mean "
                   f"{d['mean'] / 1e3:9.3f}  peak {d['peak'] / 1e3:9.3f} {unit}")
     con.print(f"station {report.station} ({report.material}): von Mises max "
@@ -806,13 +870,22 @@ def stress(
         con.print(f"warning: {w}", style="bold red")
 
 
+def _kilo_unit(load: str) -> str:
+    """The unit of an internal load in kilo (``"kN m"`` for a moment, ``"kN"`` for a
+    force), from the table of the structural loads."""
+    from shimmylab.structures import loads
+
+    unit = getattr(loads, "COMPONENTS", {}).get(load, "")
+    return "kN m" if "m" in unit else "kN"
+
+
 @app.command("stress-map")
 def stress_map_(
     V: Annotated[str, typer.Option("--V", help="start:stop[:count] (m/s).")] = "5:200:50",
     Fz: Annotated[str, typer.Option("--Fz", help="start:stop[:count], e.g. "
                                     "20kN:700kN:50.")] = "20kN:700kN:50",
     gear: GearOpt = None,
-    model: ModelOpt = "thota2009",
+    model: ModelOpt = None,
     station: Annotated[str | None, typer.Option("--station", help="Station of the gear "
                                                 "file.")] = None,
     scatter: Annotated[float, typer.Option("--scatter", help="Life scatter factor.")] = 3.0,
@@ -829,8 +902,8 @@ def stress_map_(
     = True,
     as_json: JsonOpt = False,
 ) -> None:
-    """Stress amplitude, peak von Mises stress and safe life of the torsional and lateral
-    shimmy over a (V, Fz) grid, both attractors in the bistable region."""
+    """Stress amplitude, peak von Mises stress and safe life of the shimmy of each of the
+    model's oscillatory modes over a (V, Fz) grid, every attractor in a multistable region."""
     import numpy as np
 
     from shimmylab.analyses.stress_map import stress_map
@@ -856,7 +929,7 @@ def stress_map_(
 
         drawn: list[Any] = []
         points: list[Any] = []
-        if curves and m.name == "thota2009":
+        if curves and len(m.oscillatory_groups) >= 2:  # curves of the (V, Fz) plane
             from shimmylab.analyses.bifurcation_set import bifurcation_set
 
             bs = bifurcation_set(m, g, bounds={"V": (v_lo, v_hi), "Fz": (f_lo, f_hi)},
@@ -890,7 +963,17 @@ def stress_map_(
             con.print(f"{family} shimmy at {d['points']} points: shortest safe life "
                       f"{d['shortest_safe_life_s']:.3g} s, largest von Mises "
                       f"{d['largest_von_mises_Pa'] / 1e6:.1f} MPa")
-    con.print(f"bistable (torsional and lateral): {data['bistable_points']} points")
+    families = " and ".join(str(f) for f in ds["family"].values)
+    con.print(f"bistable ({families}): {data['bistable_points']} points")
+
+
+def _rake_parameter(m: Any) -> str:
+    """The gear parameter of ``m`` that its ParamSpec calls the rake angle."""
+    for name, spec in m.param_specs.items():
+        if "rake" in spec.description.lower():
+            return str(name)
+    raise InputError("--model", m.label, "a model with a rake-angle parameter (a ParamSpec "
+                     "described as 'rake angle')")
 
 
 @app.command()
@@ -898,7 +981,7 @@ def rake(
     phi: Annotated[str, typer.Option("--phi", help="Rake-angle range, e.g. 0deg:10deg.")]
     = "0deg:10deg",
     gear: GearOpt = None,
-    model: ModelOpt = "thota2009",
+    model: ModelOpt = None,
     plot: Annotated[Path | None, typer.Option("--plot", help="Fig. 6b-style plot.")] = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -914,22 +997,23 @@ def rake(
 
     m = _model(model)
     g = _gear(gear)
-    lo, hi, _ = parse_range(phi, "rad", "phi")
+    rake_name = _rake_parameter(m)
+    spec = m.param_specs[rake_name]
+    lo, hi, _ = parse_range(phi, spec.unit, rake_name)
     _out_file(plot, "--plot", PLOT_SUFFIXES)
-    from shimmylab.model.params import PARAM_SPECS
-
-    PARAM_SPECS["phi"].check(lo)
-    PARAM_SPECS["phi"].check(hi)
+    spec.check(lo)
+    spec.check(hi)
+    mode = m.oscillatory_groups[0]  # the mode whose Hopf isola the paper's Fig. 6b follows
     eq = equilibrium_branch(m, g, "V", 0.5, 300.0, Fz=150e3)
-    tors = [h for h in eq.of_kind("H") if h.data.get("mode") == "torsional"]
+    tors = [h for h in eq.of_kind("H") if h.data.get("mode") == mode]
     if not tors:
-        raise InputError("gear", g.name, "a gear with a torsional Hopf point at 150 kN")
+        raise InputError("gear", g.name, f"a gear with a {mode} Hopf point at 150 kN")
     ht = hopf_curve(m, g, tors[-1])
     out: dict[str, dict[str, Any]] = {}
     for name, label in (("Hmin_t", "Vmin1"), ("Hmax_t", "Vmax1")):
         # beyond a turning point in φ the curve is no graph over φ: it is not followed
-        e = hopf_extremum_curve(m, g, ht, label, "phi", lo, hi, stop_at_turn=True)
-        out[name] = {"phi_rad": e["phi"], "V_m_s": e["V"], "Fz_N": e["Fz"],
+        e = hopf_extremum_curve(m, g, ht, label, rake_name, lo, hi, stop_at_turn=True)
+        out[name] = {"phi_rad": e[rake_name], "V_m_s": e["V"], "Fz_N": e["Fz"],
                      **extremum_fit(e, name)}
     warnings = [w for d in out.values() for w in d["warnings"]]
     turns = [d["turning_points"] for d in out.values()]
@@ -939,7 +1023,7 @@ def rake(
         t0 = turns[0][0]
         warnings.append(f"Hmin_t and Hmax_t meet at φ = {np.degrees(t0['phi_rad']):.4f}° (V = "
                         f"{t0['V_m_s']:.4f} m/s, Fz = {t0['Fz_N'] / 1e3:.4g} kN): there the "
-                        f"torsional Hopf isola has shrunk to zero width in V")
+                        f"{mode} Hopf isola has shrunk to zero width in V")
     if plot is not None:
         from shimmylab import plot as plots
 
@@ -966,18 +1050,20 @@ def rake(
 def demo(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("shimmylab-demo"),
     gear: GearOpt = None,
+    model: ModelOpt = None,
 ) -> None:
-    """Main job on a gear (default Table 1): time series, stability map, Hopf points."""
+    """Main job on a gear (default: the model's first preset, Table 1 for thota2009): time
+    series, stability map, Hopf points, one-parameter diagrams."""
     from shimmylab.demo import run_demo
 
-    g = _gear(gear)
+    m, g = _model(model), _gear(gear)
     _out_folder(out)
-    run_demo(g, out, _console())
+    run_demo(g, out, _console(), model=m)
 
 
 # --------------------------------------------------------------------------- more commands
 # each module registers its commands on app when imported
-for _module in ("damper", "paper", "report", "scenario", "sensitivity", "sweep"):
+for _module in ("damper", "models", "paper", "report", "scenario", "sensitivity", "sweep"):
     import_module(f"shimmylab.commands.{_module}")
 
 

@@ -1,12 +1,14 @@
 """The main job: simulate, map the linear stability, locate the Hopf points and continue
-the shimmy orbits of a gear.
+the shimmy orbits of a gear, for any model.
 
-Writes into one folder: the time series of the paper's Fig. 5(a) and 5(b) operating points
-(netCDF + plot), the (V, Fz) stability map (netCDF + plot), the one-parameter diagrams of
-Figs. 2(a) and 2(b) (netCDF + plot), and ``summary.json`` with the settled motions, the
-linear Hopf points at several vertical forces, the double-Hopf points and the special
-points of the diagrams.  Every file is written atomically, so an interrupted run leaves no
-partial file.
+Writes into one folder: one time series per oscillatory mode group of the model, at the
+operating points of the paper's Fig. 5(a) and 5(b) and started from a small deflection of
+the group's first state (netCDF + plot), the (V, Fz) stability map (netCDF + plot), the
+one-parameter diagrams of Figs. 2(a) and 2(b) (netCDF + plot), and ``summary.json`` with
+the model and gear, the settled motions, the linear Hopf points at several vertical forces,
+the double-Hopf points (models with two oscillatory groups or more) and the special points
+of the diagrams.  Every file is written atomically, so an interrupted run leaves no partial
+file.
 """
 
 from __future__ import annotations
@@ -17,45 +19,64 @@ from typing import Any
 import numpy as np
 
 from shimmylab._json import dumps
+from shimmylab.model.base import Model
 from shimmylab.model.params import Gear
 from shimmylab.results import atomic_write
 
-# (name, V m/s, Fz N, t_end s, x0): Fig. 5(a) torsional and Fig. 5(b) lateral shimmy
+# (name, V m/s, Fz N, t_end s, kick): the k-th case starts from the first state of the
+# model's k-th oscillatory group deflected by kick (in that state's unit); for the 2009
+# model the operating points and starts of Fig. 5(a) (torsional) and 5(b) (lateral shimmy)
 CASES = (
-    ("fig5a", 40.0, 150e3, 20.0, {"psi": 0.01}),
-    ("fig5b", 175.0, 350e3, 60.0, {"delta": 1e-3}),
+    ("fig5a", 40.0, 150e3, 20.0, 1e-2),
+    ("fig5b", 175.0, 350e3, 60.0, 1e-3),
 )
 HOPF_FORCES_N = (150e3, 300e3, 500e3, 650e3)
 DIAGRAM_FORCES_N = {"fig2a": 150e3, "fig2b": 500e3}
 
 
-def run_demo(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
+def run_demo(gear: Gear, out: Path, console: Any, model: Model | None = None
+             ) -> dict[str, Any]:
     """Run the demo for ``gear`` into folder ``out`` (built beside it and moved into place
-    when complete; see :func:`shimmylab.results.atomic_folder`); returns the summary."""
+    when complete; see :func:`shimmylab.results.atomic_folder`); returns the summary.
+
+    ``model`` defaults to the gear's model (:meth:`~shimmylab.model.params.Gear.for_model`).
+    """
     from shimmylab.results import atomic_folder
 
+    model = model if model is not None else gear.for_model()
     with atomic_folder(out, "out") as folder:
-        summary = _run(gear, folder, console)
-    _print(gear, summary, console, out)
+        summary = _run(model, gear, folder, console)
+    _print(model, gear, summary, console, out)
     return summary
 
 
-def _run(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
+def cases(model: Model) -> list[tuple[str, float, float, float, dict[str, float]]]:
+    """The demo's simulations for ``model``: (name, V, Fz, t_end, x0) per oscillatory
+    group (at most :data:`CASES` of them)."""
+    groups = model.groups
+    out = []
+    for (name, V, Fz, t_end, kick), group in zip(CASES, model.oscillatory_groups,
+                                                 strict=False):
+        first = model.states[groups[group][0]].name
+        out.append((name, V, Fz, t_end, {first: kick}))
+    return out
+
+
+def _run(model: Model, gear: Gear, out: Path, console: Any) -> dict[str, Any]:
     from rich.progress import Progress
 
     from shimmylab import plot
     from shimmylab.analyses import stability
     from shimmylab.analyses.one_param import diagram
     from shimmylab.analyses.simulation import simulate
-    from shimmylab.model.thota2009 import Thota2009
     from shimmylab.results import save_branches
 
-    model = Thota2009()
-    summary: dict[str, Any] = {"gear": gear.name, "model": model.name,
+    runs = cases(model)
+    summary: dict[str, Any] = {"gear": gear.name, "model": model.label,
                                "parameters_SI": gear.as_dict(), "time_series": {}}
     with Progress(console=console, transient=False) as progress:
-        task = progress.add_task("compiling / simulating", total=len(CASES))
-        for name, V, Fz, t_end, x0 in CASES:
+        task = progress.add_task("compiling / simulating", total=len(runs))
+        for name, V, Fz, t_end, x0 in runs:
             traj = simulate(V, Fz, gear=gear, model=model, x0=x0, t_end=t_end)
             traj.to_netcdf(out / f"{name}.nc")
             plot.save(plot.time_series(traj), out / f"{name}.png")
@@ -74,8 +95,9 @@ def _run(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
         for f in HOPF_FORCES_N:
             hopf += stability.linear_hopf_points(model, gear, f, 0.5, 300.0)
             progress.advance(task)
-        hh = stability.double_hopf_points(model, gear, np.linspace(0.5, 250.0, 250),
-                                          np.linspace(10e3, 700e3, 140))
+        hh = (stability.double_hopf_points(model, gear, np.linspace(0.5, 250.0, 250),
+                                           np.linspace(10e3, 700e3, 140))
+              if len(model.oscillatory_groups) >= 2 else [])
         progress.advance(task)
         plot.save(plot.stability_map(ds, hopf, hh), out / "stability_map.png")
 
@@ -99,10 +121,12 @@ def _run(gear: Gear, out: Path, console: Any) -> dict[str, Any]:
     return summary
 
 
-def _print(gear: Gear, summary: dict[str, Any], console: Any, out: Path) -> None:
+def _print(model: Model, gear: Gear, summary: dict[str, Any], console: Any, out: Path
+           ) -> None:
     from rich.table import Table
 
-    table = Table("result", "value", title=f"shimmylab demo: gear {gear.name!r}")
+    table = Table("result", "value", title=f"shimmylab demo: model {model.label}, gear "
+                  f"{gear.name!r}")
     for name, s in summary["time_series"].items():
         f = max(s["frequency_Hz"].values())
         table.add_row(f"{name}: V={s['V_m_s']:g} m/s, Fz={s['Fz_N'] / 1e3:g} kN",
