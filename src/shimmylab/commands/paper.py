@@ -32,7 +32,7 @@ def paper(
     workers: Annotated[int | None, typer.Option("--workers", help="Processes; default the "
                                                 "number of CPU cores.")] = None,
     gear: GearOpt = None,
-    model: ModelOpt = "thota2009",
+    model: ModelOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Recompute Figs. 2(a), 2(b), 3, 4, 5(a)-(c), 6(a) and 6(b) of the paper (PNG, SVG and
@@ -60,7 +60,8 @@ def _print_table(summary: dict[str, Any], console: Any) -> None:
 
     from shimmylab.paper.validation import DEVIATION, FAIL, PASS
 
-    table = Table(title="shimmylab paper: validation against Thota, Krauskopf & Lowenberg "
+    table = Table(title=f"shimmylab paper: model {summary['model']}, gear "
+                  f"{summary['gear']!r}, validated against Thota, Krauskopf & Lowenberg "
                   "(2009); details in validation.md")
     table.add_column("figure", no_wrap=True, min_width=9)
     table.add_column("status", no_wrap=True, min_width=9)

@@ -29,9 +29,12 @@ def _envelope(text: str, unit: str, name: str) -> tuple[float, float]:
 
 @app.command()
 def report(
-    gear: Annotated[str, typer.Argument(metavar="GEAR.toml", help="Gear file, or a preset "
-                                        "name (thota2009 for Table 1).")],
-    out: Annotated[Path, typer.Option("--out", help="Report folder (index.html, img/).")],
+    gear: Annotated[str | None, typer.Argument(
+        metavar="[GEAR.toml]", help="Gear file, or a preset name (thota2009 for Table 1, "
+        "or a preset of --model); default the first preset of --model.",
+        show_default=False)] = None,
+    out: Annotated[Path, typer.Option("--out", help="Report folder (index.html, img/).")]
+    = Path("shimmylab-report"),
     Fz: Annotated[str, typer.Option("--Fz", help="Forces of the one-parameter diagrams, "
                                     "e.g. 150kN,500kN (the first also for the sensitivity).")]
     = "150kN,500kN",
@@ -43,9 +46,9 @@ def report(
                                             "start:stop (m/s).")] = "5:150",
     envelope_Fz: Annotated[str, typer.Option("--envelope-Fz", help="Damper-study envelope "
                                              "start:stop, e.g. 30kN:180kN.")] = "30kN:180kN",
-    model: ModelOpt = "thota2009",
+    model: ModelOpt = None,
 ) -> None:
-    """Self-contained HTML report of a gear: parameters, stability map, two- and
+    """Self-contained HTML report of a gear and its model: parameters, stability map, two- and
     one-parameter diagrams, time series, stress and fatigue, damper and sensitivity
     studies, takeoff and landing scenarios.  Built beside DIR and renamed into place."""
     from rich.console import Console

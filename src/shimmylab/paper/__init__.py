@@ -18,10 +18,14 @@ from shimmylab.paper.figures import STAGES, Context
 from shimmylab.paper.validation import overall, validation_rows
 
 if TYPE_CHECKING:
+    from shimmylab.model import ModelSpec
     from shimmylab.model.base import Model
     from shimmylab.model.params import Gear
 
 __all__ = ["run_paper", "STAGES"]
+
+_PAPER_MODEL = "thota2009"
+"""The model of the paper (the default of :func:`run_paper`)."""
 
 _QUEUE: Any = None
 
@@ -44,15 +48,17 @@ def _send(message: tuple[Any, ...]) -> None:
         _QUEUE.put(message)
 
 
-def run_stage(name: str, model_name: str, gear: Gear, out: Path, workers: int,
+def run_stage(name: str, spec: ModelSpec, gear: Gear, out: Path, workers: int,
               reuse: bool) -> tuple[str, dict[str, Any], float, str]:
     """Run stage ``name`` into folder ``out``; returns (name, measured values, seconds,
-    error text or "").  Progress goes to the queue of the worker (if any)."""
-    from shimmylab.model import get_model
+    error text or "").  The model is built from ``spec`` (:func:`shimmylab.model.model_spec`:
+    a worker process loads the same model, a user's file included).  Progress goes to the
+    queue of the worker (if any)."""
+    from shimmylab.model import from_spec
 
     _send(("start", name))
     t0 = time.perf_counter()
-    ctx = Context(get_model(model_name), gear, Path(out), workers, reuse)
+    ctx = Context(from_spec(spec), gear, Path(out), workers, reuse)
     func = STAGES[name][1]
     try:
         if name in ("fig3", "fig6a"):
@@ -97,14 +103,15 @@ def run_paper(out: str | os.PathLike[str], *, model: Model | None = None,
         measured values of each stage).
     """
     from shimmylab._json import dumps
-    from shimmylab.model.params import preset
-    from shimmylab.model.thota2009 import Thota2009
+    from shimmylab.model import get_model, model_spec
+    from shimmylab.model.params import default_gear
     from shimmylab.paper.validation import markdown
     from shimmylab.results import atomic_folder
 
     t_start = time.perf_counter()
-    model = model or Thota2009()
-    gear = gear or preset("thota2009")
+    if model is None:
+        model = gear.for_model() if gear is not None else get_model(_PAPER_MODEL)
+    gear = gear or default_gear(model)
     n = max(1, int(workers or os.cpu_count() or 1))
     names = list(stages or STAGES)
     target = Path(out).absolute()
@@ -118,12 +125,13 @@ def run_paper(out: str | os.PathLike[str], *, model: Model | None = None,
         total = time.perf_counter() - t_start
         summary: dict[str, Any] = {
             "status": status, "paper": "Thota, Krauskopf & Lowenberg, Nonlinear Dyn. 57 "
-            "(2009) 455-467", "model": model.name, "gear": gear.name, "workers": n,
+            "(2009) 455-467", "model": model.label, "model_import": model_spec(model)[0],
+            "gear": gear.name, "workers": n,
             "reuse": reuse, "stage_seconds": seconds, "total_seconds": total,
             "errors": errors, "rows": rows}
         text = dumps({**summary, "results": results})
         (work / "validation.json").write_text(text, encoding="utf-8")
-        header = (f"Model `{model.name}`, gear `{gear.name}`; computed "
+        header = (f"Model `{model.label}`, gear `{gear.name}`; computed "
                   f"{'with stored curves where available' if reuse else 'from scratch'} "
                   f"on {n} worker processes in {total:.0f} s.  Regenerate with "
                   f"`shimmylab paper --out DIR`.")
@@ -153,6 +161,8 @@ def _run_all(names: list[str], model: Model, gear: Gear, work: Path, workers: in
         TextColumn,
         TimeElapsedColumn,
     )
+
+    from shimmylab.model import model_spec
 
     done: dict[str, tuple[dict[str, Any], float, str]] = {}
     columns = (SpinnerColumn(finished_text="✓"), TextColumn("{task.description:<46}"),
@@ -184,9 +194,10 @@ def _run_all(names: list[str], model: Model, gear: Gear, work: Path, workers: in
                     handle(message)
 
             _QUEUE = _Direct()
+            spec = model_spec(model)
             try:
                 for k in names:
-                    name, result, seconds, error = run_stage(k, model.name, gear, work, 1,
+                    name, result, seconds, error = run_stage(k, spec, gear, work, 1,
                                                              reuse)
                     done[name] = (result, seconds, error)
             finally:
@@ -208,6 +219,7 @@ def _run_pool(names: list[str], model: Model, gear: Gear, work: Path, workers: i
         sigint_blocked_in_children,
         stop_workers,
     )
+    from shimmylab.model import model_spec
 
     quiet_resource_tracker()
     ctx = multiprocessing.get_context("spawn")
@@ -216,7 +228,8 @@ def _run_pool(names: list[str], model: Model, gear: Gear, work: Path, workers: i
                                initializer=_init_worker, initargs=(messages, os.getpid()))
     try:
         with sigint_blocked_in_children():  # the stage processes start here
-            pending = {pool.submit(run_stage, k, model.name, gear, work, workers, reuse)
+            spec = model_spec(model)  # the workers build the same model from it
+            pending = {pool.submit(run_stage, k, spec, gear, work, workers, reuse)
                        for k in names}
         while pending:
             finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)

@@ -83,7 +83,9 @@ class ReportOptions:
     envelope_V, envelope_Fz
         Operating envelope of the damper study, m/s and N.
     model
-        Model name (``thota2009`` or ``torsion_only``).
+        The model (a name, ``file.py:Class``, ``package.module:Class`` or a plugin, see
+        :func:`shimmylab.model.get_model`); None (the default): the gear's model.  Given
+        with a gear file for another model, it is refused in one line.
     """
 
     Fz_rows: tuple[float, ...] = (150e3, 500e3)
@@ -91,7 +93,7 @@ class ReportOptions:
     workers: int = 2
     envelope_V: tuple[float, float] = (5.0, 150.0)
     envelope_Fz: tuple[float, float] = (30e3, 180e3)
-    model: str = "thota2009"
+    model: str | None = None
 
 
 @dataclass
@@ -127,9 +129,12 @@ Progress = Callable[[str, str], None]
 
 
 # --------------------------------------------------------------------------- inputs
-def resolve_gear(gear: str | os.PathLike[str]) -> tuple[Gear, list[TubeSection],
-                                                         dict[str, Material], str, bool]:
+def resolve_gear(gear: str | os.PathLike[str] | None, model: Model | None = None
+                 ) -> tuple[Gear, list[TubeSection], dict[str, Material], str, bool]:
     """The gear of a gear file or preset name, validated.
+
+    ``gear`` may also be a preset of ``model`` (a model instance), or None for the
+    model's first preset.
 
     Returns
     -------
@@ -144,16 +149,26 @@ def resolve_gear(gear: str | os.PathLike[str]) -> tuple[Gear, list[TubeSection],
         For a missing file that is no preset name, and for every problem of the file.
     """
     from shimmylab.io.gearfile import load_gear, load_structure
-    from shimmylab.model.params import PRESETS, preset
+    from shimmylab.model.params import PRESETS, Gear, default_gear, preset
     from shimmylab.structures import default_section
 
+    if gear is None:
+        from shimmylab.model.params import DEFAULT_MODEL, model_of
+
+        g = default_gear(model if model is not None else model_of(DEFAULT_MODEL))
+        return g, [default_section()], {}, f"preset {g.name}", False
     text = os.fspath(gear)
     path = Path(text)
+    own = dict(model.presets) if model is not None else {}
+    if not path.exists() and text in own:
+        g = Gear(name=text, model=model.import_name or model.name, laws=model.variant,
+                 **{k: v for k, v in own[text].items() if k in model.param_specs})
+        return g, [default_section()], {}, f"preset {text}", False
     if not path.exists() and text in PRESETS:
         return preset(text), [default_section()], {}, f"preset {text}", False
     if not path.exists():
         raise InputError("GEAR", text, "a gear file (TOML) or a preset name: "
-                         + ", ".join(PRESETS))
+                         + ", ".join([*own, *(k for k in PRESETS if k not in own)]))
     g = load_gear(path)
     stations, materials = load_structure(path)
     from_file = not (len(stations) == 1 and stations[0] == default_section())
@@ -237,7 +252,7 @@ def _section_gear(ctx: _Context) -> Section:
 
     sec = Section("gear", "Gear parameters")
     g = ctx.gear
-    sec.items.append(f"Gear {g.name!r} from {ctx.source}, model {ctx.model.name} "
+    sec.items.append(f"Gear {g.name!r} from {ctx.source}, model {ctx.model.label} "
                      f"({ctx.model.n_states} states: "
                      f"{', '.join(s.symbol for s in ctx.model.states)}).  Values are shown "
                      "in their display unit and in SI; the operating point (V, Fz) is given "
@@ -247,8 +262,8 @@ def _section_gear(ctx: _Context) -> Section:
         value = float(getattr(g, key))
         rows.append([key, spec.symbol, spec.description, spec.format(value),
                      f"{_f(value, 6)} {pretty_unit(spec.unit)}".strip()])
-    sec.items.append(Table("gear-parameters", "Gear parameters (Thota, Krauskopf & "
-                           "Lowenberg 2009, Table 1, with the file's overrides)",
+    sec.items.append(Table("gear-parameters", f"Parameters of gear {g.name!r} for model "
+                           f"{ctx.model.label} (from {ctx.source})",
                            ["key", "symbol", "description", "value", "SI value"], rows))
     st_rows = []
     for s in ctx.stations:
@@ -454,9 +469,20 @@ def _section_one_param(ctx: _Context) -> Section:
     return sec
 
 
-_STARTS: dict[str, dict[str, float]] = {"small": {"psi": 1e-3, "delta": 1e-3},
-                                        "torsional": {"psi": math.radians(10.0)},
-                                        "lateral": {"delta": 0.04}}
+_SMALL_KICK = 1e-3
+_LARGE_KICKS = (math.radians(10.0), 0.04)
+"""Starts of the time series: every oscillatory group's first state deflected by
+``_SMALL_KICK`` ("small"), or the k-th group's first state alone by ``_LARGE_KICKS[k]``
+(named after the group; for the 2009 model 10° of torsion and 0.04 rad of bending)."""
+
+
+def _starts(model: Model) -> dict[str, dict[str, float]]:
+    firsts = [model.states[model.groups[g][0]].name for g in model.oscillatory_groups]
+    out = {"small": {s: _SMALL_KICK for s in firsts}}
+    for group, first, kick in zip(model.oscillatory_groups, firsts, _LARGE_KICKS,
+                                  strict=False):
+        out[group] = {first: kick}
+    return out
 
 
 def _representatives(ds: Any) -> list[dict[str, Any]]:
@@ -486,10 +512,13 @@ def _representatives(ds: Any) -> list[dict[str, Any]]:
     return out
 
 
-def _starts_for(code: int) -> list[str]:
-    return {4: ["torsional", "lateral"], 5: ["small", "torsional"],
-            6: ["small", "lateral"], 8: ["small", "torsional", "lateral"]}.get(code,
-                                                                               ["small"])
+def _starts_for(code: int, model: Model) -> list[str]:
+    """The starts of the time series at a region of ``code`` (the attractors it holds:
+    straight rolling is reached from "small", each mode's shimmy from its own start)."""
+    groups = list(model.oscillatory_groups) + ["", ""]
+    picks = {4: [groups[0], groups[1]], 5: ["small", groups[0]], 6: ["small", groups[1]],
+             8: ["small", groups[0], groups[1]]}.get(code, ["small"])
+    return [k for k in picks if k]
 
 
 def _section_time_series(ctx: _Context) -> Section:
@@ -511,13 +540,15 @@ def _section_time_series(ctx: _Context) -> Section:
         "time_series_points", "The points of the time series (numbered as in the table) "
                               "on the region map of the previous section.", "points"))
     rows = []
+    starts = _starts(ctx.model)
+    units = {s.name: s.unit for s in ctx.model.states}
     for k, p in enumerate(picks, 1):
-        for start in _starts_for(p["code"]):
-            traj = simulate(p["V"], p["Fz"], gear=ctx.gear, model=ctx.model,
-                            x0={s: v for s, v in _STARTS[start].items()
-                                if s in ctx.model.state_names}, t_end=t_end)
+        for start in _starts_for(p["code"], ctx.model):
+            x0 = starts.get(start, starts["small"])
+            traj = simulate(p["V"], p["Fz"], gear=ctx.gear, model=ctx.model, x0=x0,
+                            t_end=t_end)
             motion = traj.summary().motion
-            start_text = ", ".join(f"{s} = {v:.4g} rad" for s, v in _STARTS[start].items())
+            start_text = ", ".join(f"{s} = {v:.4g} {units[s]}" for s, v in x0.items())
             rows.append([str(k), p["label"], _f(p["V"], 4), _kn(p["Fz"]), start_text,
                          motion])
             sec.items.append(ctx.figure(
@@ -527,8 +558,8 @@ def _section_time_series(ctx: _Context) -> Section:
                 f"time_series_{k}_{start}",
                 f"Time series at point {k} ({p['label']} in the map): V = {p['V']:.2f} m/s, "
                 f"Fz = {p['Fz'] / 1e3:.1f} kN, from {start_text} (other states zero), "
-                f"DOP853 with rtol 1e-8 for {t_end:g} s; ψ on top, δ* = lg sin δ and the "
-                f"tyre deflection λ below.  Settled motion: {motion}.",
+                f"DOP853 with rtol 1e-8 for {t_end:g} s; the states of each mode group "
+                f"and the model's outputs.  Settled motion: {motion}.",
                 f"time series {k} {start}"))
     sec.items.insert(1, Table("time-series-table", "Representative points: the region "
                               "predicted by the map and the motion the simulation settled "
@@ -599,11 +630,12 @@ def _section_stress(ctx: _Context) -> Section:
                            ["V (m/s)", "Fz (kN)", "attractor", "von Mises max (MPa)",
                             "σ_n,a (MPa)", "safe life", "beyond yield"], rows))
     # one point report: the worst torsional point below yield off the bistable region
-    ok = [c for c in cand if c[2] == "torsional" and not c[7] and c[5] < mat.sigma_y_Pa]
+    first = str(ds["family"].values[0])  # the first mode group of the map
+    ok = [c for c in cand if c[2] == first and not c[7] and c[5] < mat.sigma_y_Pa]
     v_pt, fz_pt = (ok[0][3], ok[0][4]) if ok else (40.0, 150e3)
     rep = shimmy_stress(v_pt, fz_pt, model=m, gear=g, section=station)
-    why = ("the torsional point of the map with the shortest safe life below yield, off the "
-           "bistable region" if ok else "the guide's example point (no torsional point of "
+    why = (f"the {first} point of the map with the shortest safe life below yield, off the "
+           "bistable region" if ok else f"the guide's example point (no {first} point of "
            "the map qualified)")
     sec.items.append(f"Point report (as `shimmylab stress`) at V = {v_pt:.4g} m/s, Fz = "
                      f"{fz_pt / 1e3:.4g} kN, {why}: {rep.motion}"
@@ -612,11 +644,9 @@ def _section_stress(ctx: _Context) -> Section:
                      f"{rep.tau_max_Pa / 1e6:.4g} MPa; fatigue ({rep.route}): damage "
                      f"{_f(rep.damage_per_s, 3)} per s, safe life "
                      f"{_life(rep.seconds_to_failure)}.")
-    units = {"M_t": ("kN m", 1e3), "M_x": ("kN m", 1e3), "F_link": ("kN", 1e3),
-             "F_K_lambda": ("kN", 1e3), "M_K_alpha": ("kN m", 1e3), "N_axial": ("kN", 1e3)}
     l_rows = [[name, unit, _f(d["amplitude"] / s, 5), _f(d["mean"] / s, 5),
                _f(d["peak"] / s, 5)] for name, d in rep.loads.items()
-              for unit, s in [units.get(name, ("SI", 1.0))]]
+              for unit, s in [_kilo(name)]]
     sec.items.append(Table("point-loads", f"Internal loads at V = {v_pt:.4g} m/s, Fz = "
                            f"{fz_pt / 1e3:.4g} kN (torque-link lever arm 0.15 m)",
                            ["load", "unit", "amplitude", "mean", "peak"], l_rows))
@@ -632,6 +662,17 @@ def _section_stress(ctx: _Context) -> Section:
     return sec
 
 
+def _kilo(load: str) -> tuple[str, float]:
+    """Unit and scale of an internal load in the tables: kN m for a moment, kN for a force
+    (units from :data:`shimmylab.structures.loads.COMPONENTS`), else SI."""
+    from shimmylab.structures import loads
+
+    unit = str(getattr(loads, "COMPONENTS", {}).get(load, ""))
+    if not unit:
+        return "SI", 1.0
+    return ("kN m" if "m" in unit else "kN"), 1e3
+
+
 def _section_design(ctx: _Context) -> Section:
     from shimmylab.analyses.damper import damper_study
     from shimmylab.analyses.sensitivity import hopf_sensitivity, parameter_spec
@@ -641,8 +682,12 @@ def _section_design(ctx: _Context) -> Section:
     sec = Section("design", "Design studies: damper and sensitivity")
     m, g, opt = ctx.model, ctx.gear, ctx.options
     n_test = 31 if opt.quick else 61
-    if "c_psi" in m.parameters:
-        study = damper_study(m, g, opt.envelope_V, opt.envelope_Fz, n_test=n_test)
+    try:  # a model without the damper's parameter says so in one line
+        study: Any = damper_study(m, g, opt.envelope_V, opt.envelope_Fz, n_test=n_test)
+    except InputError as err:
+        sec.items.append(f"No damper study for model {m.label}: {err}.")
+        study = None
+    if study is not None:
         lo, hi = study.c_range
         env = (f"V {opt.envelope_V[0]:g}–{opt.envelope_V[1]:g} m/s × Fz "
                f"{opt.envelope_Fz[0] / 1e3:g}–{opt.envelope_Fz[1] / 1e3:g} kN")
@@ -713,6 +758,7 @@ def _section_scenarios(ctx: _Context) -> Section:
                      "and stops below half of it; fatigue by rainflow of the critical-plane "
                      f"normal stress over the whole run at station {ctx.station.name!r}.")
     summary_rows = []
+    peak_names: list[str] = []
     for name in ("takeoff", "landing"):
         prof = sc.make_profile(name)
         res = sc.run_scenario(prof, gear=ctx.gear, model=ctx.model, section=ctx.station,
@@ -727,14 +773,16 @@ def _section_scenarios(ctx: _Context) -> Section:
                                                 "Fz (kN)", "straight rolling there"],
                                ev_rows))
         pk = res.peak_loads
+        peak_names = peak_names or list(pk)
         summary_rows.append([name, f"{res.t[0]:g}–{res.t[-1]:.4g}", str(len(res.events)),
-                             _f(pk["M_t"] / 1e3, 4), _f(pk["M_x"] / 1e3, 4),
-                             _f(pk["F_link"] / 1e3, 4), _f(res.von_mises_max_Pa / 1e6, 4),
-                             _f(res.damage, 3), res.status])
+                             *(_f(pk[k] / _kilo(k)[1], 4) if k in pk else "—"
+                               for k in peak_names),
+                             _f(res.von_mises_max_Pa / 1e6, 4), _f(res.damage, 3),
+                             res.status])
         sec.items.append(ctx.figure(
             scplot.history(res), f"scenario_{name}_history",
-            f"{name}: V and Fz of the profile, ψ with the torsional amplitude, δ* with the "
-            f"lateral amplitude and the strut moments over time; onsets solid, stops dashed "
+            f"{name}: V and Fz of the profile, the leading state of each mode group with "
+            f"its modal amplitude and the strut loads over time; onsets solid, stops dashed "
             f"({res.nfev} right-hand-side evaluations, {res.runtime_s:.2f} s).",
             f"{name} history"))
         sec.items.append(ctx.figure(
@@ -744,8 +792,8 @@ def _section_scenarios(ctx: _Context) -> Section:
             f"the two-parameter section, coloured by the modal amplitude relative to the "
             f"onset threshold; onsets ▲, stops ▼.", f"{name} path"))
     sec.items.insert(1, Table("scenario-summary", "Peak loads and fatigue damage of each "
-                              "scenario", ["scenario", "t (s)", "events", "M_t peak (kN m)",
-                                           "M_x peak (kN m)", "F_link peak (kN)",
+                              "scenario", ["scenario", "t (s)", "events",
+                                           *(f"{k} peak ({_kilo(k)[0]})" for k in peak_names),
                                            "von Mises max (MPa)", "damage (Miner)",
                                            "status"], summary_rows))
     return sec
@@ -765,7 +813,23 @@ SECTIONS: tuple[tuple[str, str, Callable[[_Context], Section]], ...] = (
 
 
 # --------------------------------------------------------------------------- building
-def check_inputs(gear: str | os.PathLike[str], out: str | os.PathLike[str],
+def _resolved(gear: str | os.PathLike[str] | None, options: ReportOptions
+              ) -> tuple[tuple[Gear, list[TubeSection], dict[str, Material], str, bool],
+                         Model]:
+    """The gear (with stations, materials, source) and the model of the report: the gear's
+    model unless ``options.model`` names one; both must agree."""
+    from shimmylab.model import get_model
+
+    asked = get_model(options.model) if options.model else None
+    resolved = resolve_gear(gear, asked)
+    model = resolved[0].for_model()
+    if asked is not None and type(asked) is not type(model):
+        raise InputError("--model", options.model, f"the gear {resolved[3]} is for model "
+                         f"{model.label}: drop --model, or give a gear for {asked.label}")
+    return resolved, model
+
+
+def check_inputs(gear: str | os.PathLike[str] | None, out: str | os.PathLike[str],
                  options: ReportOptions) -> tuple[Gear, list[TubeSection],
                                                   dict[str, Material], str, bool]:
     """Validate everything :func:`build_report` reads before it computes anything: the
@@ -777,14 +841,8 @@ def check_inputs(gear: str | os.PathLike[str], out: str | os.PathLike[str],
     InputError
         For the first problem found, in one line.
     """
-    from shimmylab.model import get_model
-
-    resolved = resolve_gear(gear)
+    resolved, _ = _resolved(gear, options)
     _check_options(options)
-    get_model(options.model)
-    if options.model != "thota2009":  # the stress map, regions and scenarios need δ
-        raise InputError("--model", options.model, "thota2009 (the report needs the "
-                         "lateral bending states of the 5-state model)")
     resolved[1][0].material.require_fatigue()
     from shimmylab._files import check_folder_target
 
@@ -823,13 +881,13 @@ def build_report(gear: str | os.PathLike[str], out: str | os.PathLike[str],
     """
     import shimmylab
     from shimmylab._json import dumps
-    from shimmylab.model import get_model
+    from shimmylab.model import model_spec
     from shimmylab.report.html import render
     from shimmylab.results import atomic_folder
 
     options = options or ReportOptions()
     g, stations, materials, source, from_file = check_inputs(gear, out, options)
-    model = get_model(options.model)
+    model = _resolved(gear, options)[1]
     target = Path(out).absolute()
     say = progress or (lambda event, title: None)
     started = time.perf_counter()
@@ -845,7 +903,8 @@ def build_report(gear: str | os.PathLike[str], out: str | os.PathLike[str],
             sec.seconds = time.perf_counter() - t0
             sections.append(sec)
             say("done", title)
-        meta = {"gear": g.name, "source": source, "model": model.name,
+        meta = {"gear": g.name, "source": source, "model": model.label,
+                "model_import": model_spec(model)[0],
                 "version": shimmylab.__version__,
                 "date": datetime.now(UTC).astimezone().strftime("%Y-%m-%d %H:%M %Z"),
                 "quick": options.quick, "workers": options.workers,

@@ -97,7 +97,7 @@ def _section(number: int, s: Section) -> str:
 def render(meta: dict[str, Any], sections: list[Section]) -> str:
     """The whole page for the run information ``meta`` (gear, source, model, version,
     date, quick, workers, Fz_rows_N, envelope, seconds) and the sections."""
-    title = f"shimmylab report: {meta['gear']}"
+    title = f"shimmylab report: {meta['gear']} ({meta['model']})"
     toc = "".join(f"<li><a href=\"#{html.escape(s.id)}\">{html.escape(s.title)}</a></li>"
                   for s in sections)
     mode = "quick (coarse grids)" if meta["quick"] else "full resolution"
