@@ -22,6 +22,8 @@ validation:
 nav:
   - Home: index.md
   - User guide: guide.md
+  - Model catalogue: models.md
+  - Write your own gear model: own-model.md
   - Theory: theory.md
   - Examples: examples.md
   - Design notes: design.md
