@@ -16,14 +16,13 @@ What it adds to the 5-state model of Thota, Krauskopf & Lowenberg (2009):
 
   With τ_d → 0 it is the 2009 model's instantaneous damper.
 * **a component**: a tyre law of its own, :class:`CubicSoftening`, with a lateral force that
-  is linear for small slip, softens as a cubic and saturates smoothly (C¹) at the slip
-  angle α_s::
+  is linear for small slip, softens as a cubic and saturates smoothly at C Fz α_s::
 
-      F(α) = C Fz α (1 − α² / (3 α_s²))   for |α| ≤ α_s,   ± (2/3) C Fz α_s beyond
+      F(α) = C Fz α_s tanh(α / α_s) = C Fz α (1 − α² / (3 α_s²) + ...)
 
-  (the cubic "brush-type" softening of Pacejka, *Tyre and Vehicle Dynamics*, 3rd ed. 2012,
-  §3.2, without the exact brush-model coefficients); the aligning moment and the tread
-  damping are the 2009 paper's.  With C = 7 kλ the law has the paper's cornering stiffness,
+  (the cubic softening of the brush model, Pacejka, *Tyre and Vehicle Dynamics*, 3rd ed.
+  2012, §3.2, with a saturation that is smooth everywhere, so no switching function is
+  needed); the aligning moment and the tread damping are the 2009 paper's.  With C = 7 kλ the law has the paper's cornering stiffness,
   so the linear stability of straight rolling differs from the 2009 model only through the
   damper lag.
 
@@ -49,11 +48,11 @@ if TYPE_CHECKING:
 
 
 class CubicSoftening(TyreLaw):
-    """Tyre whose side force softens as a cubic and saturates at ±(2/3) C Fz α_s."""
+    """Tyre whose side force softens as a cubic at small slip and saturates at C Fz α_s."""
 
     name = "cubic_softening"
-    description = ("cubic softening side force C Fz α (1 − α²/(3 α_s²)), saturating "
-                   "smoothly at |α| = α_s; the 2009 aligning moment")
+    description = ("side force C Fz α_s tanh(α/α_s): C Fz α (1 − α²/(3 α_s²)) at small "
+                   "slip, saturating at C Fz α_s; the 2009 aligning moment")
     parameters = ("L", "c_lambda", "k_alpha", "alpha_m", "cs_C", "cs_alpha_s")
 
     def lateral_force(self, alpha: sp.Expr, Fz: sp.Expr, p: Mapping[str, sp.Symbol]
@@ -61,9 +60,7 @@ class CubicSoftening(TyreLaw):
         import sympy as sp
 
         C, a_s = p["cs_C"], p["cs_alpha_s"]
-        inside = C * Fz * alpha * (1 - alpha**2 / (3 * a_s**2))
-        peak = sp.Rational(2, 3) * C * Fz * a_s
-        return sp.Piecewise((peak, alpha >= a_s), (-peak, alpha <= -a_s), (inside, True))
+        return C * Fz * a_s * sp.tanh(alpha / a_s)
 
     def aligning_moment(self, alpha: sp.Expr, Fz: sp.Expr, p: Mapping[str, sp.Symbol]
                         ) -> sp.Expr:
@@ -84,7 +81,7 @@ SPECS = (
               lower_inclusive=False, upper=1.0,
               reason="the side force per unit load and slip of aircraft tyres is of order "
                      "0.01-0.1 per rad"),
-    ParamSpec("cs_alpha_s", "α_s", "slip angle at which the side force saturates", "rad",
+    ParamSpec("cs_alpha_s", "α_s", "slip-angle scale of the side force's saturation", "rad",
               display_unit="deg", lower=0.01, upper=0.5,
               reason="tyres saturate between about 1 and 30 degrees of slip"),
 )

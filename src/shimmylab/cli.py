@@ -267,12 +267,12 @@ def _mode_rows(m: Any, modes: Any) -> list[dict[str, Any]]:
     for k, name in enumerate(modes.names):
         if str(name).endswith("*"):
             continue
-        lam = complex(modes.eigenvalues[k])
-        rows.append({"mode": str(name), "eigenvalue_real_1_s": lam.real,
-                     "eigenvalue_imag_rad_s": lam.imag,
+        ev = complex(modes.eigenvalues[k])
+        rows.append({"mode": str(name), "eigenvalue_real_1_s": ev.real,
+                     "eigenvalue_imag_rad_s": ev.imag,
                      "frequency_Hz": float(modes.frequency_Hz[k]),
                      "damping_ratio": float(modes.damping_ratio[k]),
-                     "stable": lam.real < 0,
+                     "stable": ev.real < 0,
                      "participation": {g: float(s[k]) for g, s in
                                        modes.participation.items()}})
     return rows

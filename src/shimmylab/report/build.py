@@ -323,14 +323,15 @@ def _section_stability(ctx: _Context) -> Section:
         f"Largest real part of the eigenvalues of the Jacobian at straight rolling over a "
         f"{n} × {n} grid (V 1–250 m/s, Fz 10–700 kN), batched eigenvalues (Aberth "
         f"iteration on the characteristic polynomial); the zero contour of each named mode "
-        f"(torsional red, lateral blue) is its Hopf curve; squares: the linear Hopf points "
+        f"({', '.join(groups)}) is its Hopf curve; squares: the linear Hopf points "
         f"of the table (Brent's method on LAPACK eigenvalues, 1e-10 m/s); HH: double-Hopf "
         f"points (MINPACK hybr on both real parts, seeded on an 80 × 80 grid).  Dotted: "
         f"stable.", "stability map"))
     sec.items.append(ctx.figure(
         figures.damping_ratios(ds, groups), "damping_ratio",
         f"Damping ratio ζ = −Re λ/|λ| of each oscillatory mode on the same {n} × {n} grid; "
-        f"modes are named by the share of torsional and lateral energy in the eigenvector, "
+        f"modes are named by the share of each group's energy ({', '.join(groups)}) in the "
+        f"eigenvector, "
         f"not by frequency order.  Negative ζ (red): the mode grows.", "damping ratios"))
     rows = [[_kn(h.Fz), _f(h.V, 7), _f(h.frequency_Hz, 6), h.mode,
              "destabilising" if h.crossing > 0 else "stabilising"] for h in hopf]
@@ -355,7 +356,13 @@ def _section_diagram(ctx: _Context) -> Section:
     sec = Section("diagram", "Two-parameter diagram (V, Fz) and regions")
     m, g = ctx.model, ctx.gear
     start = time.perf_counter()
-    bs = bifurcation_set(m, g, ("V", "Fz"), workers=ctx.options.workers)
+    try:
+        bs = bifurcation_set(m, g, ("V", "Fz"), workers=ctx.options.workers)
+    except InputError:
+        raise
+    except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as err:
+        # as a stage of `paper`: the failure is stated, the report goes on without it
+        return _hopf_curves_only(ctx, sec, err)
     t_set = time.perf_counter() - start
     before = _stored_regions(m, g)
     start = time.perf_counter()
@@ -392,8 +399,37 @@ def _section_diagram(ctx: _Context) -> Section:
                            ["region", "share (%)"],
                            [[REGION_LABELS[int(c)], _share(k / counts.sum())]
                             for c, k in zip(codes, counts, strict=True)]))
+    _curve_tables(sec, bs.curves, bs.points)
+    return sec
+
+
+def _hopf_curves_only(ctx: _Context, sec: Section, err: BaseException) -> Section:
+    """The diagram section when the fold-of-cycles or torus curves fail: the Hopf curves
+    and their codimension-two points, no region map, and the failure in words."""
+    from shimmylab import plot as plots
+    from shimmylab.analyses import two_param
+
+    curves = two_param.hopf_curves(ctx.model, ctx.gear, ("V", "Fz"))
+    points = two_param.codim2_points(curves)
+    ctx.shared.update(curves=curves, points=points, regions=None)
+    why = f"{type(err).__name__}: {err}"
+    ctx.shared["diagram_failure"] = why
+    sec.items.append(f"The fold-of-cycles and torus curves of this gear could not be "
+                     f"computed ({why}).  Shown: the Hopf curves of straight rolling with "
+                     f"their codimension-two points only; there is no region map, and the "
+                     f"time series below are taken on a fixed grid instead.")
+    sec.items.append(ctx.figure(
+        plots.two_parameter_diagram(curves, points), "hopf_curves",
+        "Hopf curves of straight rolling in the (V, Fz) plane (continued with the extended "
+        "Hopf system, subcritical parts dashed) with their double-Hopf (HH) and "
+        "degenerate-Hopf (DH) points.", "Hopf curves"))
+    _curve_tables(sec, curves, points)
+    return sec
+
+
+def _curve_tables(sec: Section, curves: list[Any], points: list[Any]) -> None:
     rows = []
-    for sp in bs.points:
+    for sp in points:
         if sp.kind == "HH":
             freqs: list[float] = list(sp.data.get("frequencies_Hz") or [])
             detail = " and ".join(f"{_f(f, 5)} Hz" for f in freqs)
@@ -406,7 +442,7 @@ def _section_diagram(ctx: _Context) -> Section:
                            ["label", "type", "V (m/s)", "Fz (kN)", "detail"], rows))
     kinds = {"hopf": "Hopf", "sl": "fold of cycles", "torus": "torus"}
     c_rows = []
-    for c in bs.curves:
+    for c in curves:
         ends_at: Any = c.attrs.get("ends_at", [])
         ends = ", ".join(str(e["label"]) for e in ends_at)
         c_rows.append([kinds.get(c.kind, c.kind), str(c.attrs.get("mode", "")),
@@ -417,7 +453,6 @@ def _section_diagram(ctx: _Context) -> Section:
     sec.items.append(Table("curves", "Bifurcation curves of the diagram",
                            ["curve", "mode", "shape", "V (m/s)", "Fz (kN)", "ends at",
                             "stop"], c_rows))
-    return sec
 
 
 def _region_rows(window: dict[str, tuple[float, float]]) -> list[float]:
@@ -446,7 +481,7 @@ def _section_one_param(ctx: _Context) -> Section:
             plots.bifurcation_diagram(branches, title=f"Fz = {fz / 1e3:g} kN"),
             f"one_param_{tag}kN",
             f"One-parameter bifurcation diagram in V at Fz = {fz / 1e3:g} kN (as Fig. 2 "
-            f"of the paper): max ψ and max δ* of straight rolling (zero) and of the shimmy "
+            f"of the paper): the largest deflections of straight rolling and of the shimmy "
             f"orbits; stable solid green, unstable dashed red; H Hopf, SL fold of cycles, "
             f"TR torus points.  {len(branches)} branches, collocation with {ntst} mesh "
             f"intervals.", f"bifurcation diagram at {fz / 1e3:g} kN"))
@@ -521,24 +556,38 @@ def _starts_for(code: int, model: Model) -> list[str]:
     return [k for k in picks if k]
 
 
+_GRID_V = (20.0, 60.0, 120.0)
+"""Speeds of the time series (m/s) when there is no region map to pick them from."""
+
+
 def _section_time_series(ctx: _Context) -> Section:
     from shimmylab import plot as plots
     from shimmylab.analyses.simulation import simulate
     from shimmylab.report import figures
 
     sec = Section("time-series", "Representative time series")
-    ds = ctx.shared["regions"]
-    picks = _representatives(ds)
+    ds = ctx.shared.get("regions")
     t_end = 15.0 if ctx.options.quick else 30.0
-    sec.items.append(f"One simulation at a point deep inside the largest face of each "
-                     f"region kind of the map (two or three in the multistable regions, "
-                     f"from different starts), t = 0…{t_end:g} s, explicit Runge–Kutta "
-                     f"DOP853 (rtol 1e-8, output every 1 ms).  The motion is classified "
-                     f"from the last half of the run by `simulate`.")
-    sec.items.append(ctx.figure(
-        figures.region_legend_points(ds, picks, ctx.shared["curves"], ctx.shared["points"]),
-        "time_series_points", "The points of the time series (numbered as in the table) "
-                              "on the region map of the previous section.", "points"))
+    if ds is not None:
+        picks = _representatives(ds)
+        sec.items.append(f"One simulation at a point deep inside the largest face of each "
+                         f"region kind of the map (two or three in the multistable regions, "
+                         f"from different starts), t = 0…{t_end:g} s, explicit Runge–Kutta "
+                         f"DOP853 (rtol 1e-8, output every 1 ms).  The motion is classified "
+                         f"from the last half of the run by `simulate`.")
+        sec.items.append(ctx.figure(
+            figures.region_legend_points(ds, picks, ctx.shared["curves"],
+                                         ctx.shared["points"]),
+            "time_series_points", "The points of the time series (numbered as in the "
+            "table) on the region map of the previous section.", "points"))
+    else:  # no region map: a fixed grid, every start at each point
+        fz = ctx.options.Fz_rows[0]
+        picks = [{"code": 8, "label": "(no map)", "V": v, "Fz": fz} for v in _GRID_V]
+        sec.items.append(f"No region map (see the previous section): one simulation from "
+                         f"each start at V = {', '.join(f'{v:g}' for v in _GRID_V)} m/s, Fz = "
+                         f"{fz / 1e3:g} kN, t = 0…{t_end:g} s, explicit Runge–Kutta DOP853 "
+                         f"(rtol 1e-8, output every 1 ms).  The motion is classified from the "
+                         f"last half of the run by `simulate`.")
     rows = []
     starts = _starts(ctx.model)
     units = {s.name: s.unit for s in ctx.model.states}
@@ -581,9 +630,10 @@ def _section_stress(ctx: _Context) -> Section:
                     workers=ctx.options.workers)
     curves, points = ctx.shared.get("curves"), ctx.shared.get("points")
     mat = station.material
-    method = (f"{n} × {n} grid (V 5–200 m/s, Fz 20–700 kN); each force row swept in V twice "
-              f"by simulation (DOP853, rtol 1e-7) with warm starts, once following the "
-              f"torsional shimmy (from ψ = 10°), once the lateral (from δ = 0.04 rad), 10 s "
+    families = [str(f) for f in ds["family"].values]
+    method = (f"{n} × {n} grid (V 5–200 m/s, Fz 20–700 kN); each force row swept in V by "
+              f"simulation (DOP853, rtol 1e-7) with warm starts, once following the shimmy "
+              f"of each mode ({', '.join(families)}) from a large deflection of it, 10 s "
               f"per point (15 s after a restart), the last 1 s analysed")
     sec.items.append(f"Station {station.name!r}: tube D = {station.D_m * 1e3:.4g} mm, t = "
                      f"{station.t_m * 1e3:.4g} mm, {mat.name} (σ_y {mat.sigma_y_Pa / 1e6:.5g} "
@@ -593,8 +643,9 @@ def _section_stress(ctx: _Context) -> Section:
                      "at 16 fibre angles), Basquin, Miner; safe life = mean life / 3.")
     sec.items.append(ctx.figure(
         plots.stress_map(ds, curves, points), "stress_life",
-        f"log10 of the safe life (s) of the torsional (left) and lateral (right) shimmy "
-        f"attractors at station {station.name!r}: {method}; one cycle per period of the "
+        f"log10 of the safe life (s) of the shimmy attractors of each mode "
+        f"({', '.join(families)}, left to right) at station {station.name!r}: {method}; "
+        f"one cycle per period of the "
         f"critical-plane normal stress σ_n, SWT mean-stress correction, worst fibre angle "
         f"and plane.  Blank: straight rolling or the other attractor.  White dashed: "
         f"bistable points.  Curves from the two-parameter section.", "safe life map"))
