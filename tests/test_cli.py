@@ -119,7 +119,7 @@ def test_bad_gear_file_key(capsys, tmp_path):
 
 def test_help_on_every_command(capsys):
     for cmd in ("simulate", "stability", "stability-map", "hopf", "continue", "diagram",
-                "rake", "demo"):
+                "rake", "demo", "models"):
         code, out, _ = run(capsys, cmd, "--help")
         assert code == 0 and "--help" in out
 
@@ -291,3 +291,69 @@ def test_rake_json(capsys, tmp_path):
     assert (tmp_path / "fig6b.png").stat().st_size > 0
     code, _, err = run(capsys, "rake", "--phi", "0deg:60deg")
     assert code == 2 and "phi" in err
+
+
+def test_models_lists_every_built_in_model(capsys):
+    from shimmylab.model import MODELS
+    from shimmylab.model.components import LAWS
+
+    code, out, _ = run(capsys, "models", "--json")
+    assert code == 0
+    found = {d["name"]: d for d in json.loads(out)["models"]}
+    assert set(MODELS) <= set(found)
+    for name, d in found.items():
+        assert d["source"] == "built-in" or d["source"].startswith("plugin"), name
+        assert d["presets"], name
+        for kind, law in d["laws"].items():
+            assert set(LAWS[kind]) <= set(law["choices"]), (name, kind)
+            assert law["default"] in law["choices"]
+    t = found["thota2009"]
+    assert t["groups"] == {"torsional": ["psi", "psi_dot"], "lateral": ["delta", "delta_dot"],
+                           "tyre": ["lam"]}
+    k = next(p for p in t["parameters"] if p["name"] == "k_psi")
+    assert k["unit"] == "N*m/rad" and k["default_SI"] == 3.8e5
+    assert found["thota2009_freeplay"]["laws"]["restoring"]["default"] == "freeplay"
+    assert found["torsion_only"]["oscillatory_groups"] == ["torsional"]
+    code, text, _ = run(capsys, "models")
+    assert code == 0 and all(name in text for name in MODELS)
+
+
+def test_models_one_model_and_a_bad_name(capsys):
+    code, out, _ = run(capsys, "models", "torsion_only", "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert [s["name"] for s in d["states"]] == ["psi", "psi_dot", "lam"]
+    assert d["loads"] == {"torsion": "M_torsion"}
+    code, out, err = run(capsys, "models", "oleo")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "oleo" in err
+
+
+def test_the_gear_file_names_the_model(capsys, tmp_path):
+    """Only --gear: the file's model; only --model: its first preset; both: they agree or
+    the command stops in one line."""
+    gear = tmp_path / "torsion.toml"
+    gear.write_text('model = "torsion_only"\n[gear]\nc_psi = "400 N m s/rad"\n')
+    code, out, _ = run(capsys, "stability", "--V", "40", "--Fz", "150kN", "--gear", str(gear),
+                       "--json")
+    assert code == 0
+    data = json.loads(out)
+    assert data["model"] == "torsion_only" and data["gear"] == "torsion"
+    code, out, _ = run(capsys, "stability", "--V", "40", "--Fz", "150kN", "--model",
+                       "torsion_only", "--json")
+    assert json.loads(out)["gear"] == "torsion_only"
+    code, out, err = run(capsys, "stability", "--V", "40", "--Fz", "150kN", "--gear", str(gear),
+                         "--model", "thota2009")
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "torsion_only" in lines[0] and "--model" in lines[0]
+    code, _, _ = run(capsys, "stability", "--V", "40", "--Fz", "150kN", "--gear", str(gear),
+                     "--model", "torsion_only")
+    assert code == 0
+
+
+def test_demo_cases_follow_the_model():
+    from shimmylab.demo import cases
+    from shimmylab.model import get_model
+
+    assert [c[4] for c in cases(get_model("thota2009"))] == [{"psi": 1e-2}, {"delta": 1e-3}]
+    assert [c[0] for c in cases(get_model("torsion_only"))] == ["fig5a"]
