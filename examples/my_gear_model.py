@@ -22,9 +22,9 @@ What it adds to the 5-state model of Thota, Krauskopf & Lowenberg (2009):
 
   (the cubic softening of the brush model, Pacejka, *Tyre and Vehicle Dynamics*, 3rd ed.
   2012, §3.2, with a saturation that is smooth everywhere, so no switching function is
-  needed); the aligning moment and the tread damping are the 2009 paper's.  With C = 7 kλ the law has the paper's cornering stiffness,
-  so the linear stability of straight rolling differs from the 2009 model only through the
-  damper lag.
+  needed); the aligning moment and the tread damping are the 2009 paper's.  With
+  C = 7 kλ the law has the paper's cornering stiffness, so the linear stability of straight
+  rolling differs from the 2009 model only through the damper lag.
 
 The file declares everything the toolkit needs: states with their mode groups, parameters
 (the new ones with units, ranges and reasons in ``own_specs``), a preset, outputs with the

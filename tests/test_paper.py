@@ -88,3 +88,30 @@ def test_the_folder_is_replaced_only_when_complete(tmp_path, monkeypatch):
     assert not (out / "old.txt").exists() and (out / "fig5a.png").exists()
     assert summary["status"] == "fail"  # the other stages' claims are not measured
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p"]
+
+
+def test_stage_workers_build_a_file_model_from_its_spec(tmp_path):
+    """A stage process loads the user's model again from its file (the spec, not the
+    object): the example model's Fig. 5(a) stage runs in a spawned worker, and the summary
+    names the model and the gear."""
+    import shutil
+    from pathlib import Path
+
+    from shimmylab.model import get_model, model_spec
+    from shimmylab.model.params import default_gear
+
+    folder = tmp_path / "models"
+    folder.mkdir(mode=0o700)
+    example = Path(__file__).resolve().parents[1] / "examples" / "my_gear_model.py"
+    target = folder / example.name
+    shutil.copyfile(example, target)
+    target.chmod(0o600)
+    model = get_model(f"{target}:LaggedDamperGear")
+    assert model_spec(model) == (f"{target}:LaggedDamperGear", ())
+    summary = run_paper(tmp_path / "p", model=model, workers=2, stages=["fig5a"])
+    assert summary["errors"] == {}, summary["errors"]
+    assert summary["model"] == "lagged_damper_gear"
+    assert summary["model_import"] == f"{target}:LaggedDamperGear"
+    assert summary["gear"] == default_gear(model).name == "lagged_damper_gear"
+    assert (tmp_path / "p" / "fig5a.png").exists()
+    assert "lagged_damper_gear" in (tmp_path / "p" / "validation.md").read_text()
