@@ -70,6 +70,7 @@ KINDS: dict[str, str] = {
     "--x0": "assign", "--set": "assign", "--kick": "assign",
     "--param": "name", "--params": "name", "--model": "name", "--method": "name",
     "--states": "name", "--scales": "name", "--station": "name", "profile": "name",
+    "models name": "name",
     "--gear": "gear_file", "gear": "gear_or_preset", "--table": "table_file",
     "--from": "branch_file", "spec_file": "spec_file",
     "--out": "out_file", "--plot": "plot_file",

@@ -129,8 +129,17 @@ def test_report_names_the_model(capsys, spec, tmp_path):
     assert code == 0, err
     doc = json.loads((out / "report.json").read_text(encoding="utf-8"))
     assert doc["model"] == "lagged_damper_gear" and doc["gear"] == "lagged_damper_gear"
+    assert doc["model_import"] == spec
     html = (out / "index.html").read_text(encoding="utf-8")
     assert "lagged_damper_gear" in html
+    # the report's Hopf table at 150 kN is what `hopf` finds
+    tables = {t["id"]: t for sec in doc["sections"] for t in sec["tables"]}
+    rows = [r for r in tables["hopf-points"]["rows"] if float(r[0]) == 150.0]
+    linear = _json(capsys, "hopf", "--Fz", "150kN", "--model", spec)["hopf_points"]
+    assert [float(r[1]) for r in rows] == pytest.approx([h["V_m_s"] for h in linear],
+                                                        rel=1e-6)
+    assert [r[3] for r in rows] == [h["mode"] for h in linear]
+    assert "time-series-table" in tables and "scenario-summary" in tables
 
 
 def test_a_file_others_can_write_is_refused(capsys, tmp_path):
