@@ -641,12 +641,12 @@ def _row_diagram(model: Model, gear: Gear, grid: Grid, Fz: float) -> list[Branch
     return diagram(model, gear, "V", float(grid.V[0]), float(grid.V[-1]), Fz=Fz)
 
 
-def _row_job(model_name: str, gear: Gear, v0: float, v1: float, fz: float) -> list[Branch]:
-    """One row's diagram in a worker process."""
+def _row_job(spec: Any, gear: Gear, v0: float, v1: float, fz: float) -> list[Branch]:
+    """One row's diagram in a worker process (the model built from its spec)."""
     from shimmylab.analyses.one_param import diagram
-    from shimmylab.model import get_model
+    from shimmylab.model import from_spec
 
-    return diagram(get_model(model_name), gear, "V", v0, v1, Fz=fz)
+    return diagram(from_spec(spec), gear, "V", v0, v1, Fz=fz)
 
 
 def row_force(grid: Grid, Fz: float) -> float:
@@ -770,8 +770,9 @@ def region_map(
                   - set(cache))
     if workers > 1 and len(todo) > 1:
         from shimmylab.analyses.bifurcation_set import parallel_map
+        from shimmylab.model import model_spec
 
-        found = parallel_map(_row_job, [(model.name, gear, float(grid.V[0]),
+        found = parallel_map(_row_job, [(model_spec(model), gear, float(grid.V[0]),
                                          float(grid.V[-1]), fz) for fz in todo], workers)
         cache.update(zip(todo, found, strict=True))
     row_list = [make_row(r, "given") for r in rows]

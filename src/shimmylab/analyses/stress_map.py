@@ -25,7 +25,7 @@ region it has two, and both are kept.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -127,7 +127,9 @@ def stress_map(
 
     vs = np.linspace(float(V[0]), float(V[1]), counts["V"])
     fzs = np.linspace(float(Fz[0]), float(Fz[1]), counts["Fz"])
-    tasks = [(model.name, gear, section, family, float(fz), vs, limit_loads, scatter,
+    from shimmylab.model import model_spec
+
+    tasks = [(model_spec(model), gear, section, family, float(fz), vs, limit_loads, scatter,
               settle_s, first_settle_s, window_s, bands)
              for family in FAMILIES for fz in fzs]
     rows = (parallel_map(_row, tasks, workers) if workers > 1
@@ -156,19 +158,19 @@ def stress_map(
     return ds
 
 
-def _row(model_name: str, gear: Gear, section: TubeSection, family: str, fz: float,
+def _row(spec: Any, gear: Gear, section: TubeSection, family: str, fz: float,
          vs: np.ndarray, limit_loads: dict[str, float] | None, scatter: float,
          settle_s: float, first_settle_s: float, window_s: float,
          bands: dict[str, tuple[float, float]]) -> dict[str, np.ndarray]:
     """One sweep in V at one force (runs in a worker process)."""
     from shimmylab.analyses.simulation import dominant_frequency
-    from shimmylab.model import get_model
+    from shimmylab.model import from_spec
     from shimmylab.numerics.integrate import build_solver, integrate
     from shimmylab.structures import margins, stresses
     from shimmylab.structures.fatigue import cycles_to_failure, equivalent_amplitude
     from shimmylab.structures.sections import plane_normal_stress
 
-    model = get_model(model_name)
+    model = from_spec(spec)  # the same model in a worker process (a user's file too)
     sigma_f, b = section.material.require_fatigue()
     c = model.compiled()
     solver = build_solver(c.kernel_module, "rhs_fast_k")
