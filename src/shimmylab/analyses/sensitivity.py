@@ -58,10 +58,13 @@ SINGULAR_CONDITION = 1e12
 NEAR_DOUBLE_HOPF = 1e-3
 
 
-def parameter_spec(name: str) -> Any:
-    """The :class:`~shimmylab.model.params.ParamSpec` of a gear parameter or of V, Fz."""
+def parameter_spec(name: str, model: Any = None) -> Any:
+    """The :class:`~shimmylab.model.params.ParamSpec` of a gear parameter (of ``model``,
+    whose own specs come first, when given) or of V, Fz."""
     from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS
 
+    if model is not None and name in model.param_specs:
+        return model.param_specs[name]
     return PARAM_SPECS.get(name) or OPERATING_SPECS[name]
 
 
@@ -458,7 +461,7 @@ def boundary_sensitivity(model: Model, gear: Gear, Fz: float, V: float, omega: f
     order = sorted(gear_rows, key=lambda i: -abs(el[i]))
     rank = {i: r + 1 for r, i in enumerate(order)}
     def row(i: int, nm: str) -> ParameterSensitivity:
-        spec = parameter_spec(nm)
+        spec = parameter_spec(nm, model)
         return ParameterSensitivity(nm, spec.symbol, spec.unit, float(sol.p[idx[i]]),
                                     float(d[i]), float(el[i]), rank.get(i))
 

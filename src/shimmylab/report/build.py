@@ -785,7 +785,7 @@ def _section_design(ctx: _Context) -> Section:
     for i, b in enumerate(res.boundaries, 1):
         ranked = [s for s in b.ranked() if s.rank is not None][:top]
         rows = [[str(s.rank), s.name if s.symbol == s.name else f"{s.name} ({s.symbol})",
-                 parameter_spec(s.name).format(s.value), _f(s.dV_dp, 5),
+                 parameter_spec(s.name, m).format(s.value), _f(s.dV_dp, 5),
                  s.dV_dp_unit.removeprefix("m/s per "), _f(s.elasticity, 4)] for s in ranked]
         sec.items.append(Table(f"sensitivity-{i}", f"Boundary {i} at Fz = {fz / 1e3:g} kN: "
                                f"V_c = {b.V:.6g} m/s, {b.mode} ({b.frequency_Hz:.5g} Hz), "
