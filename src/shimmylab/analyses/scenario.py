@@ -777,7 +777,9 @@ def _solver(model: Model) -> tuple[Any, Any]:
     module = scenario_module(model)
     if module.__name__ not in _CHECKED:
         # the hoisted entries of rhs_extend_k must be those of rhs_extend, in its order
-        p = model.param_vector(preset("thota2009"), 37.0, 123e3)
+        from shimmylab.model.params import default_gear
+
+        p = model.param_vector(default_gear(model), 37.0, 123e3)
         q = module_extend(model, p)
         q2 = q.copy()
         q2[module.N_PARAMS:] = np.nan
