@@ -140,6 +140,9 @@ def test_report_names_the_model(capsys, spec, tmp_path):
                                                         rel=1e-6)
     assert [r[3] for r in rows] == [h["mode"] for h in linear]
     assert "time-series-table" in tables and "scenario-summary" in tables
+    # the diagram section has its region map, or says in words why not
+    diagram = next(sec for sec in doc["sections"] if sec["id"] == "diagram")
+    assert ("region-shares" in tables) != ("could not be computed" in html), diagram
 
 
 def test_a_file_others_can_write_is_refused(capsys, tmp_path):
