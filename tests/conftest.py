@@ -34,6 +34,7 @@ from shimmylab.model.torsion_only import TorsionOnly
 # the files that take longest (seconds on one core, measured with --durations on a clean
 # clone), longest first; pyproject's addopts keep xdist from reordering by test count
 LONGEST_FIRST = (
+    "test_user_model.py",  # 180 (its report is the long part)
     "analyses/test_bifurcation_set.py",  # 110, and 75 for the Fig. 3 set (fig3_set)
     "sweep/test_sweep.py",  # 60
     "test_cli.py",  # 55

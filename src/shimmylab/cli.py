@@ -53,11 +53,13 @@ DEFAULT_MODEL = "thota2009"
 # --------------------------------------------------------------------------- helpers
 def _current_context() -> Any:
     """The context of the running command (None outside one)."""
+    import importlib
+
     try:  # typer >= 0.20 runs on its own copy of click
-        from typer._click.globals import get_current_context
+        module = importlib.import_module("typer._click.globals")
     except ImportError:
-        from click import get_current_context
-    return get_current_context(silent=True)
+        module = importlib.import_module("click")
+    return module.get_current_context(silent=True)
 
 
 def _given(option: str, value: Any) -> bool:

@@ -606,7 +606,7 @@ def attractors_along(branches: Sequence[Branch], V: Any,
         DEFAULT_TABLE.mode_bit
     _row_force(branches)
     known = np.zeros(Vg.size, dtype=bool)
-    bits = np.zeros(Vg.size, dtype=np.int8 if len(mode_bit) < 6 else np.int64)
+    bits: np.ndarray = np.zeros(Vg.size, dtype=np.int8 if len(mode_bit) < 6 else np.int64)
     twins = {k for k, _ in duplicate_branches(branches)}
     for n, b in enumerate(branches):
         if n in twins:

@@ -1088,9 +1088,10 @@ def _thresholds(model: Model, p0: np.ndarray, threshold: float,
     for g in groups:
         lead = model.states[model.groups[g][0]]
         name = "threshold" if g == groups[0] and g not in given else f"thresholds.{g}"
-        value = given.get(g, threshold if g == groups[0] else None)
-        if value is None:
+        chosen = given.get(g, threshold if g == groups[0] else None)
+        if chosen is None:
             continue
+        value = chosen
         th = _positive(name, value, f"an amplitude > 0 {lead.unit} of {lead.name}")
         if th > lead.bound:
             raise InputError(name, value, f"an amplitude in (0, {lead.bound:g}] {lead.unit} "

@@ -29,7 +29,7 @@ region it has two, and both are kept.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -334,7 +334,7 @@ def _row(spec: tuple[str, tuple[tuple[str, str], ...]], gear: Gear, section: Tub
         out["M_t_amplitude_Nm"][i] = np.ptp(m_t) / 2
         out["M_x_amplitude_Nm"][i] = np.ptp(m_x) / 2
         if longitudinal:
-            out["M_y_amplitude_Nm"][i] = np.ptp(m_y) / 2
+            out["M_y_amplitude_Nm"][i] = np.ptp(np.asarray(m_y)) / 2
         out["von_mises_max_Pa"][i] = vm_max
         out["stress_amplitude_Pa"][i] = s_a[worst]
         out["damage_per_s"][i] = d_rate

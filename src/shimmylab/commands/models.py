@@ -9,6 +9,7 @@ loads.  ``shimmylab models NAME`` describes one model, which may also be a user'
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Annotated, Any
 
 import typer
@@ -39,7 +40,7 @@ def describe(model: Any, source: str = "") -> dict[str, Any]:
     from shimmylab.model import model_spec
     from shimmylab.model.components import LAWS
 
-    first = next(iter(model.presets.values()), {})
+    first: Mapping[str, float] = next(iter(model.presets.values()), {})
     laws = {}
     for kind, default in model.laws.items():
         choices = {}

@@ -96,8 +96,8 @@ def time_series(traj: Trajectory, title: str | None = None) -> Figure:
             ax.legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t (s)")
     top = axes[0]
-    s = traj.summary()
-    top.set_title(title or f"V = {traj.V:g} m/s, Fz = {traj.Fz / 1e3:g} kN: {s.motion}",
+    summary = traj.summary()
+    top.set_title(title or f"V = {traj.V:g} m/s, Fz = {traj.Fz / 1e3:g} kN: {summary.motion}",
                   fontsize=10)
     for ax in axes:
         ax.grid(alpha=0.3)

@@ -13,7 +13,7 @@ if TYPE_CHECKING:
     import xarray as xr
     from matplotlib.figure import Figure
 
-OUTCOME_COLOURS = {"none": "0.85", **MODE_COLOURS, "unsettled": "gold"}
+OUTCOME_COLOURS = {"none": "0.85", "unsettled": "gold"}
 """Colour of each outcome; a mode without its own colour takes one of the default cycle."""
 
 
@@ -28,7 +28,7 @@ def _outcomes(ds: xr.Dataset) -> list[str]:
 
 
 def _outcome_colour(name: str, k: int) -> str:
-    return OUTCOME_COLOURS.get(name, f"C{k % 10}")
+    return OUTCOME_COLOURS.get(name) or MODE_COLOURS.get(name, f"C{k % 10}")
 
 
 def _edges(values: np.ndarray, low: float | None = None) -> np.ndarray:

@@ -160,7 +160,7 @@ def resolve_gear(gear: str | os.PathLike[str] | None, model: Model | None = None
     text = os.fspath(gear)
     path = Path(text)
     own = dict(model.presets) if model is not None else {}
-    if not path.exists() and text in own:
+    if not path.exists() and text in own and model is not None:
         g = Gear(name=text, model=model.import_name or model.name, laws=model.variant,
                  **{k: v for k, v in own[text].items() if k in model.param_specs})
         return g, [default_section()], {}, f"preset {text}", False
@@ -901,7 +901,7 @@ def check_inputs(gear: str | os.PathLike[str] | None, out: str | os.PathLike[str
     return resolved
 
 
-def build_report(gear: str | os.PathLike[str], out: str | os.PathLike[str],
+def build_report(gear: str | os.PathLike[str] | None, out: str | os.PathLike[str],
                  options: ReportOptions | None = None, *,
                  progress: Progress | None = None) -> Path:
     """Build the HTML report of a gear into the folder ``out``.
