@@ -837,7 +837,7 @@ def stress(
     report = shimmy_stress(v, fz, model=m, gear=g, section=section, r_link_m=r,
                            limit_loads=limit_loads, method=method, gamma=gamma,
                            scatter=scatter)
-    data = report.as_dict()
+    data = {"model": m.label, "gear": g.name, **report.as_dict()}
     if plot is not None:
         from shimmylab import plot as plots
 
@@ -940,7 +940,8 @@ def stress_map_(
         plots.save(plots.stress_map(ds, drawn, points), plot, parameter="--plot")
     life = ds["seconds_to_failure"].values
     mot = ds["motion"].values
-    data: dict[str, Any] = {"grid": {"V_m_s": [v_lo, v_hi, int(ds.sizes["V"])],
+    data: dict[str, Any] = {"model": m.label, "gear": g.name,
+                            "grid": {"V_m_s": [v_lo, v_hi, int(ds.sizes["V"])],
                                      "Fz_N": [f_lo, f_hi, int(ds.sizes["Fz"])]},
                             "station": section.name, "material": section.material.name,
                             "material_source": section.material.source,
@@ -1031,7 +1032,7 @@ def rake(
 
         plots.save(plots.rake_study(out), plot, parameter="--plot")
     if as_json:
-        _print_json({**out, "warnings": warnings})
+        _print_json({"model": m.label, "gear": g.name, **out, "warnings": warnings})
         return
     from rich.markup import escape
 
