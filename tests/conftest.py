@@ -34,12 +34,12 @@ from shimmylab.model.torsion_only import TorsionOnly
 # the files that take longest (seconds on one core, measured with --durations on a clean
 # clone), longest first; pyproject's addopts keep xdist from reordering by test count
 LONGEST_FIRST = (
-    "test_user_model.py",  # 180 (its report is the long part)
     "analyses/test_bifurcation_set.py",  # 110, and 75 for the Fig. 3 set (fig3_set)
     "sweep/test_sweep.py",  # 60
     "test_cli.py",  # 55
     "test_report.py",  # 45
     "test_paper.py",  # 35
+    "test_user_model.py",  # 40 (report and diagram are marked slow)
     "numerics/test_dop853.py",  # 25
     "analyses/test_regions.py",  # 25
     "analyses/test_orbits.py",  # 20

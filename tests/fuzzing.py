@@ -56,7 +56,8 @@ def cli_options() -> dict[str, list[tuple[str, bool, bool, bool]]]:
 # "command option" (one command).
 KINDS: dict[str, str] = {
     "--V": "quantity", "--Fz": "quantity", "--t-end": "quantity", "--dt-out": "quantity",
-    "--psi-threshold": "quantity", "--r-link": "quantity", "--limit-axial": "quantity",
+    "--psi-threshold": "quantity", "--threshold": "quantity", "--r-link": "quantity",
+    "--limit-axial": "quantity",
     "--limit-bending": "quantity", "--limit-torsion": "quantity",
     "stability-map --V": "range", "stability-map --Fz": "range", "hopf --V": "range",
     "sensitivity --V": "range", "damper --V": "range", "damper --Fz": "range",

@@ -323,7 +323,7 @@ def test_models_one_model_and_a_bad_name(capsys):
     assert code == 0
     d = json.loads(out)
     assert [s["name"] for s in d["states"]] == ["psi", "psi_dot", "lam"]
-    assert d["loads"] == {"torsion": "M_torsion"}
+    assert d["loads"] == {"torsion": "M_torsion", "axial": "N_axial"}
     code, out, err = run(capsys, "models", "oleo")
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "oleo" in err
 

@@ -106,7 +106,7 @@ def test_vanishing_lag_is_the_2009_damper(capsys, spec, tmp_path):
         assert a["V_m_s"] == pytest.approx(b["V_m_s"], rel=2e-3)
 
 
-def test_continue_diagram_and_stress(capsys, spec, tmp_path):
+def test_continue_and_stress(capsys, spec, tmp_path):
     data = _json(capsys, "continue", "--Fz", "150kN", "--V", "0.5:150", "--ntst", "20",
                  "--model", spec)
     hopf = [sp for sp in data["special_points"] if sp["type"] == "H"]
@@ -114,14 +114,19 @@ def test_continue_diagram_and_stress(capsys, spec, tmp_path):
     assert [h["V_m_s"] for h in hopf] == pytest.approx([h["V_m_s"] for h in linear],
                                                        rel=1e-6)
     assert any(b["kind"] == "periodic" for b in data["branches"])
-    d = _json(capsys, "diagram", "--model", spec, "--V", "0.5:150", "--Fz", "100kN:200kN",
-              "--workers", "1")
-    tors = [c for c in d["curves"] if c["type"] == "hopf"]
-    assert tors, d
     s = _json(capsys, "stress", "--V", "40", "--Fz", "150kN", "--model", spec)
     assert s["motion"] == "torsional shimmy"
 
 
+@pytest.mark.slow  # about 2 minutes on two cores (the fold-of-cycles curves)
+def test_diagram(capsys, spec):
+    d = _json(capsys, "diagram", "--model", spec, "--V", "0.5:150", "--Fz", "100kN:200kN",
+              "--workers", "1")
+    tors = [c for c in d["curves"] if c["type"] == "hopf"]
+    assert tors, d
+
+
+@pytest.mark.slow  # about 5 minutes on two cores (the diagram section of the report)
 def test_report_names_the_model(capsys, spec, tmp_path):
     out = tmp_path / "rep"
     code, _, err = run(capsys, "report", "--model", spec, "--out", str(out), "--quick",
