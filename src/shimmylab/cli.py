@@ -683,9 +683,15 @@ def diagram(
                                  fixed=operating, workers=workers, reuse=reuse,
                                  report=report)
     curves, points = result.curves, result.points
+    for failure in result.failures:
+        from shimmylab.errors import printable
+
+        typer.echo(f"warning: {printable(failure)}; the diagram is incomplete", err=True)
     region_summary: dict[str, float] | None = None
     ds = None
-    if regions:
+    if regions and result.failures:
+        typer.echo("warning: no region map: it needs every curve of the set", err=True)
+    elif regions:
         import numpy as np
 
         from shimmylab.analyses.bifurcation_set import stored_region_map
@@ -713,7 +719,7 @@ def diagram(
             "operating": operating,
             "codimension_two_points": [_point_summary(sp, names) for sp in points],
             "curves": [_curve_summary(c, names) for c in curves],
-            "reused_curves": result.reused}
+            "reused_curves": result.reused, "failures": list(result.failures)}
     if region_summary is not None:
         data["regions"] = region_summary
     if as_json:

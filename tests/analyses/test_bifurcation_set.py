@@ -198,3 +198,20 @@ def test_criticality_of_the_torus_bifurcations(fig3, thota, gear):
     args = (thota, p, tl["x0"][k], tl["period_s"][k], tl["max_abs"][k])
     assert torus_coefficient_at(*args, h=1e-3).d == pytest.approx(
         torus_coefficient_at(*args, h=3e-3).d, rel=1e-3)
+
+
+def test_a_curve_the_solver_cannot_start_is_recorded_not_raised(monkeypatch, gear):
+    """A fold-of-cycles curve whose start does not converge becomes a stated failure of the
+    set (the diagram command warns and draws no region map), not an internal error."""
+    from shimmylab.analyses import bifurcation_set as bset
+    from shimmylab.model import model_spec
+    from shimmylab.model.thota2009 import Thota2009
+    from shimmylab.numerics.continuation.core import NewtonFailure
+
+    def fails(*args, **kw):
+        raise NewtonFailure("corrector did not converge")
+
+    monkeypatch.setattr(bset.two_param, "fold_curve_from_dh", fails)
+    out = bset._task("sl", model_spec(Thota2009()), gear, (None, "DH1"), {})
+    assert out == ("the fold-of-cycles curve from DH1 could not be computed "
+                   "(corrector did not converge)")

@@ -53,6 +53,9 @@ class BifurcationSet:
     torus: list[Branch] = field(default_factory=list)
     points: list[SpecialPoint] = field(default_factory=list)
     reused: int = 0
+    failures: list[str] = field(default_factory=list)
+    """Curves that could not be computed, each with its start and the solver's reason (the
+    set is then incomplete; the stored curves are those found)."""
 
     @property
     def curves(self) -> list[Branch]:
@@ -111,8 +114,21 @@ def _inside(curve: Branch, window: Window) -> bool:
 
 
 def _task(kind: str, spec: ModelSpec, gear: Gear, payload: Any, bounds: Window
-          ) -> list[Branch]:
-    """One SL curve or the torus curves of one HH point (runs in a worker process)."""
+          ) -> list[Branch] | str:
+    """One SL curve or the torus curves of one HH point (runs in a worker process); a curve
+    whose start the solver cannot converge gives the reason as text instead."""
+    from shimmylab.numerics.continuation.core import NewtonFailure
+
+    try:
+        return _curves(kind, spec, gear, payload, bounds)
+    except (NewtonFailure, np.linalg.LinAlgError) as err:
+        where = payload[1] if kind == "sl" else getattr(payload[1], "label", kind)
+        what = "fold-of-cycles curve" if kind == "sl" else "torus curves"
+        return f"the {what} from {where} could not be computed ({err})"
+
+
+def _curves(kind: str, spec: ModelSpec, gear: Gear, payload: Any, bounds: Window
+            ) -> list[Branch]:
     from shimmylab.model import from_spec
 
     model = from_spec(spec)
@@ -220,20 +236,31 @@ def bifurcation_set(
     pending = [h for h in hhs if _torus_ends(torus, h) < 2]
     if pending:
         tasks.append(("hh", (hopf, pending[0], list(torus))))
+    failures: list[str] = []
+
+    def collect(out: list[Branch] | str, into: list[Branch]) -> None:
+        if isinstance(out, str):
+            failures.append(out)
+        else:
+            into.extend(out)
+
     results = _run_tasks(tasks, model, gear, window, workers)
     for (kind, _), out in zip(tasks, results, strict=True):
-        (sl if kind == "sl" else torus).extend(out)
+        collect(out, sl if kind == "sl" else torus)
     for h in pending[1:]:
         if _torus_ends(torus, h) < 2:
-            torus.extend(_task("hh", model_spec(model), gear, (hopf, h, list(torus)), window))
+            collect(_task("hh", model_spec(model), gear, (hopf, h, list(torus)), window), torus)
     torus.extend(_torus_from_rows(model, gear, rows or [], params, window, hhs, torus))
     fresh = [k for k, c in enumerate(torus) if criticality and "torus_d" not in c.columns]
     done = _run_tasks([("criticality", torus[k]) for k in fresh], model, gear, window,
                       workers)
-    for k, (curve,) in zip(fresh, done, strict=True):
-        torus[k] = curve
+    for k, out in zip(fresh, done, strict=True):
+        if isinstance(out, str):
+            failures.append(out)
+        else:
+            torus[k] = out[0]
     say(f"{len(sl)} fold-of-cycles and {len(torus)} torus curves")
-    result = BifurcationSet(params, window, hopf, sl, torus, points, reused)
+    result = BifurcationSet(params, window, hopf, sl, torus, points, reused, failures)
     computed_in = json.dumps({q: [float(v) for v in window[q]] for q in params})
     for curve in result.curves:
         curve.attrs.setdefault("window", computed_in)  # type: ignore[union-attr]
@@ -248,7 +275,7 @@ def _torus_ends(torus: list[Branch], hh: SpecialPoint) -> int:
 
 
 def _run_tasks(tasks: list[tuple[str, Any]], model: Model, gear: Gear, window: Window,
-               workers: int) -> list[list[Branch]]:
+               workers: int) -> list[list[Branch] | str]:
     if workers <= 1 or len(tasks) <= 1:
         return [_task(kind, model_spec(model), gear, payload, window) for kind, payload in tasks]
     return parallel_map(_task, [(kind, model_spec(model), gear, payload, window)

@@ -226,6 +226,8 @@ def fig3(ctx: Context, report: Callable[[str], None] | None = None) -> dict[str,
 
     bs = bifurcation_set(ctx.model, ctx.gear, ("V", "Fz"), bounds=dict(WINDOW_FIG3),
                          workers=ctx.workers, reuse=ctx.reuse, report=report)
+    if bs.failures:  # the stage fails and says why
+        raise RuntimeError("; ".join(bs.failures))
     _write_branches(ctx, "fig3", bs.curves)
     ds = stored_region_map(ctx.model, ctx.gear, bs.curves, dict(WINDOW_FIG3),
                            workers=ctx.workers, reuse=ctx.reuse)
@@ -433,6 +435,8 @@ def fig6a(ctx: Context, report: Callable[[str], None] | None = None) -> dict[str
     bs = bifurcation_set(ctx.model, ctx.gear, ("V", "Fz"), bounds=dict(WINDOW_FIG6A),
                          fixed={"phi": 0.0}, workers=ctx.workers, reuse=ctx.reuse,
                          criticality=False, report=report)
+    if bs.failures:  # the stage fails and says why
+        raise RuntimeError("; ".join(bs.failures))
     _write_branches(ctx, "fig6a", bs.curves)
     fig = plot.two_parameter_diagram(bs.curves, bs.points, title="Fig. 6(a): φ = 0")
     ax = fig.axes[0]

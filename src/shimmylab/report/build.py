@@ -363,6 +363,8 @@ def _section_diagram(ctx: _Context) -> Section:
     except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as err:
         # as a stage of `paper`: the failure is stated, the report goes on without it
         return _hopf_curves_only(ctx, sec, err)
+    if bs.failures:
+        return _hopf_curves_only(ctx, sec, RuntimeError("; ".join(bs.failures)))
     t_set = time.perf_counter() - start
     before = _stored_regions(m, g)
     start = time.perf_counter()
