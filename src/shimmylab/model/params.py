@@ -381,9 +381,7 @@ def model_of(model: str, laws: tuple[tuple[str, str], ...] = ()) -> Any:
 def _model_of(model: str, laws: tuple[tuple[str, str], ...]) -> Any:
     from shimmylab.model import get_model
 
-    built = get_model(model, **dict(laws))
-    # only the laws that differ from the model's defaults identify the gear
-    return built
+    return get_model(model, **dict(laws))
 
 
 def _law_hint(model: Any, key: str) -> str:
@@ -586,22 +584,26 @@ class _Presets(Mapping[str, Gear]):
 
     def __init__(self) -> None:
         self._gears: dict[str, Gear] = {}
+        self._owners: dict[str, str] | None = None
 
     def _names(self) -> dict[str, str]:
-        from shimmylab.model import MODELS, get_model
+        """Preset name → its model's name (the registry and the presets are class data:
+        read once)."""
+        if self._owners is None:
+            from shimmylab.model import MODELS, model_class
 
-        out: dict[str, str] = {}
-        for model in MODELS:
-            for name in get_model(model).presets:
-                out.setdefault(name, model)
-        return out
+            self._owners = {}
+            for model in MODELS:
+                for name in model_class(model).presets:
+                    self._owners.setdefault(name, model)
+        return self._owners
 
     def __getitem__(self, name: str) -> Gear:
         if name not in self._gears:
-            from shimmylab.model import get_model
+            from shimmylab.model import model_class
 
             model = self._names()[name]
-            values = get_model(model).presets[name]
+            values = model_class(model).presets[name]
             self._gears[name] = Gear(name=name, model=model, **values)
         return self._gears[name]
 

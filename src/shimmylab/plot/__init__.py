@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shimmylab.model import group_colour
+
 if TYPE_CHECKING:
     import xarray as xr
     from matplotlib.figure import Figure
@@ -19,17 +21,6 @@ if TYPE_CHECKING:
     from shimmylab.analyses.stability import DoubleHopf, LinearHopf
     from shimmylab.results import Trajectory
 
-class _ModeColours:
-    """Colour of a mode group in plots: as the models declare (``Model.group_colours``),
-    else black (``MODE_COLOURS.get(name, default)``)."""
-
-    def get(self, group: object, default: str = "k") -> str:
-        from shimmylab.model import group_colour
-
-        return group_colour(str(group), default)
-
-
-MODE_COLOURS = _ModeColours()
 
 
 def _figure(*args: Any, **kw: Any) -> tuple[Figure, Any]:
@@ -87,7 +78,7 @@ def time_series(traj: Trajectory, title: str | None = None) -> Figure:
         for k, i in enumerate(idx):
             s = model.states[i]
             scale, unit = _shown(s.unit)
-            colour = MODE_COLOURS.get(s.group, f"C{k}") if len(idx) == 1 else f"C{k}"
+            colour = group_colour(s.group, f"C{k}") if len(idx) == 1 else f"C{k}"
             ax.plot(traj.t, scale * traj[s.name], color=colour, lw=0.8, label=s.symbol)
             labels.append(f"{s.symbol} ({unit})")
         ax.set_ylabel(", ".join(labels))
@@ -115,7 +106,7 @@ def stability_map(ds: xr.Dataset, hopf: list[LinearHopf] | None = None,
     fig.colorbar(mesh, ax=ax, label="largest Re λ (1/s)")
     names = [str(v)[:-5] for v in ds.data_vars if str(v).endswith("_real") and v != "max_real"]
     for name in names:
-        colour = MODE_COLOURS.get(name, "k")
+        colour = group_colour(name, "k")
         real = ds[f"{name}_real"].values
         ax.contour(V, Fz, real, levels=[0.0], colors=colour, linewidths=1.6)
         ax.plot([], [], color=colour, label=f"H ({name}): Re λ = 0")
@@ -123,7 +114,7 @@ def stability_map(ds: xr.Dataset, hopf: list[LinearHopf] | None = None,
         ax.plot(d.V, d.Fz / 1e3, "ko", ms=6)
         ax.annotate("HH", (d.V, d.Fz / 1e3), textcoords="offset points", xytext=(5, 5))
     for h in hopf or []:
-        ax.plot(h.V, h.Fz / 1e3, "s", color=MODE_COLOURS.get(h.mode, "k"), ms=5)
+        ax.plot(h.V, h.Fz / 1e3, "s", color=group_colour(h.mode, "k"), ms=5)
     ax.contourf(V, Fz, ds["stable"].values.astype(float), levels=[0.5, 1.5], colors="none",
                 hatches=[".."])
     ax.set_xlabel("V (m/s)")

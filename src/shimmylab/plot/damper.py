@@ -6,7 +6,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from shimmylab.plot import MODE_COLOURS, _figure
+from shimmylab.model import group_colour
+from shimmylab.plot import _figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -26,7 +27,7 @@ def damper_study(study: DamperStudy) -> Figure:
     for name, values in scan.items():
         if name in ("coefficient", "all") or name.startswith("map"):
             continue
-        left.plot(cs, values, color=MODE_COLOURS.get(name, "k"), lw=1.2, label=name)
+        left.plot(cs, values, color=group_colour(name, "k"), lw=1.2, label=name)
     left.axhline(0.0, color="k", lw=0.6)
     for iv in study.intervals:
         left.axvspan(iv.lower, iv.upper, color="tab:green", alpha=0.15, lw=0)
@@ -59,7 +60,7 @@ def damper_study(study: DamperStudy) -> Figure:
     for point in (study.min_point, study.max_point):
         if point is not None:
             right.plot(point.V, point.Fz / 1e3, "o", mfc="none",
-                       color=MODE_COLOURS.get(point.mode, "k"), ms=8)
+                       color=group_colour(point.mode, "k"), ms=8)
     c_map = float(scan["map_coefficient"])
     state = "stable envelope" if study.intervals else "no stabilising cψ in the range"
     right.set_title(f"cψ = {c_map:.5g} N m s/rad: {state}", fontsize=10)

@@ -11,7 +11,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from shimmylab.plot import MODE_COLOURS, _figure, region_map, two_parameter_diagram
+from shimmylab.model import group_colour
+from shimmylab.plot import _figure, region_map, two_parameter_diagram
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -32,14 +33,14 @@ def relative_amplitude(result: ScenarioResult) -> np.ndarray:
 
 def _mark_events(ax: Any, result: ScenarioResult) -> None:
     for e in result.events:
-        ax.axvline(e.t, color=MODE_COLOURS.get(e.mode, "k"), lw=1.0,
+        ax.axvline(e.t, color=group_colour(e.mode, "k"), lw=1.0,
                    ls="-" if e.kind == "onset" else "--")
     for t, _, _ in result.kicks_applied:
         ax.axvline(t, color="0.5", lw=0.8, ls=":")
 
 
 def _colour(group: str, k: int) -> str:
-    return MODE_COLOURS.get(group, f"C{k % 10}")
+    return group_colour(group, f"C{k % 10}")
 
 
 def _scaled(unit: str) -> tuple[float, str]:
@@ -136,7 +137,7 @@ def path(result: ScenarioResult, curves: list[Any] | None = None,
     ax.annotate("end", xy[-1], textcoords="offset points", xytext=(5, 5), fontsize=8)
     for e in result.events:
         ax.plot(e.V, e.Fz / 1e3, "^" if e.kind == "onset" else "v", ms=9, zorder=7,
-                color=MODE_COLOURS.get(e.mode, "k"), mec="k")
+                color=group_colour(e.mode, "k"), mec="k")
         ax.annotate(f"{e.mode} {e.kind}", (e.V, e.Fz / 1e3), textcoords="offset points",
                     xytext=(6, -12), fontsize=8, zorder=7)
     if regions is None and not curves:

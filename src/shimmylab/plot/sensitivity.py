@@ -6,7 +6,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from shimmylab.plot import MODE_COLOURS, _figure
+from shimmylab.model import group_colour
+from shimmylab.plot import _figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -30,7 +31,7 @@ def tornado(result: SensitivityResult, top: int | None = None) -> Figure:
         rows = [s for s in b.ranked() if s.rank is not None][:top]
         rows = rows[::-1]
         values = np.array([s.elasticity for s in rows])
-        colour = MODE_COLOURS.get(b.mode, "tab:grey")
+        colour = group_colour(b.mode, "tab:grey")
         ax.barh(np.arange(len(rows)), values, color=np.where(values >= 0, colour, "0.55"))
         ax.set_yticks(np.arange(len(rows)), [s.symbol for s in rows])
         ax.axvline(0.0, color="k", lw=0.8)

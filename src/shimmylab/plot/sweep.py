@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from shimmylab.plot import MODE_COLOURS
+from shimmylab.model import group_colour
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -28,7 +28,7 @@ def _outcomes(ds: xr.Dataset) -> list[str]:
 
 
 def _outcome_colour(name: str, k: int) -> str:
-    return OUTCOME_COLOURS.get(name) or MODE_COLOURS.get(name, f"C{k % 10}")
+    return OUTCOME_COLOURS.get(name) or group_colour(name, f"C{k % 10}")
 
 
 def _edges(values: np.ndarray, low: float | None = None) -> np.ndarray:
