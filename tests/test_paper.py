@@ -115,3 +115,17 @@ def test_stage_workers_build_a_file_model_from_its_spec(tmp_path):
     assert summary["gear"] == default_gear(model).name == "lagged_damper_gear"
     assert (tmp_path / "p" / "fig5a.png").exists()
     assert "lagged_damper_gear" in (tmp_path / "p" / "validation.md").read_text()
+
+
+def test_another_gear_is_compared_not_validated():
+    """For another model or gear every row is a comparison (agrees, differs or not
+    measured, with the missing quantity named) and the run's status is 'comparison'."""
+    from shimmylab.paper.validation import CLAIMS, COMPARISON, overall, validation_rows
+
+    rows = validation_rows({}, paper_gear=False)
+    assert len(rows) == len(CLAIMS)
+    assert {r["status"] for r in rows} <= {"not measured", "reported"}
+    assert all(r["ours"].startswith("not measured (") and "missing" in r["ours"]
+               for r in rows if r["status"] == "not measured")
+    assert overall(rows) == COMPARISON
+    assert overall(validation_rows({})) == "fail"  # the paper's gear with nothing measured

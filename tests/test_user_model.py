@@ -108,7 +108,7 @@ def test_vanishing_lag_is_the_2009_damper(capsys, spec, tmp_path):
 
 def test_continue_and_stress(capsys, spec, tmp_path):
     data = _json(capsys, "continue", "--Fz", "150kN", "--V", "0.5:150", "--ntst", "20",
-                 "--model", spec)
+                 "--no-search", "--model", spec)
     hopf = [sp for sp in data["special_points"] if sp["type"] == "H"]
     linear = _json(capsys, "hopf", "--Fz", "150kN", "--model", spec)["hopf_points"]
     assert [h["V_m_s"] for h in hopf] == pytest.approx([h["V_m_s"] for h in linear],

@@ -411,6 +411,11 @@ def continue_(
     start_from: Annotated[str | None, typer.Option("--from", help="Restart from a stored "
                                                    "point: FILE.nc:LABEL.")] = None,
     ntst: Annotated[int, typer.Option("--ntst", help="Collocation mesh intervals.")] = 40,
+    search: Annotated[bool, typer.Option("--search/--no-search", help="Also seek the orbit "
+                                         "branches no Hopf point of the window reaches: from "
+                                         "Hopf points outside it, at other forces, and by "
+                                         "simulation where straight rolling is unstable."
+                                         )] = True,
     gear: GearOpt = None,
     model: ModelOpt = None,
     out: Annotated[Path | None, typer.Option("--out", help="Write the branches (netCDF, "
@@ -484,7 +489,8 @@ def continue_(
                                                       progress=progress)
         else:
             branches = one_param.diagram(m, g, param, lo, hi, V=fixed_v, Fz=fixed_fz,
-                                         ntst=ntst, progress=progress)
+                                         ntst=ntst, progress=progress, isolated=search,
+                                         beyond=search, attractor=search)
             notes = list(branches[0].attrs.get("notes", []))  # type: ignore[call-overload]
     specials = [sp.as_dict() | {"branch": i} for i, b in enumerate(branches)
                 for sp in b.special_points]
@@ -989,15 +995,19 @@ def _rake_parameter(m: Any) -> str:
 def rake(
     phi: Annotated[str, typer.Option("--phi", help="Rake-angle range, e.g. 0deg:10deg.")]
     = "0deg:10deg",
+    Fz: Annotated[str, typer.Option("--Fz", help="Vertical force at which the Hopf curve of "
+                                    "the first oscillatory mode is found, e.g. 150kN.")]
+    = "150kN",
     gear: GearOpt = None,
     model: ModelOpt = None,
     plot: Annotated[Path | None, typer.Option("--plot", help="Fig. 6b-style plot.")] = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Hmin_t and Hmax_t, the leftmost and rightmost points of the torsional Hopf isola,
-    continued in the rake angle φ (Fig. 6b), each with a straight-line fit of V(φ) over the
-    part that is a graph over φ: a curve that turns back in φ ends there (a turning point,
-    reported with the range fitted), and a poor fit (R² < 0.99) is warned about."""
+    """Hmin_t and Hmax_t, the leftmost and rightmost points of the Hopf isola of the model's
+    first oscillatory mode (torsional for the 2009 gear), continued in the rake angle φ
+    (Fig. 6b), each with a straight-line fit of V(φ) over the part that is a graph over φ: a
+    curve that turns back in φ ends there (a turning point, reported with the range fitted),
+    and a poor fit (R² < 0.99) is warned about."""
     import numpy as np
 
     from shimmylab.analyses.one_param import equilibrium_branch
@@ -1012,12 +1022,20 @@ def rake(
     _out_file(plot, "--plot", PLOT_SUFFIXES)
     spec.check(lo)
     spec.check(hi)
+    fz = _quantity(Fz, "N", "Fz")
     mode = m.oscillatory_groups[0]  # the mode whose Hopf isola the paper's Fig. 6b follows
-    eq = equilibrium_branch(m, g, "V", 0.5, 300.0, Fz=150e3)
+    eq = equilibrium_branch(m, g, "V", 0.5, 300.0, Fz=fz)
     tors = [h for h in eq.of_kind("H") if h.data.get("mode") == mode]
     if not tors:
-        raise InputError("gear", g.name, f"a gear with a {mode} Hopf point at 150 kN")
+        raise InputError("--Fz", Fz, f"a force at which {g.name} has a {mode} Hopf point in "
+                         "0.5-300 m/s")
     ht = hopf_curve(m, g, tors[-1])
+    missing = [lab for lab in ("Vmin1", "Vmax1") if lab not in {q.label for q in ht.special_points}]
+    if missing:
+        raise InputError("--Fz", Fz, f"a force on a {mode} Hopf curve of {g.name} with a "
+                         "leftmost and a rightmost point in V (an isola, as Fig. 6b follows); "
+                         f"this curve has no {' or '.join(missing)} in 0.5-300 m/s, "
+                         f"{ht['Fz'].min() / 1e3:.4g}-{ht['Fz'].max() / 1e3:.4g} kN")
     out: dict[str, dict[str, Any]] = {}
     for name, label in (("Hmin_t", "Vmin1"), ("Hmax_t", "Vmax1")):
         # beyond a turning point in φ the curve is no graph over φ: it is not followed

@@ -99,3 +99,32 @@ def test_duplicate_orbit_branches_are_recognised_between_their_points():
     assert _duplicate(branch(w, 0.08 + 1e-4 * w, 0.1 + 1e-3 * w), [known])
     assert not _duplicate(branch(w, 0.062 + 1e-4 * w, 0.1 + 1e-3 * w), [known])  # other period
     assert not _duplicate(branch(w, 0.08 + 1e-4 * w, 0.3 + 1e-3 * w), [known])  # other size
+
+
+def _points(mus, events=()):
+    from shimmylab.numerics.continuation.core import Point
+
+    return [Point(np.zeros(1), np.zeros(1), 0.1, 1,
+                  {"mu": mu, **({"event": "fold"} if k in events else {})})
+            for k, mu in enumerate(mus)]
+
+
+def test_a_located_fold_must_turn_the_branch_back():
+    """A fold of cycles is kept only where the parameter reverses about it.  Next to a Hopf
+    point dμ/ds ~ 0 may change sign by round-off while μ grows monotonically (the orbit
+    branch of the guide's user model from its Hopf point near DH2 was labelled SL there,
+    which started the fold-of-cycles curve on the Hopf point itself); a fold located a
+    little off the extremum (as on the freeplay gear's branch) is still a fold."""
+    from shimmylab.analyses.one_param import _turns_back
+
+    # V of the first points of that branch (m/s - 173.9), the located event third
+    spurious = _points([8.9157194e-3, 8.9157206e-3, 8.9157287e-3, 8.9157287e-3,
+                        8.9157677e-3, 8.9158732e-3, 8.9161210e-3], events=(3,))
+    assert not _turns_back(spurious, 3)
+    # the freeplay branch from Ht1: μ falls by 3e-7 m/s, turns, and the fold is located
+    # one step after the turn
+    shifted = _points([1.06659221, 1.0665919101, 1.0665918538, 1.0665918537,
+                       1.0665935178, 1.0665935177, 1.0665935227, 1.066593529], events=(5,))
+    assert _turns_back(shifted, 5)
+    plain = _points([1.0, 1.5, 1.8, 1.9, 1.8, 1.5], events=(3,))
+    assert _turns_back(plain, 3)

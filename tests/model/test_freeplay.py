@@ -295,3 +295,24 @@ def test_polish_that_fails_returns_the_orbit_it_was_given(small_orbits, freeplay
     monkeypatch.setattr(core, "correct", fail)
     fit, back = prob.polished(u, np.ones_like(u))
     assert fit is prob and back is u
+
+
+@pytest.mark.slow  # about a minute: the whole branch, through the band's grazing speeds
+def test_the_branch_from_the_lower_hopf_point_ends_at_the_upper(freeplay) -> None:
+    """ψ_fp = 0.5° at 150 kN: one family of orbits joins the two Hopf points of straight
+    rolling (1.0666 and 101.189 m/s), with its hysteresis loop (SL at 1.987 and 1.557 m/s,
+    torus points at 1.892 and 1.558 m/s) and no branch point.  Near 99.5 m/s, where the
+    small orbits leave the band, a step once landed on the trivial solution x ≡ const and
+    the branch ended there as if at a Hopf point."""
+    model, gear = freeplay
+    eq = equilibrium_branch(model, gear, "V", 0.5, 150.0, Fz=FZ)
+    low, high = eq.of_kind("H")
+    ob = orbit_branch(model, gear, low, "V", lower=0.5, upper=150.0, Fz=FZ)
+    assert ob["V"][-1] == pytest.approx(high.values["V"], abs=1e-6)
+    assert np.radians(ob["max_psi_deg"][-1]) < 1e-3 * gear.psi_fp
+    kinds = [s.kind for s in ob.special_points]
+    assert "BP" not in kinds
+    folds = sorted(s.values["V"] for s in ob.of_kind("SL") if s.values["V"] > 1.1)
+    assert folds == pytest.approx([1.557, 1.987], abs=2e-3)
+    assert sorted(s.values["V"] for s in ob.of_kind("TR")) == pytest.approx([1.558, 1.892],
+                                                                           abs=2e-3)

@@ -160,3 +160,17 @@ def test_outputs_and_loads(m7, g7):
     assert out["phi_beta"] == pytest.approx(g7.phi + 0.015)
     assert set(m7.loads) == {"torsion", "bending_lateral", "bending_longitudinal", "axial"}
     assert m7.oscillatory_groups == ("torsional", "lateral", "longitudinal")
+
+
+def test_no_straight_rolling_is_its_own_error():
+    """Beyond the fore-aft buckling load Fz lg cos φ ≈ kβ the Newton iteration from the
+    model's guess finds no equilibrium: a NoEquilibriumError (which scans that step in Fz,
+    e.g. the search for isolated branches, take as 'no straight rolling here')."""
+    from shimmylab.model.base import NoEquilibriumError
+
+    model = get_model("thota2010")
+    gear = preset("thota2010")
+    beta0 = model.straight_rolling(model.param_vector(gear, 50.0, 1.1e6))[model.index("beta")]
+    assert 0.5 < beta0 < 1.0
+    with pytest.raises(NoEquilibriumError, match="thota2010"):
+        model.straight_rolling(model.param_vector(gear, 50.0, 1.5e6))

@@ -854,3 +854,42 @@ def test_sweep_of_another_model_carries_its_spec_and_groups(torsion, gear):
     assert basin_outcomes(torsion) == {"none": 0, "torsional": 1, "unsettled": -1}
     names = [o.name for o in ANALYSES["basin"].outputs(torsion, {"states": None})]
     assert "psi_0" in names and "psi_dot_0" in names
+
+
+def test_a_gear_file_gives_the_sweep_its_model_and_laws(tmp_path, capsys):
+    """Only a gear file: the sweep runs its model with the laws it picks (what the worker
+    processes build); the stress of a torsional shimmy with the linear tyre law is that of
+    ``stress --gear`` with the same file, not of the default stretched string."""
+    from shimmylab.sweep.run import run_chunk
+
+    (tmp_path / "linear.toml").write_text('model = "thota2009"\n[tyre]\nmodel = "linear"\n',
+                                          encoding="utf-8")
+    text = ('[sweep]\nanalysis = "stress"\ngear = "linear.toml"\n'
+            '[fixed]\nV = 40\nFz = "150 kN"\n')
+    spec = parse_spec(text, base=tmp_path)
+    assert spec.model == "thota2009" and dict(spec.model_spec[1])["tyre"] == "linear"
+    linear = run_chunk(spec, np.arange(1))["M_t_amplitude"][0]
+    string = run_chunk(parse_spec(text.replace('gear = "linear.toml"\n', "")),
+                       np.arange(1))["M_t_amplitude"][0]
+    assert abs(linear / string - 1) > 0.01  # the laws differ away from straight rolling
+    capsys.readouterr()
+    code = main(["stress", "--V", "40", "--Fz", "150kN", "--gear",
+                 str(tmp_path / "linear.toml"), "--json"])
+    assert code == 0
+    direct = json.loads(capsys.readouterr().out)["loads"]["M_t"]["amplitude"]
+    assert linear == pytest.approx(direct, rel=1e-9)
+    with pytest.raises(InputError, match="sweep.model"):
+        parse_spec(text.replace("[fixed]", 'model = "torsion_only"\n[fixed]'), base=tmp_path)
+
+
+def test_basin_scales_default_to_the_models_disturbances(torsion):
+    """Without options.scales a basin disturbs each state by its model's typical size:
+    1° and 0.1° for ψ and δ of the 2009 model, 1° and 10°/s for ψ and ψ̇ of torsion-only."""
+    thota_spec = parse_spec('[sweep]\nanalysis = "basin"\n[fixed]\nV = 100\nFz = "420 kN"\n'
+                            '[grid]\namplitude = "1:2:2"\n')
+    assert thota_spec.options["states"] == ["psi", "delta"]
+    assert thota_spec.options["scales"] == pytest.approx(np.radians([1.0, 0.1]), rel=1e-12)
+    spec = parse_spec('[sweep]\nanalysis = "basin"\nmodel = "torsion_only"\n[fixed]\nV = 100\n'
+                      'Fz = "150 kN"\n[grid]\namplitude = "1:2:2"\n')
+    assert spec.options["states"] == ["psi", "psi_dot"]
+    assert spec.options["scales"] == pytest.approx(np.radians([1.0, 10.0]), rel=1e-12)

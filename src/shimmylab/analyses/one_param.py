@@ -99,6 +99,18 @@ def _stability_change(before: bool, others_stable: bool) -> str:
     return "stable→unstable" if before else "unstable→stable"
 
 
+def _turns_back(points: list[Point], i: int, reach: int = 3) -> bool:
+    """Whether the branch reverses in its parameter about the located fold ``i``: over the
+    ``reach`` regular points on each side the parameter moves both ways.  A sign change of
+    dμ/ds by round-off (e.g. next to a Hopf point, where dμ/ds ~ 0) leaves μ monotonic."""
+    regular = [k for k, q in enumerate(points) if q.data.get("event") is None]
+    near = [k for k in regular if k < i][-reach:] + [k for k in regular if k > i][:reach]
+    if len(near) < 3:
+        return True  # too short a branch to contradict the test function
+    step = np.diff([points[k].data["mu"] for k in near])
+    return bool(np.any(step > 0) and np.any(step < 0))
+
+
 def _previous_regular(points: list[Point], i: int, margin: float = 1e-3) -> Point:
     """The last point before ``i`` that is no special point and whose stability is clear:
     every eigenvalue's real part (or multiplier's modulus minus one, the trivial multiplier
@@ -364,6 +376,7 @@ def orbit_branch(
     counts: dict[str, int] | None = None,
     fixed: dict[str, float] | None = None,
     through: tuple[float, float] | None = None,
+    stop_at_fold: bool = False,
 ) -> Branch:
     """Continue periodic orbits in one parameter by orthogonal collocation.
 
@@ -392,6 +405,9 @@ def orbit_branch(
     through
         A range ``(a, b)`` of the parameter: the run stops once the branch has entered it
         and left it again (used to follow a branch from outside into a window).
+    stop_at_fold
+        Stop one point past the first fold of cycles (SL), once the branch has turned back
+        in the parameter there.
     """
     model = model or _default_model()
     gear = gear or default_gear(model)
@@ -435,10 +451,12 @@ def orbit_branch(
         shape = fit.evaluate(u, _GRID)
         size = float(np.sqrt(np.mean(np.sum((shape - shape.mean(axis=0)) ** 2, axis=1))))
         # x ≡ const solves the collocation equations for every T and μ: a long step near a
-        # fold can land there.  A collapse of a sizeable orbit in one step is refused, so
-        # the core retries with a shorter step.
-        if size < 0.3 * accepted.get("size", 0.0) and accepted["size"] > 0.1 * accepted[
-                "largest"]:
+        # fold, or near a band of a nonsmooth model where the equations are linear, can
+        # land there.  A collapse of a sizeable orbit in one step, or of any orbit by three
+        # orders of magnitude (an orbit shrinking onto a Hopf point does so gradually), is
+        # refused, so the core retries with a shorter step.
+        before = accepted.get("size", 0.0)
+        if size < 0.3 * before and before > 0.1 * accepted["largest"] or size < 1e-3 * before:
             raise NewtonFailure("the orbit collapsed in one step (trivial solution)")
         mult = fit.multipliers(u)
         rest = nontrivial_multipliers(mult)
@@ -455,6 +473,17 @@ def orbit_branch(
         # a closed loop (isola): back at the first orbit after having gone round
         # (the parameter passes its first value again, with the first orbit's amplitude)
         d = point.data
+        if stop_at_fold:  # once a located fold is confirmed by the points after it
+            seen = last.setdefault("points", [])
+            seen.append(point)
+            if d.get("event") == "fold":
+                last.setdefault("folds", []).append(len(seen) - 1)
+            elif last.get("folds"):
+                k = last["folds"][0]
+                if sum(q.data.get("event") is None for q in seen[k + 1:]) >= 3:
+                    if _turns_back(seen, k):
+                        return "passed the first fold of cycles"
+                    last["folds"].pop(0)
         first = last.setdefault("first", d)
         mu_prev = last.get("mu", d["mu"])
         last["mu"] = d["mu"]
@@ -543,13 +572,13 @@ def _orbit_start(model: Model, gear: Gear, c: Any, start: Any, idx: int, n: int,
         x0 = model.straight_rolling(p)  # the Hopf points are those of straight rolling
         w, vecs = np.linalg.eig(c.jac(x0, p))
         k = int(np.argmin(np.abs(w - 1j * omega)))
-        prob = _periodic_problem(c, p, idx, n, ntst, ncol)
+        prob = _periodic_problem(c, p, idx, n, ntst, ncol, model.norm_weights())
         u0, t0 = prob.from_hopf(x0, omega, vecs[:, k], amplitude)
         return p, u0 + amplitude * t0, t0, prob, mode or start.data.get("mode")
     if hasattr(start, "t") and hasattr(start, "x") and hasattr(start, "p"):  # a Trajectory
         p = np.array(start.p, dtype=float)
         t, x = _last_period(start.t, start.x, model)
-        prob = _periodic_problem(c, p, idx, n, ntst, ncol)
+        prob = _periodic_problem(c, p, idx, n, ntst, ncol, model.norm_weights())
         u0 = _solved(prob, prob.from_orbit(t - t[0], x, t[-1] - t[0], p[idx]))
         direction = np.zeros(u0.size)
         direction[-1] = 1.0
@@ -570,7 +599,7 @@ def _orbit_start(model: Model, gear: Gear, c: Any, start: Any, idx: int, n: int,
             tau = branch["profile_tau"][row]
             ok = np.isfinite(tau)
             T = float(branch["period_s"][row])
-            prob = _periodic_problem(c, p, idx, n, ntst, ncol)
+            prob = _periodic_problem(c, p, idx, n, ntst, ncol, model.norm_weights())
             try:
                 u0 = _solved(prob, prob.from_orbit(tau[ok] * T, branch["profile_x"][row][ok],
                                                    T, p[idx]))
@@ -596,15 +625,19 @@ def _solved(prob: Any, u0: np.ndarray) -> np.ndarray:
                          f"Newton did not converge from it ({err})") from None
 
 
-def _periodic_problem(c: Any, p: np.ndarray, idx: int, n: int, ntst: int, ncol: int) -> Any:
+def _periodic_problem(c: Any, p: np.ndarray, idx: int, n: int, ntst: int, ncol: int,
+                      weights: np.ndarray | None = None) -> Any:
     """The collocation problem; for a model with kinks the orbit's crossings of the
     switching surfaces are made mesh points at every step, which keeps the order of the
-    method and the accuracy of the multipliers (the kink, issue of the tyre model)."""
+    method and the accuracy of the multipliers (the kink, issue of the tyre model).
+    ``weights`` are the model's :meth:`~shimmylab.model.base.Model.norm_weights`."""
     from shimmylab.numerics.periodic.collocation import PeriodicProblem
 
     if c.smooth:
-        return PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol)
+        return PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol,
+                               state_weights=weights)
     return PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol,
+                           state_weights=weights,
                            adapt_every=1, switching=c.switching)
 
 
@@ -633,6 +666,7 @@ def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray
                          counts: dict[str, int]) -> Branch:
     specials: list[SpecialPoint] = []
     stable = [pt.data["stable"] for pt in points]
+    largest = max(pt.data["size"] for pt in points)
     for i, pt in enumerate(points):
         event = pt.data.get("event")
         if event is None:
@@ -643,6 +677,8 @@ def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray
         rest = nontrivial_multipliers(pt.data["multipliers"])
         common = {"multipliers": pt.data["multipliers"]}
         if event == "fold":
+            if not _turns_back(points, i):
+                continue  # dμ/ds ~ 0 changed sign by round-off (e.g. next to a Hopf point)
             others = _without(rest, [1.0])
             change = _stability_change(before, bool(np.all(np.abs(others) < 1)))
             specials.append(SpecialPoint("SL", _label("SL", None, counts), i, values,
@@ -661,6 +697,8 @@ def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray
             if any(p2.data.get("event") == "fold" and abs(p2.data["mu"] - pt.data["mu"])
                    < 1e-4 * mu_scale(parameter) for p2 in points):
                 continue  # the second multiplier 1 of a fold of cycles
+            if pt.data["size"] < 1e-2 * largest:
+                continue  # the multiplier along the family of an orbit next to a Hopf point
             others = _without(rest, [1.0])
             change = _stability_change(before, bool(np.all(np.abs(others) < 1)))
             specials.append(SpecialPoint("BP", _label("BP", None, counts), i, values,
@@ -1181,7 +1219,9 @@ def attractor_branches(
     # are ω times larger and would make the displacement tiny)
     where_pos = [idx[0] for g, idx in model.groups.items() if g in model.oscillatory_groups]
     size = float(np.max(np.abs(v[where_pos]))) if where_pos else 0.0
-    x0 = x_eq + 1e-3 * v / (size if size > 0 else float(np.max(np.abs(v))))
+    largest = float(np.max(np.abs(v)))
+    # (a mode with next to no displacement, e.g. a real one in the rates: its largest part)
+    x0 = x_eq + 1e-3 * v / (size if size > 1e-6 * largest else largest)
     period = 2 * np.pi / abs(lam[k].imag) if lam[k].imag != 0 else 1.0 / lam[k].real
     t_end = float(min(2 * np.log(1e3) / lam[k].real + 300 * period, 300.0))
     where = _describe(parameter, at)
@@ -1251,6 +1291,7 @@ def isolated_branches(
         The V-branch found at ``Fz`` (empty if none).
     """
     from shimmylab.analyses.stability import linear_hopf_points
+    from shimmylab.model.base import NoEquilibriumError
 
     _check_mesh(ntst, ncol)
     for sign in (-1, 1):
@@ -1258,8 +1299,11 @@ def isolated_branches(
             ref = Fz + sign * k * step
             if ref < 0 or ref > 2e6:
                 break
-            hopf = [h for h in linear_hopf_points(model, gear, ref, lower, upper)
-                    if h.mode == mode]
+            try:
+                hopf = [h for h in linear_hopf_points(model, gear, ref, lower, upper)
+                        if h.mode == mode]
+            except NoEquilibriumError:
+                break  # no straight rolling at this force (nor, as a rule, further out)
             if not hopf:
                 continue
             eq = equilibrium_branch(model, gear, "V", lower, upper, Fz=ref, fixed=fixed)

@@ -961,9 +961,10 @@ def _hopf_seed(curve: Branch, index: int, offset: float, side: int | None = None
 
 def _local_orbit_branch(model: Model, gear: Gear, curve: Branch, hopf: SpecialPoint,
                         window: dict[str, tuple[float, float]], reach: float = 0.1,
-                        parameter: str | None = None) -> Branch:
+                        parameter: str | None = None, stop_at_fold: bool = False) -> Branch:
     """The orbit branch born at ``hopf`` in ``parameter`` (default the curve's first), within
-    ``reach`` of the window's width around the Hopf point."""
+    ``reach`` of the window's width around the Hopf point (up to its first fold of cycles
+    if ``stop_at_fold``)."""
     from shimmylab.analyses.one_param import orbit_branch
 
     p1, p2 = (str(x) for x in curve.attrs["params"])  # type: ignore[attr-defined]
@@ -976,7 +977,8 @@ def _local_orbit_branch(model: Model, gear: Gear, curve: Branch, hopf: SpecialPo
     return orbit_branch(model, gear, hopf, free, lower=max(lo, here - width),
                         upper=min(hi, here + width), V=hopf.values["V"],
                         Fz=hopf.values["Fz"], fixed=fixed,
-                        mode=str(curve.attrs.get("mode", "")) or None)
+                        mode=str(curve.attrs.get("mode", "")) or None,
+                        stop_at_fold=stop_at_fold)
 
 
 def fold_curve_from_dh(
@@ -1010,7 +1012,7 @@ def fold_curve_from_dh(
         raise InputError("offset", offset, "a distance along the curve that stays on its "
                          "subcritical part")
     window = _window((p1, p2), bounds)
-    branch = _local_orbit_branch(model, gear, curve, hopf, window)
+    branch = _local_orbit_branch(model, gear, curve, hopf, window, stop_at_fold=True)
     folds = branch.of_kind("SL")
     if not folds:
         raise InputError("label", label, "a DH point whose subcritical orbit branch folds "

@@ -38,7 +38,8 @@ def paper(
     """Recompute Figs. 2(a), 2(b), 3, 4, 5(a)-(c), 6(a) and 6(b) of the paper (PNG, SVG and
     netCDF each) and write validation.md / validation.json: every number the paper states
     against ours.  Exit code 0 when every check passes or is a documented deviation, 1
-    otherwise."""
+    otherwise.  Another model or gear gets the same figures and a comparison with the
+    paper's statements (exit code 0)."""
     from shimmylab.paper import run_paper
 
     _workers(workers)
@@ -58,17 +59,19 @@ def _print_table(summary: dict[str, Any], console: Any) -> None:
     from rich.table import Table
     from rich.text import Text
 
-    from shimmylab.paper.validation import DEVIATION, FAIL, PASS
+    from shimmylab.paper.validation import AGREES, DEVIATION, DIFFERS, FAIL, PASS
 
     table = Table(title=f"shimmylab paper: model {summary['model']}, gear "
-                  f"{summary['gear']!r}, validated against Thota, Krauskopf & Lowenberg "
-                  "(2009); details in validation.md")
+                  f"{summary['gear']!r}, "
+                  f"{'compared with' if summary['status'] == 'comparison' else 'validated against'}"
+                  " Thota, Krauskopf & Lowenberg (2009); details in validation.md")
     table.add_column("figure", no_wrap=True, min_width=9)
     table.add_column("status", no_wrap=True, min_width=9)
     table.add_column("claim", overflow="ellipsis", no_wrap=True, max_width=40)
     table.add_column("paper", overflow="ellipsis", no_wrap=True, max_width=14)
     table.add_column("ours", overflow="ellipsis", no_wrap=True, max_width=44)
-    style = {PASS: "green", DEVIATION: "yellow", FAIL: "bold red"}
+    style = {PASS: "green", DEVIATION: "yellow", FAIL: "bold red", AGREES: "green",
+             DIFFERS: "yellow"}
     for r in summary["rows"]:
         s = r["status"]
         ours = (f"{r['ours_value']:.5g} {r['unit']} ({r['difference']:+.3g})"

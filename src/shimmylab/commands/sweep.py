@@ -71,8 +71,13 @@ def _run(spec: Any, out: Path, scheduler: str | None, workers: int | None, resum
         raise typer.Exit(1) from None
 
 
-def _report(outcome: Any, as_json: bool, extra: dict[str, Any] | None = None) -> None:
-    data = {**outcome.as_dict(), **(extra or {})}
+def _report(outcome: Any, spec: Any, as_json: bool, extra: dict[str, Any] | None = None
+            ) -> None:
+    from shimmylab.model import from_spec
+
+    model = from_spec(spec.model_spec) if spec.model_spec[0] else None
+    data = {"model": model.label if model is not None else spec.model,
+            "gear": spec.gear.name, **outcome.as_dict(), **(extra or {})}
     if as_json:
         _print_json(data)
         return
@@ -101,7 +106,7 @@ def sweep(
     if out.suffix.lower() == ".nc":  # a .zarr result is a folder: checked by run_sweep
         _out_file(out, "--out", (".nc",))
     outcome = _run(spec, out, scheduler, workers, resume, as_json)
-    _report(outcome, as_json)
+    _report(outcome, spec, as_json)
 
 
 def _toml_path(path: Path, name: str) -> str:
@@ -137,7 +142,8 @@ def basin(
                                         "the leading coordinates of the model's first two "
                                         "oscillatory groups.")] = "",
     scales: Annotated[str, typer.Option("--scales", help="One unit of amplitude in each "
-                                        "state, e.g. '1deg,0.1deg'.")] = "1deg,0.1deg",
+                                        "state, e.g. '1deg,0.1deg'; default the model's "
+                                        "typical disturbance of each state.")] = "",
     out: Annotated[Path, typer.Option("--out", help="Result .nc file.")] = Path("basin.nc"),
     plot: Annotated[Path | None, typer.Option("--plot", help="Map of the outcomes "
                                               "(.png, .svg, .pdf).")] = None,
@@ -168,10 +174,14 @@ def basin(
                          f"{', '.join(m.state_names)}")
     model_obj = m
     units = {s.name: s.unit for s in m.states}
-    parts = [s.strip() for s in scales.split(",")]
-    if len(parts) != 2:
-        raise InputError("--scales", scales, "two values, e.g. '1deg,0.1deg'")
-    scale = [parse_quantity(p, units[n], "--scales") for p, n in zip(parts, names, strict=True)]
+    if scales.strip():
+        parts = [s.strip() for s in scales.split(",")]
+        if len(parts) != 2:
+            raise InputError("--scales", scales, "two values, e.g. '1deg,0.1deg'")
+        scale = [parse_quantity(p, units[n], "--scales")
+                 for p, n in zip(parts, names, strict=True)]
+    else:
+        scale = [m.disturbance_scale(n) for n in names]
     if not all(s > 0 and math.isfinite(s) for s in scale):
         raise InputError("--scales", scales, "values > 0")
     head = ["[sweep]", 'analysis = "basin"', "chunk = 8", f"model = {json.dumps(model)}"]
@@ -195,7 +205,7 @@ def basin(
         from shimmylab.plot.sweep import basin_map
 
         plots.save(basin_map(ds), plot, parameter="--plot")
-    _report(outcome, as_json, {"V_m_s": v, "Fz_N": fz, "outcome_shares": shares})
+    _report(outcome, spec, as_json, {"V_m_s": v, "Fz_N": fz, "outcome_shares": shares})
     if not as_json:
         _console().print("outcomes: " + ", ".join(f"{k} {100 * s:.0f} %"
                                                  for k, s in shares.items() if s > 0))

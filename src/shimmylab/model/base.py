@@ -57,6 +57,10 @@ class Quantity:
         kick) may have, in ``unit``; beyond it the model no longer describes a gear.
     bound_reason
         Why, in a few words (shown when a value is refused).
+    scale
+        For states: the size of a typical small disturbance, in ``unit`` (the default unit
+        of amplitude of basin maps).  Undeclared (NaN): from the unit, see
+        :meth:`Model.disturbance_scale`.
     """
 
     name: str
@@ -66,6 +70,18 @@ class Quantity:
     group: str = ""
     bound: float = math.inf
     bound_reason: str = ""
+    scale: float = math.nan
+
+
+class NoEquilibriumError(RuntimeError):
+    """Straight rolling was not found at some parameter values (e.g. beyond the load at
+    which a bending strut buckles, where the model has no nearby equilibrium)."""
+
+
+DISTURBANCE_BY_UNIT = {"rad": math.radians(1.0), "rad/s": math.radians(10.0), "m": 1e-3,
+                       "m/s": 1e-2}
+"""A typical small disturbance (SI) of a state of this unit when its model declares none:
+1°, 10°/s, 1 mm, 1 cm/s; any other unit: 1 % of the state's bound, or 1."""
 
 
 class Model(ABC):
@@ -186,7 +202,7 @@ class Model(ABC):
 
         Raises
         ------
-        RuntimeError
+        NoEquilibriumError
             If some point does not converge in ``max_iter`` iterations (the model's guess
             is too far from an equilibrium there).
         """
@@ -201,8 +217,8 @@ class Model(ABC):
             x = x + dx
             if np.all(np.abs(dx) <= tol * (1.0 + np.abs(x))):
                 return x
-        raise RuntimeError(f"model {self.name}: straight rolling not found from its guess "
-                           f"in {max_iter} Newton steps")
+        raise NoEquilibriumError(f"model {self.name}: straight rolling not found from its "
+                                 f"guess in {max_iter} Newton steps")
 
     @abstractmethod
     def equations(self, x: Sequence[sp.Symbol], p: Mapping[str, sp.Symbol]) -> list[sp.Expr]:
@@ -248,6 +264,26 @@ class Model(ABC):
     def index(self, name: str) -> int:
         """Index of a state by name."""
         return self.state_names.index(name)
+
+    def disturbance_scale(self, name: str) -> float:
+        """A typical small disturbance of state ``name`` (SI): its declared
+        :attr:`Quantity.scale`, else :data:`DISTURBANCE_BY_UNIT` of its unit."""
+        q = self.states[self.index(name)]
+        if math.isfinite(q.scale) and q.scale > 0:
+            return float(q.scale)
+        if q.unit in DISTURBANCE_BY_UNIT:
+            return DISTURBANCE_BY_UNIT[q.unit]
+        return 0.01 * q.bound if math.isfinite(q.bound) else 1.0
+
+    def norm_weights(self) -> np.ndarray:
+        """Weight of each state in the norms of continuation (step lengths): 1 for states in
+        rad, rad/s, m or m/s; for a state of any other unit (e.g. a moment in N m) the
+        square of 1° over its typical disturbance (:meth:`disturbance_scale`), so that a
+        typical disturbance of it counts as much as 1° of an angle."""
+        unit_free = DISTURBANCE_BY_UNIT["rad"]
+        return np.array([1.0 if q.unit in DISTURBANCE_BY_UNIT else
+                         (unit_free / self.disturbance_scale(q.name)) ** 2
+                         for q in self.states])
 
     def check_state(self, x: np.ndarray, name: str = "x0") -> None:
         """Refuse a state with a component beyond its declared :attr:`Quantity.bound`.

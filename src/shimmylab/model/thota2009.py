@@ -46,7 +46,7 @@ class Thota2009(Model):
                  bound=_RATE_MAX, bound_reason=_RATE_REASON),
         Quantity("delta", "δ", "rad", "lateral bending angle about the X axis", "lateral",
                  bound=0.5, bound_reason="real struts bend elastically by a few degrees at "
-                 "most; 0.5 rad is far beyond failure"),
+                 "most; 0.5 rad is far beyond failure", scale=float(np.radians(0.1))),
         Quantity("delta_dot", "δ̇", "rad/s", "lateral bending angular velocity", "lateral",
                  bound=_RATE_MAX, bound_reason=_RATE_REASON),
         Quantity("lam", "λ", "m", "lateral deformation of the tyre at the contact patch", "tyre",

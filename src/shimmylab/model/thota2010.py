@@ -53,7 +53,8 @@ class Thota2010(Model):
         *Thota2009.states[:4],
         Quantity("beta", "β", "rad", "longitudinal (fore-aft) bending angle about the Y axis",
                  "longitudinal", bound=0.5, bound_reason="real struts bend elastically by "
-                 "a few degrees at most; 0.5 rad is far beyond failure"),
+                 "a few degrees at most; 0.5 rad is far beyond failure",
+                 scale=float(np.radians(0.1))),
         Quantity("beta_dot", "β̇", "rad/s", "longitudinal bending angular velocity",
                  "longitudinal", bound=_RATE_MAX, bound_reason=_RATE_REASON),
         Thota2009.states[4],

@@ -120,7 +120,10 @@ def run_paper(out: str | os.PathLike[str], *, model: Model | None = None,
         results = {k: v[0] for k, v in done.items()}
         seconds = {k: v[1] for k, v in done.items()}
         errors = {k: v[2] for k, v in done.items() if v[2]}
-        rows = validation_rows(results)
+        table_1 = default_gear(get_model(_PAPER_MODEL))
+        paper_gear = (model.name == _PAPER_MODEL and gear.as_dict() == table_1.as_dict()
+                      and gear.laws == table_1.laws)
+        rows = validation_rows(results, paper_gear)
         status = overall(rows)
         total = time.perf_counter() - t_start
         summary: dict[str, Any] = {
@@ -131,7 +134,11 @@ def run_paper(out: str | os.PathLike[str], *, model: Model | None = None,
             "errors": errors, "rows": rows}
         text = dumps({**summary, "results": results})
         (work / "validation.json").write_text(text, encoding="utf-8")
-        header = (f"Model `{model.label}`, gear `{gear.name}`; computed "
+        header = ("" if paper_gear else
+                  f"**Not the paper's model and gear** (`{_PAPER_MODEL}` with Table 1): "
+                  "each row compares this gear's figure with the paper's statement, "
+                  "which need not hold for it.\n\n")
+        header += (f"Model `{model.label}`, gear `{gear.name}`; computed "
                   f"{'with stored curves where available' if reuse else 'from scratch'} "
                   f"on {n} worker processes in {total:.0f} s.  Regenerate with "
                   f"`shimmylab paper --out DIR`.")

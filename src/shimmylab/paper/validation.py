@@ -11,7 +11,9 @@ signs of criticality coefficients) are checked as structure.
 
 Row status: ``pass``; ``documented deviation`` (the check fails, and the difference is the
 one explained in :attr:`Claim.deviation`); ``FAIL`` (an unexplained failure); ``reported``
-(the paper states no number: ours is given for the record).
+(the paper states no number: ours is given for the record).  For another model or gear
+than the paper's the claims are not expected to hold: each row is a comparison, ``agrees``
+or ``differs`` (``not measured`` when the gear has no such feature), never a failure.
 """
 
 from __future__ import annotations
@@ -28,6 +30,9 @@ Measure = Callable[[Results], tuple[Any, str]]
 there is nothing to compare; the text shown)."""
 
 PASS, DEVIATION, FAIL, REPORTED = "pass", "documented deviation", "FAIL", "reported"
+AGREES, DIFFERS, UNMEASURED = "agrees", "differs", "not measured"
+COMPARISON = "comparison"
+"""Overall status of a run on another model or gear than the paper's."""
 
 LOWER_HT_150 = (
     "With Table 1 exactly as printed the model puts the lower torsional Hopf point at "
@@ -541,17 +546,20 @@ def _status(ok: bool | None, claim: Claim) -> str:
     return DEVIATION if claim.deviation else FAIL
 
 
-def validation_rows(results: Results) -> list[dict[str, Any]]:
+def validation_rows(results: Results, paper_gear: bool = True) -> list[dict[str, Any]]:
     """One row per :data:`CLAIMS` entry: figure, claim, paper, ours, difference (in the
     claim's unit, for numbers), tolerance, status, how it is measured and the note of a
-    documented deviation.  A claim whose stage is missing or whose measure fails is FAIL."""
+    documented deviation.  A claim whose stage is missing or whose measure fails is FAIL
+    for the paper's gear; for another (``paper_gear`` False) the rows are comparisons."""
     rows = []
     for c in CLAIMS:
         broken = False
         try:
             ours, text = c.measure(results)
         except (KeyError, IndexError, TypeError, ValueError, StopIteration) as err:
-            ours, text = None, f"not measured ({type(err).__name__}: {err})"
+            what = f"{err.args[0]!r} missing" if isinstance(err, KeyError) and err.args \
+                else f"{type(err).__name__}: {err}"
+            ours, text = None, f"not measured ({what})"
             broken = True
         ok: bool | None = False if broken else None
         diff = None
@@ -565,6 +573,9 @@ def validation_rows(results: Results) -> list[dict[str, Any]]:
         elif ours is None and c.value is not None:
             ok = False
         status = FAIL if broken else _status(ok, c)
+        if not paper_gear:
+            status = (UNMEASURED if broken else REPORTED if status == REPORTED else
+                      AGREES if status == PASS else DIFFERS)
         rows.append({
             "key": c.key, "figure": c.figure, "claim": c.statement, "paper": c.paper,
             "paper_value": c.value, "ours": text,
@@ -579,8 +590,11 @@ def validation_rows(results: Results) -> list[dict[str, Any]]:
 
 
 def overall(rows: list[dict[str, Any]]) -> str:
-    """``pass``, ``pass except documented discrepancies`` or ``fail``."""
+    """``pass``, ``pass except documented discrepancies`` or ``fail``; ``comparison`` for
+    the rows of another model or gear."""
     statuses = {r["status"] for r in rows}
+    if statuses & {AGREES, DIFFERS, UNMEASURED}:
+        return COMPARISON
     if FAIL in statuses:
         return "fail"
     return "pass except documented discrepancies" if DEVIATION in statuses else "pass"

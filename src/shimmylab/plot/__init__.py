@@ -315,16 +315,21 @@ def stress_history(report: Any) -> Figure:
 def stress_map(ds: xr.Dataset, curves: list[Any] | None = None,
                points: list[Any] | None = None) -> Figure:
     """Safe life of the shimmy attractors over (V, Fz) (from
-    :func:`shimmylab.analyses.stress_map.stress_map`): one panel per sweep (torsional,
-    lateral), filled contours of log10(safe life / s), straight rolling blank, the bistable
-    points outlined, and the curves of a bifurcation set drawn over it as in Fig. 3."""
-    fig, axes = _figure(1, 2, figsize=(12.0, 5.0), sharey=True, layout="constrained")
+    :func:`shimmylab.analyses.stress_map.stress_map`): one panel per family of the model's
+    oscillatory modes (e.g. torsional, lateral), filled contours of log10(safe life / s),
+    straight rolling blank, the bistable points outlined, and the curves of a bifurcation
+    set drawn over it as in Fig. 3."""
+    families = [str(f) for f in ds["family"].values]
+    n = max(len(families), 1)
+    fig, axes = _figure(1, n, figsize=(6.0 * n, 5.0), sharey=True, layout="constrained",
+                        squeeze=False)
+    axes = axes[0]
     V, Fz = ds["V"].values, ds["Fz"].values / 1e3
     # unlimited life (the stress cycle stays compressive: no SWT damage) shown at the top
     life = np.log10(np.clip(ds["seconds_to_failure"].values, 1e-4, 1e20))
     levels = np.arange(-4.0, 20.5, 2.0)
     mappable: Any = None
-    for ax, (k, family) in zip(axes, enumerate(ds["family"].values), strict=True):
+    for ax, (k, family) in zip(axes, enumerate(families), strict=False):
         mot = ds["motion"].values[k]
         own = np.where(mot == k + 1, life[k], np.nan)
         mappable = ax.contourf(V, Fz, own, levels=levels, cmap="viridis_r")

@@ -39,17 +39,21 @@ def damping_ratios(ds: xr.Dataset, modes: tuple[str, ...]) -> Figure:
 
 def stress_amplitude(ds: xr.Dataset, curves: list[Any] | None = None,
                      points: list[Any] | None = None) -> Figure:
-    """One panel per sweep of :func:`shimmylab.analyses.stress_map.stress_map`: the
+    """One panel per family (oscillatory mode of the model) of
+    :func:`shimmylab.analyses.stress_map.stress_map`: the
     amplitude of the critical-plane normal stress (MPa, with Kf) of that sweep's shimmy
     attractor over V (m/s) and Fz (kN); straight rolling and the other attractor blank; the
     bifurcation curves drawn over it."""
     from shimmylab.plot import two_parameter_diagram
 
-    fig, axes = _figure(1, 2, figsize=(12.5, 5.0), sharey=True, layout="constrained")
+    families = [str(f) for f in ds["family"].values]
+    n = max(len(families), 1)
+    fig, axes = _figure(1, n, figsize=(6.25 * n, 5.0), sharey=True, layout="constrained",
+                        squeeze=False)
     V, Fz = ds["V"].values, ds["Fz"].values / 1e3
     amp = ds["stress_amplitude_Pa"].values / 1e6
     mot = ds["motion"].values
-    for k, (ax, family) in enumerate(zip(axes, ds["family"].values, strict=True)):
+    for k, (ax, family) in enumerate(zip(axes[0], families, strict=False)):
         own = np.where(mot[k] == k + 1, amp[k], np.nan)
         finite = own[np.isfinite(own)]
         if finite.size:  # each attractor on its own scale: lateral stresses are far larger

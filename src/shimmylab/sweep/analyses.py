@@ -122,7 +122,7 @@ class PointAnalysis:
     outputs: Callable[[Model, Mapping[str, Any]], list[Output]]
     run: Callable[[Model, Gear, Mapping[str, float], Mapping[str, Any]], dict[str, Any]]
     notes: tuple[str, ...] = field(default=())
-    consistent: Callable[[Mapping[str, Any]], None] | None = None
+    consistent: Callable[[dict[str, Any], Model], None] | None = None
 
     def check_options(self, given: Mapping[str, Any], model: Model) -> dict[str, Any]:
         """Options with defaults filled in and values in SI; one InputError per problem."""
@@ -135,7 +135,7 @@ class PointAnalysis:
             value = given.get(key, opt.default)
             out[key] = _option(f"options.{key}", opt, value, model)
         if self.consistent is not None:
-            self.consistent(out)
+            self.consistent(out, model)
         return out
 
 
@@ -274,7 +274,7 @@ _SIM_OPTIONS = {
 }
 
 
-def _sim_consistent(options: Mapping[str, Any]) -> None:
+def _sim_consistent(options: dict[str, Any], model: Model) -> None:
     t_end, dt_out = options["t_end"], options["dt_out"]
     if dt_out > t_end:
         raise InputError("options.dt_out", dt_out, f"at most t_end = {t_end:g} s")
@@ -326,7 +326,7 @@ _CONT_OPTIONS = {
 _CONT_RANGE = {"V": (0.5, 300.0), "Fz": (1e3, 1200e3)}
 
 
-def _cont_consistent(options: Mapping[str, Any]) -> None:
+def _cont_consistent(options: dict[str, Any], model: Model) -> None:
     name = options["parameter"]
     ps = OPERATING_SPECS[name]
     bounds = []
@@ -422,8 +422,9 @@ _BASIN_INPUTS = {
 _BASIN_OPTIONS = {
     "states": Option("", None, "the two disturbed states (default the leading coordinates "
                      "of the first two oscillatory groups)", "state_pair"),
-    "scales": Option("", [0.0174533, 0.00174533], "size of one unit of amplitude in each "
-                     "state (SI; default 1 deg and 0.1 deg)", "quantities"),
+    "scales": Option("", None, "size of one unit of amplitude in each state (SI; default "
+                     "the model's typical disturbance of each, e.g. 1 deg of ψ and 0.1 deg of "
+                     "δ for thota2009)", "quantities"),
     "t_end": Option("s", 60.0, "time after which the motion is classified", upper=MAX_SIM_S,
                     reason=_SIM_REASON),
     "t_max": Option("s", 180.0, "longest simulated time", upper=MAX_SIM_S, reason=_SIM_REASON),
@@ -444,6 +445,14 @@ def _basin_outputs(model: Model, options: Mapping[str, Any]) -> list[Output]:
             Output("settle_time", "s", "simulated time until the outcome was clear"),
             Output(f"{a}_0", units[a], f"initial {a}"),
             Output(f"{b}_0", units[b], f"initial {b}")]
+
+
+def _basin_consistent(options: dict[str, Any], model: Model) -> None:
+    """Fill in the default states and scales from the model's declarations."""
+    states = basin_states(model, options)
+    options["states"] = states
+    if options.get("scales") is None:
+        options["scales"] = [model.disturbance_scale(s) for s in states]
 
 
 def basin_initial_state(options: Mapping[str, Any], amplitude: float, direction: float,
@@ -498,6 +507,7 @@ ANALYSES: dict[str, PointAnalysis] = {
                       _stress_outputs, _stress),
         PointAnalysis("basin", "which motion a disturbance of given size and direction "
                       "leads to (none or the shimmy of one of the model's modes)", ("V", "Fz"),
-                      _BASIN_INPUTS, _BASIN_OPTIONS, _basin_outputs, _basin),
+                      _BASIN_INPUTS, _BASIN_OPTIONS, _basin_outputs, _basin,
+                      consistent=_basin_consistent),
     )
 }

@@ -6,8 +6,8 @@ Example
 
     [sweep]
     analysis = "summary"        # stability | summary | continuation | stress | basin
-    model = "thota2009"         # optional
-    gear = "my_gear.toml"       # optional, relative to this file; default Table 1
+    model = "thota2009"         # optional: default the gear file's model (and its laws)
+    gear = "my_gear.toml"       # optional, relative to this file; default the model's preset
     chunk = 10                  # points per task (optional)
     seed = 0                    # of the random samples (optional)
 
@@ -214,6 +214,12 @@ def parse_spec(text: str, *, base: Path | None = None, name: str = "SPEC") -> Sw
     except InputError as err:
         raise InputError("sweep.model", model_name, err.allowed) from None
     gear = _gear(head.get("gear"), base, model)
+    if head.get("gear") is not None:  # the gear file's model, with the laws it picks
+        named = model
+        model = gear.for_model()
+        if "model" in head and type(named) is not type(model):
+            raise InputError("sweep.model", model_name, f"the model of the gear file, "
+                             f"{model.label} (model = {gear.model!r}), or no sweep.model")
     chunk = _integer(head.get("chunk", DEFAULT_CHUNK), "sweep.chunk", 1, 100_000)
     seed = _integer(head.get("seed", 0), "sweep.seed", 0, 2**63 - 1)
 

@@ -112,14 +112,18 @@ class PeriodicProblem:
         crossing of the orbit with them a mesh point (the remaining intervals are
         equidistributed between the crossings), so that no interval contains a kink and the
         high order of the method — and the accuracy of the multipliers — are kept.
+    state_weights
+        Weight of each state component in the norm (default 1 each): a state whose values
+        are large numbers in its SI unit (a moment in N m) would otherwise make every step
+        of the arclength a tiny change of the others.
 
     Notes
     -----
     ``weights()`` returns the composite trapezoid weights of the node values on their
     sub-grid (positive for every ``ncol``, unlike Newton–Cotes weights, and summing to 1
-    over one period), repeated for the n components, so that Σ w X² ≈ ∫₀¹ |x(τ)|² dτ; T and μ
-    carry weight 1.  They change when the mesh does: call ``weights()`` again after
-    ``accept``.
+    over one period), times the state weights of the n components, so that
+    Σ w X² ≈ ∫₀¹ Σ_i s_i x_i(τ)² dτ; T and μ carry weight 1.  They change when the mesh
+    does: call ``weights()`` again after ``accept``.
 
     The phase reference is set by :meth:`accept`, :meth:`from_orbit`, :meth:`from_hopf` and
     :meth:`set_reference`; on a mesh change it is interpolated onto the new mesh.
@@ -127,7 +131,8 @@ class PeriodicProblem:
 
     def __init__(self, f: VectorField, f_x: VectorField, f_p: VectorField, p: np.ndarray,
                  param_index: int, n: int, ntst: int = 40, ncol: int = 4,
-                 adapt_every: int = 3, switching: VectorField | None = None) -> None:
+                 adapt_every: int = 3, switching: VectorField | None = None,
+                 state_weights: np.ndarray | None = None) -> None:
         p = np.array(p, dtype=float)
         if p.ndim != 1:
             raise InputError("p", p.shape, "a one-dimensional parameter vector")
@@ -146,6 +151,10 @@ class PeriodicProblem:
         self.n = int(n)
         self.ncol = int(ncol)
         self.adapt_every = int(adapt_every)
+        sw = np.ones(self.n) if state_weights is None else np.asarray(state_weights, float)
+        if sw.shape != (self.n,) or not np.all(np.isfinite(sw) & (sw > 0)):
+            raise InputError("state_weights", sw.shape, f"{self.n} positive finite weights")
+        self._state_weights = sw
         self.tables = collocation_tables(self.ncol)
         self.accepted = 0
         self._set_mesh(self._uniform(self._check_ntst(ntst)))
@@ -204,7 +213,8 @@ class PeriodicProblem:
         np.add.at(wn, self._int_idx[:, :-1], 0.5 * sub[:, None])  # left ends of sub-steps
         np.add.at(wn, self._int_idx[:, 1:], 0.5 * sub[:, None])  # right ends
         self._node_weights = wn
-        self._weights = np.concatenate([np.repeat(wn, n), [1.0, 1.0]])
+        self._weights = np.concatenate([(wn[:, None] * self._state_weights[None, :]).ravel(),
+                                        [1.0, 1.0]])
         if getattr(self, "_pattern_key", None) != (ntst, m, n):  # the pattern ignores h
             self._build_pattern()
             self._pattern_key = (ntst, m, n)
@@ -433,7 +443,8 @@ class PeriodicProblem:
             q = q.conj()
         tau = self.node_times()
         shape = np.real(q[None, :] * np.exp(2j * np.pi * tau)[:, None])
-        shape /= np.sqrt(np.sum(self._node_weights[:, None] * shape ** 2))
+        shape /= np.sqrt(np.sum(self._node_weights[:, None] * self._state_weights[None, :]
+                                * shape ** 2))
         tangent = np.concatenate([shape.ravel(), [0.0, 0.0]])
         u0 = np.concatenate([(x0[None, :] + amplitude * shape).ravel(),
                              [2.0 * np.pi / omega, mu]])
