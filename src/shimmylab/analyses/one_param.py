@@ -473,17 +473,13 @@ def orbit_branch(
         # a closed loop (isola): back at the first orbit after having gone round
         # (the parameter passes its first value again, with the first orbit's amplitude)
         d = point.data
-        if stop_at_fold:  # once a located fold is confirmed by the points after it
-            seen = last.setdefault("points", [])
-            seen.append(point)
-            if d.get("event") == "fold":
-                last.setdefault("folds", []).append(len(seen) - 1)
-            elif last.get("folds"):
-                k = last["folds"][0]
-                if sum(q.data.get("event") is None for q in seen[k + 1:]) >= 3:
-                    if _turns_back(seen, k):
-                        return "passed the first fold of cycles"
-                    last["folds"].pop(0)
+        if stop_at_fold:  # (asked of regular points only: special points come after)
+            mus = last.setdefault("mus", [])
+            mus.append(d["mu"])
+            steps = np.sign(np.diff(mus))
+            steps = steps[steps != 0]
+            if steps.size >= 4 and np.all(steps[-3:] == -steps[0]):
+                return "passed the first fold of cycles"
         first = last.setdefault("first", d)
         mu_prev = last.get("mu", d["mu"])
         last["mu"] = d["mu"]

@@ -996,7 +996,7 @@ def fold_curve_from_dh(
     Near a DH point the SL curve runs beside the subcritical part of the Hopf curve (l1 > 0;
     Kuznetsov, Sect. 8.3).  The orbit branch in the curve's first parameter is started at
     the Hopf point ``offset`` display units (e.g. kN) of arclength away from DH on the
-    subcritical side; its fold nearest to the Hopf point is continued in two parameters
+    subcritical side, up to its first fold, which is continued in two parameters
     (:func:`cycle_curve`), one direction ending at DH (``attrs["ends_at"]``).
     """
     from shimmylab.errors import InputError
