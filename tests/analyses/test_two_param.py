@@ -264,3 +264,24 @@ def test_fold_of_cycles_curve_reaches_the_isola_of_fig4(thota, gear):
     o = np.argsort(sl["Fz"])
     assert np.interp(500e3, sl["Fz"][o], sl["V"][o]) == pytest.approx(
         ob.special("SL2").values["V"], abs=0.05)
+
+
+def test_a_turning_point_without_multiplier_one_is_no_fold_of_cycles():
+    """Near DH1 of the freeplay gear (1.066 m/s, 148 kN) the orbit branch turns where its
+    orbit grazes the edge of the band (peak ψ = 0.500007° for ψ_fp = 0.5°), with the
+    multipliers 0.954 and 0.039 besides the trivial one: no multiplier 1, so no fold curve
+    exists to continue, and the set records that in words instead of a Newton failure.  A
+    smooth fold (a second multiplier at 1 to 1e-4) passes."""
+    from shimmylab.analyses.two_param import _check_smooth_fold
+    from shimmylab.model import get_model
+    from shimmylab.numerics.continuation.core import NewtonFailure
+    from shimmylab.results import SpecialPoint
+
+    pair = [-0.89949127 - 0.27368239j, -0.89949127 + 0.27368239j]
+    grazing = SpecialPoint("SL", "SL1", 3, {"V": 1.07932, "Fz": 176.2e3}, data={
+        "multipliers": np.array([*pair, 0.03896353, 0.95443018, 1.0])})
+    with pytest.raises(NewtonFailure, match="grazes a switching surface.*nearest is 0.046"):
+        _check_smooth_fold(get_model("thota2009_freeplay"), grazing, "V")
+    smooth = SpecialPoint("SL", "SL1", 3, {"V": 20.0, "Fz": 500e3}, data={
+        "multipliers": np.array([*pair, 0.2, 0.99995, 1.0])})
+    _check_smooth_fold(get_model("thota2009"), smooth, "V")

@@ -1018,10 +1018,33 @@ def fold_curve_from_dh(
         raise InputError("label", label, "a DH point whose subcritical orbit branch folds "
                          f"near the Hopf curve (within the window of {p1})")
     sl = min(folds, key=lambda f: abs(f.values[p1] - hopf.values[p1]))
+    _check_smooth_fold(model, sl, p1)
     out = cycle_curve(model, gear, branch, sl.label, (p1, p2), condition="fold",
                       bounds=bounds, ends=[dh], progress=progress)
     out.attrs["from"] = label
     return out
+
+
+def _check_smooth_fold(model: Model, sl: SpecialPoint, parameter: str) -> None:
+    """A fold of cycles has a second Floquet multiplier 1.  Where a branch of a nonsmooth
+    model turns as its orbit grazes a switching surface (the freeplay band's edge), the
+    multipliers jump instead and the fold condition has no solution nearby: say so rather
+    than let Newton fail."""
+    from shimmylab.analyses.one_param import nontrivial_multipliers
+    from shimmylab.numerics.continuation.core import NewtonFailure
+
+    mult = sl.data.get("multipliers")
+    if mult is None:
+        return
+    gap = float(np.min(np.abs(nontrivial_multipliers(np.asarray(mult)) - 1.0)))
+    if gap > 1e-2:
+        graze = ("as its orbit grazes a switching surface of the model, "
+                 if not model.compiled().smooth else "")
+        raise NewtonFailure(
+            f"its orbit branch turns at {parameter} = {sl.values[parameter]:.6g} "
+            f"{graze}with no Floquet multiplier at 1 (the nearest is {gap:.2g} away): a "
+            "nonsmooth turning point, not a fold of cycles, so there is no fold curve to "
+            "continue from it")
 
 
 def torus_curves_from_hh(
