@@ -115,13 +115,20 @@ def _start(script: str, tmp_path: Path, out: Path, ticks: int, *args: str
 
 
 def _tree(proc: subprocess.Popen[bytes], seen: dict[int, tuple[float, str]]) -> None:
-    """Add the processes of ``proc``'s tree to ``seen`` (pid: start time, command)."""
+    """Add the processes of ``proc``'s tree to ``seen`` (pid: start time, command).  The
+    command is read again while it is empty or still the parent's: a process caught between
+    fork and exec has not got its own yet."""
     try:
         for child in psutil.Process(proc.pid).children(recursive=True):
             try:
-                seen.setdefault(child.pid, (child.create_time(), " ".join(child.cmdline())))
+                created, command = child.create_time(), " ".join(child.cmdline())
             except psutil.Error:
-                pass
+                continue
+            known = seen.get(child.pid)
+            if known is None or (known[0] == created and command and
+                                 "spawn_main" not in known[1] and
+                                 "resource_tracker" not in known[1]):
+                seen[child.pid] = (created, command)
     except psutil.Error:
         pass
 
