@@ -23,6 +23,7 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -171,9 +172,10 @@ class Model(ABC):
         """The parameters a gear gives (all but ``V`` and ``Fz``)."""
         return tuple(n for n in self.parameters if n not in ("V", "Fz"))
 
-    @property
+    @cached_property
     def param_specs(self) -> dict[str, Any]:
-        """Gear parameter → :class:`~shimmylab.model.params.ParamSpec`, in parameter order."""
+        """Gear parameter → :class:`~shimmylab.model.params.ParamSpec`, in parameter order
+        (built once per instance: a model's parameters and laws do not change)."""
         from shimmylab.model.params import PARAM_SPECS
 
         own = {s.name: s for s in self.own_specs}

@@ -642,10 +642,18 @@ def default_gear(model: Any) -> Gear:
     if not model.presets:
         raise InputError("gear", DisplayValue("(none)"), f"model {model.label} has no preset: "
                          "give a gear file with every parameter")
-    name = next(iter(model.presets))
-    values = model.presets[name]
-    return Gear(name=name, model=_registered_name(model), laws=model.variant,
-                **{k: v for k, v in values.items() if k in model.param_specs})
+    key = (type(model), _registered_name(model), model.variant)
+    gear = _DEFAULT_GEARS.get(key)
+    if gear is None:  # gears are frozen: one per model class and choice of laws
+        name = next(iter(model.presets))
+        specs = model.param_specs
+        gear = Gear(name=name, model=_registered_name(model), laws=model.variant,
+                    **{k: v for k, v in model.presets[name].items() if k in specs})
+        _DEFAULT_GEARS[key] = gear
+    return gear
+
+
+_DEFAULT_GEARS: dict[tuple[Any, ...], Gear] = {}
 
 
 def _registered_name(model: Any) -> str:
