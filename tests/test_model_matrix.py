@@ -57,7 +57,8 @@ def _args(command: str, model: str, tmp: Path) -> list[str]:
                   "0deg:90deg:2", "--workers", "1", "--out", str(tmp / "basin.nc")],
         "sweep": [str(tmp / "sweep.toml"), "--workers", "1", "--out", str(tmp / "sweep.nc")],
     }
-    return [command, *table[command], "--model", model, "--json"]
+    named = [] if command == "sweep" else ["--model", model]  # a sweep file names its own
+    return [command, *table[command], *named, "--json"]
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -93,11 +94,7 @@ def test_command_runs_on_every_model(model, command, capsys, tmp_path):
             f'[sweep]\nanalysis = "stability"\nmodel = {json.dumps(model)}\n'
             f'[fixed]\nFz = "{MODELS[model][0]} kN"\n[grid]\nV = "20:60:2"\n',
             encoding="utf-8")
-        args = _args(command, model, tmp_path)
-        args = args[:args.index("--model")] + ["--json"]
-    else:
-        args = _args(command, model, tmp_path)
-    _check(model, command, *_run(capsys, args))
+    _check(model, command, *_run(capsys, _args(command, model, tmp_path)))
 
 
 @pytest.mark.parametrize("model", list(MODELS))
@@ -122,11 +119,10 @@ def test_heavy_command_runs_on_every_model(model, command, capsys, tmp_path):
     assert code == 0, err
     if command in ("paper", "diagram"):
         assert json.loads(out)["model"] == get_model(model).label
-    folder = {"demo": "d", "report": "r", "paper": "p"}.get(command)
-    if folder is not None:
-        assert (tmp_path / folder / ".shimmylab-output").exists()
-        names = " ".join(p.read_text(encoding="utf-8", errors="replace")
-                         for p in (tmp_path / folder).glob("*.md")) + " ".join(
-            p.read_text(encoding="utf-8") for p in (tmp_path / folder).glob("*.html"))
-        if names.strip():
-            assert get_model(model).label in names
+    # the file of each folder that names the model and the gear
+    named = {"demo": "d/summary.json", "report": "r/index.html",
+             "paper": "p/validation.md"}.get(command)
+    if named is not None:
+        folder = (tmp_path / named).parent
+        assert (folder / ".shimmylab-output").exists()
+        assert get_model(model).label in (tmp_path / named).read_text(encoding="utf-8")

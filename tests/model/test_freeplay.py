@@ -194,7 +194,9 @@ def test_orbit_branch_grows_out_of_the_band(small_orbits, freeplay) -> None:
     assert amp[0] < 0.01 * gear.psi_fp and amp[-1] > 1.2 * gear.psi_fp
 
 
-def test_collocation_mesh_holds_the_band_crossings(small_orbits, freeplay) -> None:
+def _last_orbit(small_orbits, freeplay):
+    """A collocation problem on a uniform mesh (band crossings not held) at the last orbit
+    of ``small_orbits``, and that orbit as its unknown vector."""
     from shimmylab.numerics.periodic.collocation import PeriodicProblem
 
     model, gear = freeplay
@@ -205,7 +207,13 @@ def test_collocation_mesh_holds_the_band_crossings(small_orbits, freeplay) -> No
     prob = PeriodicProblem(c.rhs, c.jac, c.jac_p, p, model.param_index("V"), 5, ntst=40,
                            switching=c.switching)
     T = float(ob["period_s"][i])
-    u = prob.from_orbit(ob["profile_tau"][i] * T, ob["profile_x"][i], T, float(ob["V"][i]))
+    return prob, prob.from_orbit(ob["profile_tau"][i] * T, ob["profile_x"][i], T,
+                                 float(ob["V"][i]))
+
+
+def test_collocation_mesh_holds_the_band_crossings(small_orbits, freeplay) -> None:
+    gear = freeplay[1]
+    prob, u = _last_orbit(small_orbits, freeplay)
     for _ in range(3):
         u = prob.solve_fixed_parameter(prob.adapt_mesh(u)[0])
     cross = prob.crossings(u)
@@ -275,18 +283,9 @@ def test_polish_that_fails_returns_the_orbit_it_was_given(small_orbits, freeplay
     """If the correction on the adapted mesh fails, the orbit comes back unchanged, on the
     problem's own mesh (not re-expressed on the abandoned one)."""
     from shimmylab.numerics.continuation import core
-    from shimmylab.numerics.periodic.collocation import PeriodicProblem
 
-    model, gear = freeplay
-    c = model.compiled()
-    ob = small_orbits
-    i = len(ob) - 1
-    p = model.param_vector(gear, float(ob["V"][i]), FZ)
-    prob = PeriodicProblem(c.rhs, c.jac, c.jac_p, p, model.param_index("V"), 5, ntst=40,
-                           switching=c.switching)
-    T = float(ob["period_s"][i])
-    u = prob.solve_fixed_parameter(prob.from_orbit(ob["profile_tau"][i] * T,
-                                                   ob["profile_x"][i], T, float(ob["V"][i])))
+    prob, u = _last_orbit(small_orbits, freeplay)
+    u = prob.solve_fixed_parameter(u)
     assert prob.drift(u) > 1e-9  # the crossings are off the (uniform) mesh points
 
     def fail(*args, **kwargs):

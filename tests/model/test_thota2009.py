@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pytest
 
+from finite_differences import central_differences  # tests/finite_differences.py
+
 # a state with |α| < αm (smooth part) and one with |α| > αm (aligning moment zero)
 STATE_IN = np.array([0.05, -1.3, 2e-3, 0.04, 0.02])
 STATE_OUT = np.array([-0.2, 2.0, -1e-3, 0.1, -0.07])
@@ -53,26 +55,17 @@ def test_effective_caster_and_equilibrium(thota, gear):
     np.testing.assert_array_equal(thota.compiled().rhs(np.zeros(5), p), 0.0)
 
 
-def _fd(f, z, h):
-    """Central differences of f with respect to each component of z (last axis)."""
-    cols = []
-    for k in range(z.size):
-        dz = np.zeros_like(z)
-        dz[k] = h * max(1.0, abs(z[k]))
-        cols.append((f(z + dz) - f(z - dz)) / (2 * dz[k]))
-    return np.stack(cols, axis=-1)
-
 
 @pytest.mark.parametrize("x", [STATE_IN, STATE_OUT])
 def test_state_derivatives_against_finite_differences(thota, gear, x):
     c = thota.compiled()
     p = thota.param_vector(gear, 40.0, 150e3)
     h = 1e-6
-    np.testing.assert_allclose(c.jac(x, p), _fd(lambda z: c.rhs(z, p), x, h),
+    np.testing.assert_allclose(c.jac(x, p), central_differences(lambda z: c.rhs(z, p), x, h),
                                rtol=1e-6, atol=1e-6 * np.abs(c.jac(x, p)).max())
-    np.testing.assert_allclose(c.d2(x, p), _fd(lambda z: c.jac(z, p), x, h),
+    np.testing.assert_allclose(c.d2(x, p), central_differences(lambda z: c.jac(z, p), x, h),
                                rtol=1e-5, atol=1e-6 * np.abs(c.d2(x, p)).max())
-    np.testing.assert_allclose(c.d3(x, p), _fd(lambda z: c.d2(z, p), x, h),
+    np.testing.assert_allclose(c.d3(x, p), central_differences(lambda z: c.d2(z, p), x, h),
                                rtol=1e-5, atol=1e-6 * np.abs(c.d3(x, p)).max())
     # symmetry of the higher derivatives
     d2, d3 = c.d2(x, p), c.d3(x, p)
@@ -87,10 +80,10 @@ def test_parameter_derivatives_against_finite_differences(thota, gear, x):
     h = 1e-6
     jp = c.jac_p(x, p)
     assert jp.shape == (5, thota.n_params)
-    np.testing.assert_allclose(jp, _fd(lambda q: c.rhs(x, q), p, h), rtol=1e-6,
+    np.testing.assert_allclose(jp, central_differences(lambda q: c.rhs(x, q), p, h), rtol=1e-6,
                                atol=1e-7 * max(np.abs(jp).max(), 1.0))
     jxp = c.jac_xp(x, p)
-    np.testing.assert_allclose(jxp, _fd(lambda q: c.jac(x, q), p, h), rtol=1e-5,
+    np.testing.assert_allclose(jxp, central_differences(lambda q: c.jac(x, q), p, h), rtol=1e-5,
                                atol=1e-7 * np.abs(jxp).max())
 
 

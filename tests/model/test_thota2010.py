@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from finite_differences import central_differences  # tests/finite_differences.py
 from shimmylab.model import get_model
 from shimmylab.model.params import preset
 
@@ -78,24 +79,16 @@ def test_rhs_matches_hand_calculation(m7, g7, x):
                                rtol=1e-13, atol=1e-11)
 
 
-def _fd(f, z, h):
-    cols = []
-    for k in range(z.size):
-        dz = np.zeros_like(z)
-        dz[k] = h * max(1.0, abs(z[k]))
-        cols.append((f(z + dz) - f(z - dz)) / (2 * dz[k]))
-    return np.stack(cols, axis=-1)
-
 
 @pytest.mark.parametrize("x", [STATE_IN, STATE_OUT])
 def test_jacobians_against_central_differences(m7, g7, x):
     c = m7.compiled()
     p = m7.param_vector(g7, 40.0, 60e3)
     jac = c.jac(x, p)
-    np.testing.assert_allclose(jac, _fd(lambda z: c.rhs(z, p), x, 1e-6),
+    np.testing.assert_allclose(jac, central_differences(lambda z: c.rhs(z, p), x, 1e-6),
                                rtol=1e-6, atol=1e-7 * np.abs(jac).max())
     jp = c.jac_p(x, p)
-    np.testing.assert_allclose(jp, _fd(lambda q: c.rhs(x, q), p, 1e-6),
+    np.testing.assert_allclose(jp, central_differences(lambda q: c.rhs(x, q), p, 1e-6),
                                rtol=1e-5, atol=1e-7 * np.abs(jp).max())
 
 

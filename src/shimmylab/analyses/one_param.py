@@ -474,12 +474,13 @@ def orbit_branch(
         # (the parameter passes its first value again, with the first orbit's amplitude)
         d = point.data
         if stop_at_fold:  # (asked of regular points only: special points come after)
-            mus = last.setdefault("mus", [])
-            mus.append(d["mu"])
-            steps = np.sign(np.diff(mus))
-            steps = steps[steps != 0]
-            if steps.size >= 4 and np.all(steps[-3:] == -steps[0]):
-                return "passed the first fold of cycles"
+            # the parameter has moved against its first direction for three steps
+            step = np.sign(d["mu"] - last.get("mu", d["mu"]))
+            if step != 0:
+                first_step = last.setdefault("first_step", step)
+                last["back"] = last.get("back", 0) + 1 if step == -first_step else 0
+                if last["back"] >= 3:
+                    return "passed the first fold of cycles"
         first = last.setdefault("first", d)
         mu_prev = last.get("mu", d["mu"])
         last["mu"] = d["mu"]
