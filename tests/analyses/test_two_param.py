@@ -266,22 +266,23 @@ def test_fold_of_cycles_curve_reaches_the_isola_of_fig4(thota, gear):
         ob.special("SL2").values["V"], abs=0.05)
 
 
-def test_a_turning_point_without_multiplier_one_is_no_fold_of_cycles():
-    """Near DH1 of the freeplay gear (1.066 m/s, 148 kN) the orbit branch turns where its
-    orbit grazes the edge of the band (peak ψ = 0.500007° for ψ_fp = 0.5°), with the
-    multipliers 0.954 and 0.039 besides the trivial one: no multiplier 1, so no fold curve
-    exists to continue, and the set records that in words instead of a Newton failure.  A
-    smooth fold (a second multiplier at 1 to 1e-4) passes."""
-    from shimmylab.analyses.two_param import _check_smooth_fold
+def test_a_turning_point_needs_a_multiplier_one_or_a_grazing():
+    """A turning point with a second multiplier 1 (to 1e-4) is a fold of cycles; one
+    without it, on a model with no switching surface to graze, is neither a fold nor a
+    grazing and is refused in words instead of a Newton failure.  (The freeplay gear's
+    grazing turns: tests/model/test_freeplay.py.)"""
+    from shimmylab.analyses.two_param import _grazing_turn
     from shimmylab.model import get_model
     from shimmylab.numerics.continuation.core import NewtonFailure
-    from shimmylab.results import SpecialPoint
+    from shimmylab.results import Branch, SpecialPoint
 
     pair = [-0.89949127 - 0.27368239j, -0.89949127 + 0.27368239j]
-    grazing = SpecialPoint("SL", "SL1", 3, {"V": 1.07932, "Fz": 176.2e3}, data={
-        "multipliers": np.array([*pair, 0.03896353, 0.95443018, 1.0])})
-    with pytest.raises(NewtonFailure, match="grazes a switching surface.*nearest is 0.046"):
-        _check_smooth_fold(get_model("thota2009_freeplay"), grazing, "V")
-    smooth = SpecialPoint("SL", "SL1", 3, {"V": 20.0, "Fz": 500e3}, data={
+    branch = Branch("periodic", "thota2009", "t1", "V", {"V": np.array([20.0])}, [])
+    smooth = SpecialPoint("SL", "SL1", 0, {"V": 20.0, "Fz": 500e3}, data={
         "multipliers": np.array([*pair, 0.2, 0.99995, 1.0])})
-    _check_smooth_fold(get_model("thota2009"), smooth, "V")
+    assert not _grazing_turn(get_model("thota2009"), branch, smooth, "V")
+    jump = SpecialPoint("SL", "SL1", 0, {"V": 20.0, "Fz": 500e3}, data={
+        "multipliers": np.array([*pair, 0.03896353, 0.95443018, 1.0])})
+    with pytest.raises(NewtonFailure, match="nearest is 0.046.*neither a fold of cycles "
+                                            "nor a grazing"):
+        _grazing_turn(get_model("torsion_only"), branch, jump, "V")

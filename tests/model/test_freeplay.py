@@ -178,7 +178,7 @@ def test_dop853_across_the_dead_band_against_solve_ivp_with_events(freeplay) -> 
 def small_orbits(freeplay):
     """The orbit branch born at the upper Hopf point of straight rolling (in the band,
     101.19 m/s at 150 kN), followed down to 100 m/s: past the speed where the orbit grazes
-    the edges of the band (about 100.7 m/s)."""
+    the edges of the band (100.876 m/s, by the grazing curve)."""
     model, gear = freeplay
     eq = equilibrium_branch(model, gear, "V", 98.0, 110.0, Fz=FZ)
     (h,) = eq.of_kind("H")
@@ -294,6 +294,79 @@ def test_polish_that_fails_returns_the_orbit_it_was_given(small_orbits, freeplay
     monkeypatch.setattr(core, "correct", fail)
     fit, back = prob.polished(u, np.ones_like(u))
     assert fit is prob and back is u
+
+
+# ------------------------------------------------------------------ grazing curves
+def _peak_psi_by_collocation(model, gear, branch, i: int, V: float, Fz: float) -> float:
+    """max |ψ| of the collocation orbit at (V, Fz), corrected from the orbit ``i`` of
+    ``branch`` on meshes that hold its band crossings."""
+    from shimmylab.numerics.periodic.collocation import PeriodicProblem
+
+    c = model.compiled()
+    p = model.param_vector(gear, V, Fz)
+    prob = PeriodicProblem(c.rhs, c.jac, c.jac_p, p, model.param_index("V"), 5, ntst=60,
+                           switching=c.switching)
+    T = float(branch["period_s"][i])
+    u = prob.from_orbit(branch["profile_tau"][i] * T, branch["profile_x"][i], T, V)
+    for _ in range(3):
+        u = prob.solve_fixed_parameter(prob.adapt_mesh(u)[0])
+    peak = float(np.abs(prob.evaluate(u, np.linspace(0.0, 1.0, 40001))[:, 0]).max())
+    return peak
+
+
+def test_grazing_curve_against_the_collocation_orbits(small_orbits, freeplay) -> None:
+    """The curve of orbits that touch the band's edge (shooting on the flow, two
+    tangency conditions) passes 150 kN at a speed where the collocation orbits, solved
+    independently, reach ψ_fp (their amplitude just inside the band extrapolated there,
+    measured: to 5e-9), between the two orbits of the branch that bracket ψ_fp."""
+    from shimmylab.analyses.two_param import cycle_curve
+
+    model, gear = freeplay
+    ob = small_orbits
+    amp = np.radians(ob["max_psi_deg"])
+    i = int(np.argmin(np.abs(amp - gear.psi_fp)))
+    curve = cycle_curve(model, gear, ob, i, condition="grazing",
+                        bounds={"V": (90.0, 110.0), "Fz": (140e3, 160e3)})
+    assert curve.kind == "grazing" and curve.attrs["switch"] in (1, 2)
+    np.testing.assert_allclose(np.radians(curve["max_psi_deg"]), gear.psi_fp, rtol=1e-8)
+    k = int(np.argmin(np.abs(curve["Fz"] - FZ)))
+    V, Fz = float(curve["V"][k]), float(curve["Fz"][k])
+    assert abs(Fz - FZ) < 2e3
+    # the collocation orbits just inside the band (V above the grazing speed), where their
+    # squared amplitude is a smooth function of V, extrapolated to the grazing speed by
+    # the parabola through three of them
+    dV = 0.01
+    peaks = [_peak_psi_by_collocation(model, gear, ob, i, V + k * dV, Fz) for k in (1, 2, 3)]
+    assert max(peaks) < gear.psi_fp
+    extrapolated = np.sqrt(3 * peaks[0] ** 2 - 3 * peaks[1] ** 2 + peaks[2] ** 2)
+    assert extrapolated / gear.psi_fp == pytest.approx(1.0, abs=1e-7)
+    below = np.nonzero(amp < gear.psi_fp)[0][-1]  # the last orbit inside the band
+    V_at = float(np.interp(FZ, curve["Fz"][np.argsort(curve["Fz"])],
+                           curve["V"][np.argsort(curve["Fz"])]))
+    assert ob["V"][below + 1] < V_at < ob["V"][below]
+
+
+def test_the_freeplay_dh_point_gives_a_grazing_curve(freeplay) -> None:
+    """Near DH1 (1.066 m/s, 148 kN) the subcritical orbit branch turns where its orbit
+    grazes the band's edge, with no Floquet multiplier 1: no fold of cycles but a grazing,
+    so the curve from DH1 is the grazing curve, and it passes through the turning point of
+    the collocation branch (measured: 3e-7 m/s and 0.01 kN from it)."""
+    from shimmylab.analyses import two_param
+
+    model, gear = freeplay
+    window = {"V": (0.5, 5.0), "Fz": (100e3, 300e3)}
+    (curve,) = [c for c in two_param.hopf_curves(model, gear, ("V", "Fz"), bounds=window)
+                if c.of_kind("DH")]
+    dh = curve.of_kind("DH")[0]
+    seed = two_param._hopf_seed(curve, dh.index, 20.0)
+    branch = two_param._local_orbit_branch(model, gear, curve, seed,
+                                           two_param._window(("V", "Fz"), window),
+                                           stop_at_fold=True)
+    (turn,) = branch.of_kind("SL")
+    graze = two_param.fold_curve_from_dh(model, gear, curve, dh.label, bounds=window)
+    assert graze.kind == "grazing" and graze.attrs["from"] == dh.label
+    assert np.all(np.abs(np.radians(graze["max_psi_deg"]) / gear.psi_fp - 1.0) < 1e-8)
+    assert two_param.curve_distance(graze, turn.values) < 1e-3
 
 
 @pytest.mark.slow  # about a minute: the whole branch, through the band's grazing speeds

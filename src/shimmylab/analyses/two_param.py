@@ -715,7 +715,7 @@ def cycle_curve(
     model: Model | None,
     gear: Gear | None,
     branch: Branch | None,
-    label: str,
+    label: str | int,
     params: tuple[str, str] = ("V", "Fz"),
     *,
     condition: str = "torus",
@@ -723,10 +723,14 @@ def cycle_curve(
     ends: list[SpecialPoint] | None = None,
     progress: Progress | None = None,
 ) -> Branch:
-    """A torus (``condition="torus"``, kind ``"torus"``) or fold-of-cycles (``"fold"``, kind
-    ``"sl"``) curve by shooting from the special point ``label`` of an orbit branch; see
-    :func:`torus_curve` for the columns (a fold curve has no ``theta_rad``/``kappa`` and no
-    resonances)."""
+    """A torus (``condition="torus"``, kind ``"torus"``), fold-of-cycles (``"fold"``, kind
+    ``"sl"``) or grazing (``"grazing"``, kind ``"grazing"``) curve by shooting from the
+    special point ``label`` (or the point of that index) of an orbit branch; see
+    :func:`torus_curve` for the columns (a fold or grazing curve has no
+    ``theta_rad``/``kappa`` and no resonances).  A grazing curve starts from the extremum of
+    the switching function that comes nearest to zero on the start's orbit (within 5 % of
+    its range) and records that function's index in ``attrs["switch"]``; ``x0`` is then the
+    point where the orbit touches the surface."""
     from dataclasses import replace
 
     from shimmylab.numerics.continuation.cycle_curve import CycleCurveProblem, nontrivial
@@ -745,8 +749,7 @@ def cycle_curve(
         raise InputError("params", params, f"({branch.parameter}, ...): the branch's own "
                          "parameter first")
     window = _window(params, bounds)
-    sp = branch.special(label)
-    i = sp.index
+    i = branch.special(label).index if isinstance(label, str) else int(label)
     n = model.n_states
     p = np.array(branch.attrs["parameters"], dtype=float)
     for name in ("V", "Fz", branch.parameter):
@@ -756,8 +759,18 @@ def cycle_curve(
     prof = branch["profile_x"][i][np.isfinite(tau)]
     T0 = float(branch["period_s"][i])
     x_scale = np.max(np.abs(prof), axis=0)
-    prob = CycleCurveProblem(model, p, (i1, i2), x_scale, mu_scale(p1), condition)
-    u0 = prob.start(prof[0], T0, p[i1], p[i2])
+    switch, node = 0, 0
+    if condition == "grazing":
+        touch = grazed_surface(model, p, prof, tol=0.05)
+        if touch is None:
+            from shimmylab.errors import InputError
+
+            raise InputError("label", label, "a point whose orbit nearly touches a "
+                             "switching surface of the model (for condition='grazing')")
+        switch, node = touch
+    prob = CycleCurveProblem(model, p, (i1, i2), x_scale, mu_scale(p1), condition,
+                             switch=switch)
+    u0 = prob.start(prof[node], T0, p[i1], p[i2])
     grid = np.linspace(0.0, 1.0, 101)
     amp0 = float(np.max(x_scale / prob.x_scale))  # = 1: sizes relative to the start
 
@@ -804,7 +817,10 @@ def cycle_curve(
         prob.start(u0[:n], T0, p[i1], p[i2])
         run = Continuation(prob, u0.copy(), direction, settings, observe, until=until)
         runs.append((run, _run_points(run, progress)))
-    pts = runs[1][1][::-1] + runs[0][1][1:]
+        if run.stop is Stop.CLOSED_LOOP:  # the first direction went all the way round
+            break
+    closed = runs[0][0].stop is Stop.CLOSED_LOOP
+    pts = runs[0][1] if closed else runs[1][1][::-1] + runs[0][1][1:]
     counts: dict[str, int] = {}
     specials = []
     for k, q in enumerate(pts):
@@ -847,13 +863,16 @@ def cycle_curve(
         if _distance(near, end, p1, p2) < END_RADIUS:
             ends_at.append({"label": near.label, p1: near.values[p1], p2: near.values[p2]})
     stops = [r.reason or (r.stop.value if r.stop else "") for r, _ in runs]
+    message = stops[0] if closed else f"backward: {stops[1]}; forward: {stops[0]}"
     mode = str(branch.attrs.get("mode", ""))
-    return Branch("torus" if condition == "torus" else "sl", model.name, gear.name, p2, cols,
-                  specials, stops[0],
-                  f"backward: {stops[1]}; forward: {stops[0]}",
-                  {"params": [p1, p2], "from": label, "mode": mode,
-                   "start": {"V_m_s": sp.values["V"], "Fz_N": sp.values["Fz"]},
-                   "ends_at": ends_at, "method": "shooting"})
+    kind = {"torus": "torus", "fold": "sl", "grazing": "grazing"}[condition]
+    extra = {"switch": switch} if condition == "grazing" else {}
+    return Branch(kind, model.name, gear.name, p2, cols, specials, stops[0], message,
+                  {"params": [p1, p2], "from": label if isinstance(label, str) else "",
+                   "closed": closed,
+                   "mode": mode,
+                   "start": {"V_m_s": float(branch["V"][i]), "Fz_N": float(branch["Fz"][i])},
+                   "ends_at": ends_at, "method": "shooting", **extra})
 
 
 END_RADIUS = 1.0
@@ -1018,33 +1037,65 @@ def fold_curve_from_dh(
         raise InputError("label", label, "a DH point whose subcritical orbit branch folds "
                          f"near the Hopf curve (within the window of {p1})")
     sl = min(folds, key=lambda f: abs(f.values[p1] - hopf.values[p1]))
-    _check_smooth_fold(model, sl, p1)
-    out = cycle_curve(model, gear, branch, sl.label, (p1, p2), condition="fold",
-                      bounds=bounds, ends=[dh], progress=progress)
+    condition = "grazing" if _grazing_turn(model, branch, sl, p1) else "fold"
+    # a grazing curve does not end at DH: its orbits keep the size of the surface's offset
+    out = cycle_curve(model, gear, branch, sl.label, (p1, p2), condition=condition,
+                      bounds=bounds, ends=[dh] if condition == "fold" else None,
+                      progress=progress)
     out.attrs["from"] = label
     return out
 
 
-def _check_smooth_fold(model: Model, sl: SpecialPoint, parameter: str) -> None:
-    """A fold of cycles has a second Floquet multiplier 1.  Where a branch of a nonsmooth
-    model turns as its orbit grazes a switching surface (the freeplay band's edge), the
-    multipliers jump instead and the fold condition has no solution nearby: say so rather
-    than let Newton fail."""
+GRAZING_TOL = 1e-3
+"""An orbit grazes a switching surface h_k = 0 where the extremum of h_k nearest to zero is
+within this fraction of h_k's range over the orbit."""
+
+
+def grazed_surface(model: Model, p: np.ndarray, states: np.ndarray,
+                   tol: float = GRAZING_TOL) -> tuple[int, int] | None:
+    """(k, node) of the switching function h_k the orbit ``states`` (nodes, n) touches and
+    the node of its extremum there, or None if no extremum of any h_k lies within ``tol``
+    (a fraction of h_k's range over the orbit) of zero."""
+    h = model.compiled().switching(states, p)
+    span = np.ptp(h, axis=0)
+    best: tuple[float, int, int] | None = None
+    for k in np.nonzero(span > 0)[0]:
+        for node in (int(np.argmax(h[:, k])), int(np.argmin(h[:, k]))):
+            gap = abs(float(h[node, k])) / float(span[k])
+            if gap < tol and (best is None or gap < best[0]):
+                best = (gap, int(k), node)
+    return None if best is None else best[1:]
+
+
+def _grazing_turn(model: Model, branch: Branch, sl: SpecialPoint, parameter: str) -> bool:
+    """True if the branch turns at ``sl`` as its orbit grazes a switching surface; False
+    at a fold of cycles (a second Floquet multiplier 1).
+
+    Where a branch of a nonsmooth model turns as its orbit touches a switching surface (the
+    freeplay band's edge), the multipliers jump instead and the fold condition has no
+    solution nearby: such a turning point is continued as a grazing curve.  A turning point
+    with neither is refused in words rather than left to a failing Newton iteration."""
     from shimmylab.analyses.one_param import nontrivial_multipliers
     from shimmylab.numerics.continuation.core import NewtonFailure
 
     mult = sl.data.get("multipliers")
     if mult is None:
-        return
+        return False
     gap = float(np.min(np.abs(nontrivial_multipliers(np.asarray(mult)) - 1.0)))
-    if gap > 1e-2:
-        graze = ("as its orbit grazes a switching surface of the model, "
-                 if not model.compiled().smooth else "")
-        raise NewtonFailure(
-            f"its orbit branch turns at {parameter} = {sl.values[parameter]:.6g} "
-            f"{graze}with no Floquet multiplier at 1 (the nearest is {gap:.2g} away): a "
-            "nonsmooth turning point, not a fold of cycles, so there is no fold curve to "
-            "continue from it")
+    if gap <= 1e-2:
+        return False
+    if not model.compiled().smooth and "profile_x" in branch.columns:
+        tau = branch["profile_tau"][sl.index]
+        p = np.array(branch.attrs["parameters"], dtype=float)
+        for name in ("V", "Fz", branch.parameter):
+            p[model.param_index(name)] = branch[name][sl.index]
+        if grazed_surface(model, p, branch["profile_x"][sl.index][np.isfinite(tau)]):
+            return True
+    raise NewtonFailure(
+        f"its orbit branch turns at {parameter} = {sl.values[parameter]:.6g} with no "
+        f"Floquet multiplier at 1 (the nearest is {gap:.2g} away) and without touching a "
+        "switching surface of the model: neither a fold of cycles nor a grazing, so there "
+        "is no curve to continue from it")
 
 
 def torus_curves_from_hh(

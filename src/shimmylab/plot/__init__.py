@@ -182,7 +182,7 @@ def two_parameter_diagram(curves: list[Any], points: list[Any] | None = None,
         fig, ax = _figure(figsize=(7.5, 5.5))
     else:
         fig = ax.figure
-    styles = {"sl": ("tab:green", "SL"), "torus": ("black", "T")}
+    styles = {"sl": ("tab:green", "SL"), "torus": ("black", "T"), "grazing": ("tab:olive", "G")}
     for c in curves:
         p1, p2 = c.attrs.get("params", ["V", "Fz"])
         x, y = np.asarray(c["V"]), np.asarray(c["Fz"]) * 1e-3
@@ -218,6 +218,8 @@ def two_parameter_diagram(curves: list[Any], points: list[Any] | None = None,
         ax.plot([], [], color="tab:green", label="fold of cycles (SL)")
     if "torus" in kinds:
         ax.plot([], [], color="black", label="torus (Tt, Tl)")
+    if "grazing" in kinds:
+        ax.plot([], [], color="tab:olive", label="grazing of a switching surface (G)")
     ax.legend(loc="upper right", fontsize=8)
     if title:
         ax.set_title(title, fontsize=10)

@@ -19,6 +19,15 @@ multipliers that vanishes on the bifurcation:
     multiplier).  Their sum — the trace of Φ on its invariant subspace near 1 — is smooth
     through the fold, where the two form a Jordan block and each alone is not.
 
+``"grazing"`` (the orbit touches a switching surface h_k = 0 of a nonsmooth model)
+    The phase condition and g are replaced by the two conditions of a tangency at x0,
+    h_k(x0) = 0 and dh_k/dt = ∇h_k(x0) · f(x0) = 0: the orbit's extremum of h_k is put on the
+    surface.  Where the vector field is continuous across the surface and only its
+    derivative jumps (freeplay, the tyre's kink) the grazing orbits of a branch are its
+    nonsmooth turning points (di Bernardo, Budd, Champneys & Kowalczyk,
+    *Piecewise-smooth Dynamical Systems*, Springer 2008), with no multiplier 1,
+    and this curve takes the place of the fold curve there.
+
 (Kuznetsov, *Elements of Applied Bifurcation Theory*, 3rd ed., Sects. 9.5, 10.3.3; Seydel,
 *Practical Bifurcation and Stability Analysis*, 3rd ed., Sect. 7.6.)  Shooting keeps the
 system small — 8 unknowns for a 5-state model — and makes these curves independent of the
@@ -39,7 +48,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from shimmylab.numerics.shooting import ShootingError, flow_with_monodromy
+from shimmylab.numerics.shooting import ShootingError, flow_with_monodromy, orbit_states
 
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
@@ -73,7 +82,7 @@ def closest_pair(multipliers: np.ndarray, previous: np.ndarray | None) -> np.nda
     return best
 
 
-CONDITIONS = ("torus", "fold")
+CONDITIONS = ("torus", "fold", "grazing")
 
 
 class CycleCurveProblem:
@@ -93,14 +102,17 @@ class CycleCurveProblem:
     a_scale
         Size of one display unit of a (its arclength weight is 1/a_scale²).
     condition
-        ``"torus"`` or ``"fold"`` (see the module docstring).
+        ``"torus"``, ``"fold"`` or ``"grazing"`` (see the module docstring).
+    switch
+        For ``"grazing"``: the index k of the model's switching function h_k the orbit
+        touches (:meth:`~shimmylab.model._codegen.CompiledModel.switching`).
     rtol
         Relative tolerance of the integration of the flow and its variational equations.
     """
 
     def __init__(self, model: Model, p: np.ndarray, indices: tuple[int, int],
                  x_scale: np.ndarray, a_scale: float = 1.0, condition: str = "torus",
-                 rtol: float = 1e-11) -> None:
+                 rtol: float = 1e-11, switch: int = 0) -> None:
         if condition not in CONDITIONS:
             raise ValueError(f"condition must be one of {CONDITIONS}, not {condition!r}")
         self.condition = condition
@@ -112,6 +124,8 @@ class CycleCurveProblem:
         self.a_scale = a_scale
         self.rtol = rtol
         self.f = model.compiled().rhs
+        self.h = model.compiled().switching
+        self.switch = switch
         self.x_ref = np.zeros(self.n)
         self.f_ref = np.zeros(self.n)
         self.pair: np.ndarray | None = None
@@ -133,10 +147,34 @@ class CycleCurveProblem:
         if not 0.2 * self.T_scale < u[n] < 5.0 * self.T_scale:
             raise ShootingError(f"period {u[n]:.4g} s is far from the start's "
                                 f"{self.T_scale:.4g} s")
-        out = flow_with_monodromy(self.model, self.params(u), u[:n], float(u[n]),
-                                  rtol=self.rtol)
+        if self.condition == "grazing":
+            out = self._difference_flow(self.params(u), u[:n], float(u[n]))
+        else:
+            out = flow_with_monodromy(self.model, self.params(u), u[:n], float(u[n]),
+                                      rtol=self.rtol)
         self._memo = (key, out)
         return out
+
+    def _difference_flow(self, p: np.ndarray, x0: np.ndarray, T: float
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        """x(T) and Φ(T) by central differences of the state's flow (steps 1e-6 of the state
+        scale).  A grazing orbit crosses or touches the switching surface at a vanishing
+        speed, where the variational equations — whose right side jumps with f_x — would
+        need steps below the resolution of the state; the flow itself is continuous there."""
+        def at(x: np.ndarray) -> np.ndarray:
+            return orbit_states(self.model, p, x, [0.0, T], rtol=self.rtol)[-1]
+
+        phi = np.empty((self.n, self.n))
+        for j in range(self.n):
+            step = np.zeros(self.n)
+            step[j] = 1e-6 * self.x_scale[j]
+            phi[:, j] = (at(x0 + step) - at(x0 - step)) / (2 * step[j])
+        return at(x0), phi
+
+    def _state_at(self, u: np.ndarray) -> np.ndarray:
+        n = self.n
+        return orbit_states(self.model, self.params(u), u[:n], [0.0, float(u[n])],
+                            rtol=self.rtol)[-1]
 
     def start(self, x0: np.ndarray, T: float, a: float, b: float) -> np.ndarray:
         """u at a point of an orbit near the bifurcation (for a torus: follows the complex
@@ -179,9 +217,21 @@ class CycleCurveProblem:
         return 1e-6 * scale
 
     # ------------------------------------------------------------------ Problem protocol
+    def tangency(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """(h_k, dh_k/dt) at the state x: the switching function and its rate along the flow
+        (a central difference along f, step 1e-6 of the state scale)."""
+        h = self.h(x, p)[self.switch]
+        f = self.f(x, p)
+        eps = 1e-6 / max(float(np.linalg.norm(f / self.x_scale)), 1e-300)
+        rate = (self.h(x + eps * f, p)[self.switch] - self.h(x - eps * f, p)[self.switch]
+                ) / (2 * eps)
+        return np.array([h, rate])
+
     def residual(self, u: np.ndarray) -> np.ndarray:
         n = self.n
         xT, phi = self.flow(u)
+        if self.condition == "grazing":
+            return np.concatenate([xT - u[:n], self.tangency(u[:n], self.params(u))])
         return np.concatenate([xT - u[:n], [self.f_ref @ (u[:n] - self.x_ref), self._g(phi)]])
 
     def jacobian(self, u: np.ndarray) -> np.ndarray:
@@ -191,8 +241,18 @@ class CycleCurveProblem:
         out = np.zeros((n + 2, n + 3))
         out[:n, :n] = phi - np.eye(n)
         out[:n, n] = self.f(xT, p)
-        out[n, :n] = self.f_ref
         steps = self._steps(u)
+        if self.condition == "grazing":  # flows only for the parameter columns
+            for j in range(n + 3):
+                up, um = u.copy(), u.copy()
+                up[j] += steps[j]
+                um[j] -= steps[j]
+                if j > n:
+                    out[:n, j] = (self._state_at(up) - self._state_at(um)) / (2 * steps[j])
+                out[n:, j] = (self.tangency(up[:n], self.params(up))
+                              - self.tangency(um[:n], self.params(um))) / (2 * steps[j])
+            return out
+        out[n, :n] = self.f_ref
         for j in range(n + 3):
             up, um = u.copy(), u.copy()
             up[j] += steps[j]
