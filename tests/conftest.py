@@ -132,8 +132,8 @@ def fig3_set(thota, gear):
             with open(done, "rb") as fh:
                 return pickle.load(fh)
         result = bifurcation_set(thota, gear, workers=2, reuse=False, store=store)
-        ds = stored_region_map(thota, gear, result.curves, result.window, workers=2,
-                               reuse=False)
+        ds, _ = stored_region_map(thota, gear, result.curves, result.window, workers=2,
+                                  reuse=False)
         value = (result, store, ds)
         tmp = done.with_suffix(".tmp")
         with open(tmp, "wb") as fh:

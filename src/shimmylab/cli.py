@@ -703,7 +703,9 @@ def diagram(
         from shimmylab.analyses.bifurcation_set import stored_region_map
         from shimmylab.analyses.regions import REGION_LABELS
 
-        ds = stored_region_map(m, g, curves, window, workers=workers, reuse=reuse)
+        ds, added = stored_region_map(m, g, curves, window, workers=workers, reuse=reuse,
+                                      ends=points)
+        curves = [*curves, *added]
         codes, counts = np.unique(ds["region"].values, return_counts=True)
         region_summary = {REGION_LABELS[int(c)]: float(k / counts.sum())
                           for c, k in zip(codes, counts, strict=True)}
@@ -747,7 +749,8 @@ def diagram(
         table.add_row(d["label"], *(f"{d[q] / mu_scale(q):.4f}" for q in names), detail)
     con = _console()
     con.print(table)
-    kinds = {"hopf": "Hopf curve", "sl": "fold-of-cycles curve", "torus": "torus curve"}
+    kinds = {"hopf": "Hopf curve", "sl": "fold-of-cycles curve", "torus": "torus curve",
+             "grazing": "grazing curve"}
     for c in data["curves"]:
         ends = f", ends at {' and '.join(c['ends_at'])}" if c["ends_at"] else ""
         extents = ", ".join(f"{q} {c[q + '_extent'][0] / mu_scale(q):.2f}–"

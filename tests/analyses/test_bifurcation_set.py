@@ -215,3 +215,76 @@ def test_a_curve_the_solver_cannot_start_is_recorded_not_raised(monkeypatch, gea
     out = bset._task("sl", model_spec(Thota2009()), gear, (None, "DH1"), {})
     assert out == ("the fold-of-cycles curve from DH1 could not be computed "
                    "(corrector did not converge)")
+
+
+def test_curves_from_rows_find_a_torus_curve_born_at_no_codim2_point():
+    """The freeplay gear's torsional shimmy loses stability at 156.133 m/s at 450.9 kN (a
+    torus point of the orbit branch): a torus curve that no HH point of the Hopf curves
+    reaches.  Continued by shooting from that point, it passes within 1e-3 (m/s, kN) of
+    the torus point of the one-parameter diagram at 363.9 kN (160.681 m/s, collocation,
+    computed separately: measured 6.6e-4)."""
+    from shimmylab.analyses.bifurcation_set import curves_from_rows
+    from shimmylab.analyses.one_param import orbit_branch
+    from shimmylab.analyses.simulation import simulate
+    from shimmylab.analyses.two_param import curve_distance
+    from shimmylab.model import get_model
+    from shimmylab.model.params import preset
+
+    model, gear = get_model("thota2009_freeplay"), preset("thota2009_freeplay")
+    Fz = 450888.2521489971
+    settled = simulate(150.0, Fz, gear=gear, model=model, x0={"psi": np.radians(2.0)},
+                       t_end=10.0, dt_out=1e-3)
+    row = orbit_branch(model, gear, settled, "V", lower=150.0, upper=160.0, Fz=Fz)
+    (tr,) = row.of_kind("TR")
+    assert tr.values["V"] == pytest.approx(156.133, abs=1e-3)
+    window = {"V": (140.0, 170.0), "Fz": (340e3, 470e3)}
+    (curve,), failures = curves_from_rows(model, gear, [[row]], ("V", "Fz"), window, [], [])
+    assert not failures and curve.kind == "torus"
+    assert curve.attrs["from"] == f"{tr.label} at Fz = 450888"
+    assert curve_distance(curve, {"V": 160.681, "Fz": 363896.8}) < 1e-3
+    # a seed on a known curve gives no second curve
+    again, _ = curves_from_rows(model, gear, [[row]], ("V", "Fz"), window, [curve], [])
+    assert again == []
+
+
+def test_a_region_map_with_a_conflict_is_completed_and_stored_with_its_curves(
+        monkeypatch, thota, gear, tmp_path):
+    """A map whose rows disagree in a face gets the curves through the rows' special
+    points and is drawn again; map and added curves are stored together and taken back
+    together."""
+    import xarray as xr
+
+    from shimmylab.analyses import bifurcation_set as bs_mod
+    from shimmylab.analyses import regions
+    from shimmylab.results import Branch
+
+    maps = []
+
+    def fake_map(model, gear, curves, rows, *, window, workers, row_cache):
+        row_cache.setdefault(150e3, [])
+        maps.append(len(curves))
+        conflicts = "[]" if len(curves) > 1 else '[{"face": 1}]'
+        return xr.Dataset({"region": (("Fz", "V"), np.ones((2, 2), dtype="int8"))},
+                          attrs={"conflicts": conflicts})
+
+    extra = Branch("torus", "thota2009", "t1", "Fz", {"V": np.array([1.0, 2.0]),
+                   "Fz": np.array([3e5, 4e5])}, [], attrs={"from": "TR1 at Fz = 150000"})
+    calls = []
+
+    def fake_seeds(model, gear, rows, params, window, known, ends):
+        calls.append(len(known))
+        return [extra], []
+
+    monkeypatch.setattr(regions, "region_map", fake_map)
+    monkeypatch.setattr(bs_mod, "curves_from_rows", fake_seeds)
+    monkeypatch.setattr(bs_mod, "store_path", lambda *a, **k: tmp_path / "set.nc")
+    hopf = Branch("hopf", "thota2009", "t1", "Fz", {"V": np.array([5.0, 6.0]),
+                  "Fz": np.array([1e5, 2e5])}, [])
+    window = {"V": (0.5, 200.0), "Fz": (10e3, 700e3)}
+    ds, added = bs_mod.stored_region_map(thota, gear, [hopf], window)
+    assert maps == [1, 2] and calls == [1] and [c.attrs["from"] for c in added] == [
+        "TR1 at Fz = 150000"]
+    assert ds.attrs["curves_from_rows"] == '["TR1 at Fz = 150000"]'
+    ds2, added2 = bs_mod.stored_region_map(thota, gear, [hopf], window)
+    assert maps == [1, 2]  # taken from the store
+    assert len(added2) == 1 and np.array_equal(added2[0]["V"], extra["V"])

@@ -226,7 +226,7 @@ def bifurcation_set(
     tasks: list[tuple[str, Any]] = []
     for curve in hopf:
         for dh in curve.of_kind("DH"):
-            old = reusable("sl", dh.label)
+            old = reusable("sl", dh.label) or reusable("grazing", dh.label)
             if old is not None:
                 sl.append(old)
                 reused += 1
@@ -334,20 +334,67 @@ def _torus_from_rows(model: Model, gear: Gear, rows: list[list[Branch]],
                      known: list[Branch]) -> list[Branch]:
     """Torus curves through the TR points of one-parameter orbit branches not yet on a
     known curve."""
+    new, failures = curves_from_rows(model, gear, rows, params, window, known, hhs,
+                                     kinds=("TR",))
+    if failures:  # a torus point the caller asked for must give its curve
+        from shimmylab.numerics.continuation.core import NewtonFailure
+
+        raise NewtonFailure("; ".join(failures))
+    return new
+
+
+SEED_DISTANCE = 0.5
+"""A special point of a row lies on a known curve within this distance (display units)."""
+
+
+def curves_from_rows(model: Model, gear: Gear, rows: list[list[Branch]],
+                     params: tuple[str, str], window: Window, known: list[Branch],
+                     ends: list[SpecialPoint], kinds: tuple[str, ...] = ("TR", "SL")
+                     ) -> tuple[list[Branch], list[str]]:
+    """The curves through the special points ``kinds`` of one-parameter orbit branches in
+    ``params[0]`` (rows) that no known curve passes: torus curves through TR points, fold
+    curves through SL points (grazing curves where the branch turns at a grazing).  These
+    are the curves not born at a codimension-two point of the Hopf curves, which
+    :func:`bifurcation_set` cannot reach from there.
+
+    Returns
+    -------
+    (curves, failures)
+        The new curves, each with ``attrs["from"]`` its seed (label and force), and for
+        each seed whose curve could not be computed a line saying why.
+    """
+    from shimmylab.numerics.continuation.core import NewtonFailure
+    from shimmylab.numerics.shooting import ShootingError
+
     found = list(known)
     new: list[Branch] = []
+    failures: list[str] = []
     for row in rows:
         for branch in row:
             if branch.kind != "periodic" or branch.parameter != params[0]:
                 continue
-            for tr in branch.of_kind("TR"):
-                if any(two_param.curve_distance(c, tr.values) < 0.5 for c in found):
+            for sp in branch.special_points:
+                if sp.kind not in kinds or any(
+                        two_param.curve_distance(c, sp.values) < SEED_DISTANCE for c in found):
                     continue
-                curve = two_param.torus_curve(model, gear, branch, tr.label, params,
-                                              bounds=window, ends=hhs)
+                seed = f"{sp.label} at {params[1]} = {sp.values[params[1]]:.6g}"
+                try:
+                    if sp.kind == "TR":
+                        curve = two_param.torus_curve(model, gear, branch, sp.label, params,
+                                                      bounds=window, ends=ends)
+                    else:
+                        grazing = two_param._grazing_turn(model, branch, sp, params[0])
+                        curve = two_param.cycle_curve(
+                            model, gear, branch, sp.label, params,
+                            condition="grazing" if grazing else "fold", bounds=window,
+                            ends=None if grazing else ends)
+                except (NewtonFailure, ShootingError, np.linalg.LinAlgError) as err:
+                    failures.append(f"the curve through {seed} could not be computed ({err})")
+                    continue
+                curve.attrs["from"] = seed
                 found.append(curve)
                 new.append(curve)
-    return new
+    return new, failures
 
 
 def region_rows(window: Window) -> list[float]:
@@ -358,11 +405,28 @@ def region_rows(window: Window) -> list[float]:
     return [lo + f * (hi - lo) for f in (0.2, 0.45, 0.64)]
 
 
+COMPLETION_ROUNDS = 3
+"""How many times a region map with conflicts is completed by curves from its rows."""
+
+
 def stored_region_map(model: Model, gear: Gear, curves: list[Branch], window: Window, *,
-                      workers: int = 1, reuse: bool = True) -> Any:
+                      workers: int = 1, reuse: bool = True,
+                      ends: list[SpecialPoint] | None = None) -> tuple[Any, list[Branch]]:
     """:func:`~shimmylab.analyses.regions.region_map` of ``curves`` with the rows of
     :func:`region_rows`, stored in the cache beside the curves and taken from there while
-    the model, gear, window and every curve are unchanged."""
+    the model, gear, window and every curve are unchanged.
+
+    Where the map has a conflict (a face whose rows disagree: a bounding curve is missing),
+    the curves through the rows' TR and SL points that no curve passes
+    (:func:`curves_from_rows`, ``ends`` the codimension-two points they may end at) are
+    added and the map is drawn again, up to :data:`COMPLETION_ROUNDS` times (a map drawn
+    again may add rows for its new faces, whose points seed the next round).
+
+    Returns
+    -------
+    (map, added)
+        The map and the curves added to complete it (stored with it).
+    """
     import xarray as xr
 
     from shimmylab.analyses.regions import region_map
@@ -374,15 +438,38 @@ def stored_region_map(model: Model, gear: Gear, curves: list[Branch], window: Wi
             digest.update(np.ascontiguousarray(c[q], dtype=float).tobytes())
     text = json.dumps({"set": _key(model, gear, ("V", "Fz"), {}), "curves": digest.hexdigest(),
                        "window": {k: list(map(float, v)) for k, v in sorted(window.items())},
-                       "rows": region_rows(window), "version": 1}, sort_keys=True)
+                       "rows": region_rows(window), "version": 2}, sort_keys=True)
     key = hashlib.sha256(text.encode()).hexdigest()[:16]
     path = store_path(model, gear, ("V", "Fz")).with_name(f"regions-{key}.nc")
+    added_path = path.with_name(f"regions-{key}-curves.nc")
     if reuse and path.exists():
         try:
             with xr.open_dataset(path) as ds:
-                return ds.load()
+                stored = ds.load()
+            return stored, load_branches(added_path) if added_path.exists() else []
         except (OSError, ValueError):
             path.unlink(missing_ok=True)
-    ds = region_map(model, gear, curves, region_rows(window), window=window, workers=workers)
-    atomic_write(path, lambda tmp: ds.to_netcdf(tmp))
-    return ds
+    rows: dict[float, list[Branch]] = {}
+    ds = region_map(model, gear, curves, region_rows(window), window=window, workers=workers,
+                    row_cache=rows)
+    added: list[Branch] = []
+    notes: list[str] = []
+    for _ in range(COMPLETION_ROUNDS):
+        if not json.loads(ds.attrs["conflicts"]):
+            break
+        new, failures = curves_from_rows(model, gear, list(rows.values()), ("V", "Fz"),
+                                         window, [*curves, *added], list(ends or []))
+        notes.extend(failures)
+        if not new:
+            break
+        added.extend(new)
+        ds = region_map(model, gear, [*curves, *added], region_rows(window), window=window,
+                        workers=workers, row_cache=rows)
+    ds.attrs["curves_from_rows"] = json.dumps([str(c.attrs["from"]) for c in added])
+    ds.attrs["curves_from_rows_failures"] = json.dumps(notes)
+    if added:
+        save_branches(added_path, added)
+    else:
+        added_path.unlink(missing_ok=True)
+    atomic_write(path, lambda tmp: ds.to_netcdf(tmp))  # last: a stored map has its curves
+    return ds, added

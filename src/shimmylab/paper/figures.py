@@ -229,10 +229,12 @@ def fig3(ctx: Context, report: Callable[[str], None] | None = None) -> dict[str,
     if bs.failures:  # the stage fails and says why
         raise RuntimeError("; ".join(bs.failures))
     _write_branches(ctx, "fig3", bs.curves)
-    ds = stored_region_map(ctx.model, ctx.gear, bs.curves, dict(WINDOW_FIG3),
-                           workers=ctx.workers, reuse=ctx.reuse)
+    ds, added = stored_region_map(ctx.model, ctx.gear, bs.curves, dict(WINDOW_FIG3),
+                                  workers=ctx.workers, reuse=ctx.reuse, ends=bs.points)
+    if added:  # curves through the rows' special points that completed the map
+        _write_branches(ctx, "fig3", [*bs.curves, *added])
     atomic_write(ctx.out / "fig3_regions.nc", lambda tmp: ds.to_netcdf(tmp))
-    _figure_out(ctx, "fig3", plot.region_map(ds, bs.curves, points=bs.points,
+    _figure_out(ctx, "fig3", plot.region_map(ds, [*bs.curves, *added], points=bs.points,
                                              title="Fig. 3: regions and bifurcation curves"))
     out = _set_summary(bs)
     region = np.asarray(ds["region"].values)

@@ -368,11 +368,13 @@ def _section_diagram(ctx: _Context) -> Section:
     t_set = time.perf_counter() - start
     before = _stored_regions(m, g)
     start = time.perf_counter()
-    ds = stored_region_map(m, g, bs.curves, bs.window, workers=ctx.options.workers)
+    ds, added = stored_region_map(m, g, bs.curves, bs.window, workers=ctx.options.workers,
+                                  ends=bs.points)
     t_map = time.perf_counter() - start
     after = _stored_regions(m, g)
     map_reused = bool(after) and after == before
-    ctx.shared.update(curves=bs.curves, points=bs.points, regions=ds, window=bs.window)
+    curves = [*bs.curves, *added]
+    ctx.shared.update(curves=curves, points=bs.points, regions=ds, window=bs.window)
     n_curves = len(bs.curves)
     stored = (f"{bs.reused} of the {n_curves} curves were taken from the store of an "
               "earlier run (shimmylab's cache folder), the others computed now"
@@ -386,7 +388,7 @@ def _section_diagram(ctx: _Context) -> Section:
                      f"{win['Fz'][0] / 1e3:g}–{win['Fz'][1] / 1e3:g} kN.  {stored}; "
                      f"{region_note}.  Curves {t_set:.1f} s, region map {t_map:.1f} s.")
     sec.items.append(ctx.figure(
-        plots.region_map(ds, bs.curves, points=bs.points), "regions",
+        plots.region_map(ds, curves, points=bs.points), "regions",
         f"Regions of the (V, Fz) plane by their stable attractors, as `shimmylab diagram "
         f"--regions`: the plane is cut into faces by the bifurcation curves (rasterised on "
         f"a {ds.sizes['V']} × {ds.sizes['Fz']} grid) and each face classified by the stable "
@@ -401,7 +403,7 @@ def _section_diagram(ctx: _Context) -> Section:
                            ["region", "share (%)"],
                            [[REGION_LABELS[int(c)], _share(k / counts.sum())]
                             for c, k in zip(codes, counts, strict=True)]))
-    _curve_tables(sec, bs.curves, bs.points)
+    _curve_tables(sec, curves, bs.points)
     return sec
 
 
@@ -442,7 +444,7 @@ def _curve_tables(sec: Section, curves: list[Any], points: list[Any]) -> None:
     sec.items.append(Table("codim2-points", "Codimension-two points: double-Hopf (HH) and "
                            "degenerate-Hopf (DH, l1 = 0)",
                            ["label", "type", "V (m/s)", "Fz (kN)", "detail"], rows))
-    kinds = {"hopf": "Hopf", "sl": "fold of cycles", "torus": "torus"}
+    kinds = {"hopf": "Hopf", "sl": "fold of cycles", "torus": "torus", "grazing": "grazing"}
     c_rows = []
     for c in curves:
         ends_at: Any = c.attrs.get("ends_at", [])
