@@ -473,13 +473,17 @@ class Gear(BaseModel):
     laws: tuple[tuple[str, str], ...] = Field((), description="non-default component laws")
 
     def __init__(self, /, **data: Any) -> None:
-        # Validate before pydantic sees the data, so that InputError reaches the caller as is.
-        super().__init__(**_checked_gear_data(data))
+        # The data is checked once, by _validate_input (pydantic runs it for __init__,
+        # model_validate and model_validate_json alike); the InputError it raises reaches
+        # the caller as is, not wrapped in a ValidationError.
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise _unwrapped(exc) from None
 
     @model_validator(mode="before")
     @classmethod
     def _validate_input(cls, data: Any) -> Any:
-        # Covers model_validate() and friends, which bypass __init__.
         return _checked_gear_data(data)
 
     @classmethod
