@@ -19,7 +19,6 @@ process umask.
 from __future__ import annotations
 
 import errno
-import json
 import os
 import re
 import shutil
@@ -29,6 +28,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from shimmylab._json import dumps
 from shimmylab.errors import OutputError
 
 __all__ = [
@@ -270,7 +270,7 @@ def _write_marker(folder: Path) -> None:
     from shimmylab import __version__
 
     record = {"written_by": "shimmylab", "version": __version__}
-    (folder / MARKER).write_text(json.dumps(record) + "\n", encoding="utf-8")
+    (folder / MARKER).write_text(dumps(record, indent=None) + "\n", encoding="utf-8")
 
 
 def _alive(pid: int) -> bool:

@@ -5,8 +5,11 @@ and lists, complex numbers into ``[real, imag]``, paths into strings, and every 
 infinite number into ``null`` (JSON has no such numbers).  A non-finite value of a mapping
 entry ``key`` is stated beside it as ``key_nonfinite`` (``"+inf"``, ``"-inf"`` or ``"nan"``),
 so that an unlimited safe life reads ``"seconds_to_failure": null,
-"seconds_to_failure_nonfinite": "+inf"``.
+"seconds_to_failure_nonfinite": "+inf"`` (``annotate=False`` leaves these notes out, for
+records that shimmylab reads back into the same fields).
 :func:`dumps` writes with ``allow_nan=False``, so a non-standard token can never slip out.
+Every JSON text shimmylab writes (files, ``--json`` output, attributes of netCDF files,
+the texts its fingerprints hash) is made by :func:`dumps`.
 """
 
 from __future__ import annotations
@@ -22,8 +25,16 @@ import numpy as np
 __all__ = ["dumps", "jsonable"]
 
 
-def jsonable(obj: Any) -> Any:
-    """A copy of ``obj`` made of dicts, lists, strings, finite numbers, bools and None."""
+def jsonable(obj: Any, *, annotate: bool = True) -> Any:
+    """A copy of ``obj`` made of dicts, lists, strings, finite numbers, bools and None.
+
+    With ``annotate`` (the default) a non-finite value of a mapping entry ``key`` is also
+    described by an entry ``key_nonfinite``.
+    """
+    return _plain(obj, annotate)
+
+
+def _plain(obj: Any, annotate: bool) -> Any:
     if obj is None or isinstance(obj, bool):
         return obj
     if isinstance(obj, str):  # names read with surrogate escapes: shown as \xNN
@@ -37,26 +48,27 @@ def jsonable(obj: Any) -> Any:
     if isinstance(obj, np.integer):
         return int(obj)
     if isinstance(obj, np.floating):
-        return jsonable(float(obj))
+        return _plain(float(obj), annotate)
     if isinstance(obj, complex | np.complexfloating):
         z = complex(obj)
-        return [jsonable(z.real), jsonable(z.imag)]
+        return [_plain(z.real, annotate), _plain(z.imag, annotate)]
     if isinstance(obj, np.ndarray):
-        return [jsonable(x) for x in obj.tolist()] if obj.ndim else jsonable(obj.item())
+        return ([_plain(x, annotate) for x in obj.tolist()] if obj.ndim
+                else _plain(obj.item(), annotate))
     if isinstance(obj, Mapping):
         out: dict[str, Any] = {}
         for k, v in obj.items():
-            out[str(k)] = jsonable(v)
-            why = _nonfinite(v)
+            out[str(k)] = _plain(v, annotate)
+            why = _nonfinite(v) if annotate else None
             if why is not None:  # say what the null stands for
                 out[f"{k}_nonfinite"] = why
         return out
     if isinstance(obj, list | tuple | set | frozenset):
-        return [jsonable(x) for x in obj]
+        return [_plain(x, annotate) for x in obj]
     if isinstance(obj, os.PathLike):
         return os.fspath(obj)
     if hasattr(obj, "as_dict"):
-        return jsonable(obj.as_dict())
+        return _plain(obj.as_dict(), annotate)
     return str(obj)
 
 
@@ -72,6 +84,13 @@ def _nonfinite(value: Any) -> str | None:
     return None
 
 
-def dumps(obj: Any, *, indent: int | None = 2) -> str:
-    """Standard JSON text of ``obj`` (see :func:`jsonable`); UTF-8 characters kept."""
-    return json.dumps(jsonable(obj), indent=indent, ensure_ascii=False, allow_nan=False)
+def dumps(obj: Any, *, indent: int | None = 2, sort_keys: bool = False,
+          annotate: bool = True) -> str:
+    """Standard JSON text of ``obj`` (see :func:`jsonable`); UTF-8 characters kept.
+
+    ``indent=None`` writes one line (``", "`` and ``": "`` between items, as
+    :func:`json.dumps`); ``sort_keys`` orders the keys of every mapping (for texts that
+    are hashed); ``annotate=False`` leaves out the ``key_nonfinite`` notes.
+    """
+    return json.dumps(jsonable(obj, annotate=annotate), indent=indent, ensure_ascii=False,
+                      allow_nan=False, sort_keys=sort_keys)

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shimmylab._json import dumps
 from shimmylab.analyses import two_param
 from shimmylab.model import ModelSpec, model_spec
 from shimmylab.model.params import OPERATING_SPECS, Gear, check_window, default_gear
@@ -68,11 +69,11 @@ def _key(model: Model, gear: Gear, params: tuple[str, str], fixed: dict[str, flo
     parameters; an edited model or continuation code never reuses old curves."""
     from shimmylab.model._codegen import _GENERATOR_VERSION, model_key
 
-    text = json.dumps({"model": model.label, "source": model_key(model),
-                       "numerics": _numerics_key(), "generator": _GENERATOR_VERSION,
-                       "gear": gear.model_dump(mode="json"), "params": list(params),
-                       "fixed": {k: float(v) for k, v in sorted(fixed.items())},
-                       "version": 2}, sort_keys=True)
+    text = dumps({"model": model.label, "source": model_key(model),
+                  "numerics": _numerics_key(), "generator": _GENERATOR_VERSION,
+                  "gear": gear.model_dump(mode="json"), "params": list(params),
+                  "fixed": {k: float(v) for k, v in sorted(fixed.items())},
+                  "version": 2}, indent=None, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -261,7 +262,7 @@ def bifurcation_set(
             torus[k] = out[0]
     say(f"{len(sl)} fold-of-cycles and {len(torus)} torus curves")
     result = BifurcationSet(params, window, hopf, sl, torus, points, reused, failures)
-    computed_in = json.dumps({q: [float(v) for v in window[q]] for q in params})
+    computed_in = dumps({q: [float(v) for v in window[q]] for q in params}, indent=None)
     for curve in result.curves:
         curve.attrs.setdefault("window", computed_in)  # type: ignore[union-attr]
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -436,9 +437,9 @@ def stored_region_map(model: Model, gear: Gear, curves: list[Branch], window: Wi
     for c in curves:
         for q in ("V", "Fz"):
             digest.update(np.ascontiguousarray(c[q], dtype=float).tobytes())
-    text = json.dumps({"set": _key(model, gear, ("V", "Fz"), {}), "curves": digest.hexdigest(),
-                       "window": {k: list(map(float, v)) for k, v in sorted(window.items())},
-                       "rows": region_rows(window), "version": 2}, sort_keys=True)
+    text = dumps({"set": _key(model, gear, ("V", "Fz"), {}), "curves": digest.hexdigest(),
+                  "window": {k: list(map(float, v)) for k, v in sorted(window.items())},
+                  "rows": region_rows(window), "version": 2}, indent=None, sort_keys=True)
     key = hashlib.sha256(text.encode()).hexdigest()[:16]
     path = store_path(model, gear, ("V", "Fz")).with_name(f"regions-{key}.nc")
     added_path = path.with_name(f"regions-{key}-curves.nc")
@@ -465,8 +466,8 @@ def stored_region_map(model: Model, gear: Gear, curves: list[Branch], window: Wi
         added.extend(new)
         ds = region_map(model, gear, [*curves, *added], region_rows(window), window=window,
                         workers=workers, row_cache=rows)
-    ds.attrs["curves_from_rows"] = json.dumps([str(c.attrs["from"]) for c in added])
-    ds.attrs["curves_from_rows_failures"] = json.dumps(notes)
+    ds.attrs["curves_from_rows"] = dumps([str(c.attrs["from"]) for c in added], indent=None)
+    ds.attrs["curves_from_rows_failures"] = dumps(notes, indent=None)
     if added:
         save_branches(added_path, added)
     else:

@@ -728,9 +728,9 @@ class ScenarioResult(StateHistory):
 
     def to_dataset(self) -> xr.Dataset:
         """xarray Dataset on ``t``: V, Fz, states, outputs, mode amplitudes, loads."""
-        import json
-
         import xarray as xr
+
+        from shimmylab._json import dumps
 
         data: dict[str, Any] = {
             "V": ("t", self.V, {"units": "m/s", "long_name": "forward velocity"}),
@@ -750,7 +750,7 @@ class ScenarioResult(StateHistory):
             data[name] = ("t", getattr(self.loads, name), {"units": unit})
         attrs = {"model": self.model.name, "gear": self.gear.name,
                  "profile": self.profile.name, "status": self.status, "rtol": self.rtol,
-                 "summary": json.dumps(self.summary(), default=float)}
+                 "summary": dumps(self.summary(), indent=None)}
         return xr.Dataset(data, coords={"t": ("t", self.t, {"units": "s"})}, attrs=attrs)
 
     def to_netcdf(self, path: str | os.PathLike[str]) -> Path:

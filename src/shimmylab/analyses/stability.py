@@ -629,10 +629,9 @@ def stability_map(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray) -> xr
         neighbours), ``naming_unresolved_points`` and ``naming_disagreements`` (see
         :class:`ModeTracking`).
     """
-    import json
-
     import xarray as xr
 
+    from shimmylab._json import dumps
     from shimmylab.limits import MAX_MAP_POINTS, check_grid
     from shimmylab.model.params import check_forces, check_speeds
 
@@ -676,7 +675,7 @@ def stability_map(model: Model, gear: Gear, V: np.ndarray, Fz: np.ndarray) -> xr
     data["naming_cut"] = (("Fz", "V"), cut, {
         "long_name": "mode names pass between eigenvalues next to this point (a cut between "
                      "exceptional points)"})
-    attrs = {"model": model.name, "gear": gear.name, "exceptional_points": json.dumps(eps),
+    attrs = {"model": model.name, "gear": gear.name, "exceptional_points": dumps(eps, indent=None),
              "naming_residues": len(info.residues),
              "naming_unresolved_points": int(unresolved.sum()),
              "naming_disagreements": info.disagreements}

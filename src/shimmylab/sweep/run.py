@@ -20,7 +20,6 @@ otherwise; the stored chunks are kept in both cases.
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import signal
@@ -36,6 +35,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from shimmylab._json import dumps
 from shimmylab.errors import InputError
 from shimmylab.sweep.analyses import ANALYSES, Output, evaluate_point
 from shimmylab.sweep.cluster import (
@@ -437,13 +437,15 @@ def assemble(spec: SweepSpec, store: Checkpoint) -> xr.Dataset:
         coords["sample"] = ("sample", np.arange(spec.n_samples))
         for name, v in spec.samples.items():
             coords[name] = ("sample", v, {"units": spec.units.get(name, ""),
-                                          "distribution": json.dumps(spec.distributions[name])})
+                                          "distribution": dumps(spec.distributions[name],
+                                                                indent=None)})
     from shimmylab import __version__
 
     attrs = {"title": f"shimmylab sweep: {spec.analysis}", "analysis": spec.analysis,
              "analysis_description": analysis.description, "model": spec.model,
-             "gear": spec.gear.name, "gear_parameters_SI": json.dumps(spec.gear.as_dict()),
-             "fixed_SI": json.dumps(spec.fixed), "options_SI": json.dumps(spec.options),
+             "gear": spec.gear.name, "gear_parameters_SI": dumps(spec.gear.as_dict(), indent=None),
+             "fixed_SI": dumps(spec.fixed, indent=None),
+             "options_SI": dumps(spec.options, indent=None),
              "seed": spec.seed, "fingerprint": spec.fingerprint, "spec": spec.source,
              "shimmylab_version": __version__}
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)

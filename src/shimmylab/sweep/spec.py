@@ -36,15 +36,14 @@ only.  Values are numbers in SI or strings with units.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from shimmylab._json import dumps, jsonable
 from shimmylab.errors import InputError
 from shimmylab.model.params import OPERATING_SPECS, Gear, ParamSpec
 from shimmylab.units import DisplayValue, parse_quantity, parse_range
@@ -147,23 +146,13 @@ class SweepSpec:
                 "fixed": self.fixed,
                 "grid": {k: v.tolist() for k, v in self.grid.items()},
                 "samples": {k: v.tolist() for k, v in self.samples.items()},
-                "options": _jsonable(self.options), "chunk": self.chunk}
+                "options": jsonable(self.options, annotate=False), "chunk": self.chunk}
 
     @property
     def fingerprint(self) -> str:
         """SHA-256 of :meth:`canonical`: equal for sweeps with equal results."""
-        text = json.dumps(self.canonical(), sort_keys=True)
+        text = dumps(self.canonical(), indent=None, sort_keys=True, annotate=False)
         return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 def load_spec(path: str | Path) -> SweepSpec:

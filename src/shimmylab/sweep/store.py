@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from shimmylab._json import dumps
 from shimmylab.errors import InputError
 from shimmylab.sweep.spec import SweepSpec
 
@@ -212,7 +213,7 @@ class Checkpoint:
                              "finished chunks of an earlier run; pass --resume to continue "
                              "it, or delete that folder to start again")
         try:
-            stored = json.loads((self.folder / "sweep.json").read_text())["fingerprint"]
+            stored = json.loads((self.folder / "sweep.json").read_text("utf-8"))["fingerprint"]
         except (OSError, ValueError, KeyError, TypeError):
             stored = None
         if stored != self.spec.fingerprint:
@@ -236,7 +237,7 @@ class Checkpoint:
         record = {"fingerprint": self.spec.fingerprint, "n_points": self.spec.n_points,
                   "chunk": self.spec.chunk, "spec": self.spec.source}
         self._write_atomic(self.folder / "sweep.json",
-                           lambda f: f.write(json.dumps(record, indent=1).encode()))
+                           lambda f: f.write(dumps(record, indent=1).encode()))
 
     def finished(self) -> set[int]:
         """Numbers of the chunks stored so far."""
