@@ -7,21 +7,27 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from shimmylab.model import group_colour
-from shimmylab.plot import _figure
+from shimmylab.plot import _panels, _root
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from shimmylab.analyses.damper import DamperStudy
+    from shimmylab.plot import Panels
 
 
-def damper_study(study: DamperStudy) -> Figure:
+def damper_study(study: DamperStudy, ax: Panels | None = None) -> Figure:
     """Two panels.  Left: the largest real part of each mode over the envelope (1/s) against
     cψ (N m s/rad), the stable intervals shaded and c_min, c_max marked.  Right: the largest
     real part over the envelope in (V, Fz) (m/s, kN) at c_min (or, if no damping in the range
     stabilises the envelope, at the most favourable one), with its zero contour and the
-    critical points."""
-    fig, (left, right) = _figure(1, 2, figsize=(12.0, 4.8))
+    critical points.
+
+    ``ax`` is two Axes (left, right); default a new figure, which also gets a title naming
+    the envelope.  Returns the new figure, or the one ``ax`` belongs to.
+    """
+    fig, (left, right), own = _panels(ax, 2, "the scan over cψ, the map at c_min", nrows=1,
+                                      ncols=2, figsize=(12.0, 4.8))
     scan = study.scan
     cs = np.asarray(scan["coefficient"])
     for name, values in scan.items():
@@ -66,6 +72,8 @@ def damper_study(study: DamperStudy) -> Figure:
     right.set_title(f"cψ = {c_map:.5g} N m s/rad: {state}", fontsize=10)
     right.set_xlabel("V (m/s)")
     right.set_ylabel("Fz (kN)")
-    fig.suptitle(f"shimmy damper: V {study.V_range[0]:g}–{study.V_range[1]:g} m/s, "
-                 f"Fz {study.Fz_range[0] / 1e3:g}–{study.Fz_range[1] / 1e3:g} kN", fontsize=11)
-    return fig
+    if own:
+        fig.suptitle(f"shimmy damper: V {study.V_range[0]:g}–{study.V_range[1]:g} m/s, "
+                     f"Fz {study.Fz_range[0] / 1e3:g}–{study.Fz_range[1] / 1e3:g} kN",
+                     fontsize=11)
+    return _root(fig)

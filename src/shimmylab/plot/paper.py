@@ -1,6 +1,6 @@
 """Figures of ``shimmylab paper`` that :mod:`shimmylab.plot` has no function for: the
 transient of Fig. 5(c) with its short-time spectrum, and a helper that writes one figure as
-PNG and SVG."""
+PNG and SVG.  The figures take ``ax=`` as every function of :mod:`shimmylab.plot` does."""
 
 from __future__ import annotations
 
@@ -11,16 +11,18 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from shimmylab.plot import _figure
+from shimmylab.plot import _axes, _close, _panels, _root
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
+
+    from shimmylab.plot import Panels
 
 
 def save_png_svg(fig: Figure, stem: str | os.PathLike[str], dpi: int = 130) -> list[Path]:
-    """Write ``fig`` as ``<stem>.png`` and ``<stem>.svg`` (atomically each) and close it."""
-    import matplotlib.pyplot as plt
-
+    """Write ``fig`` as ``<stem>.png`` and ``<stem>.svg`` (atomically each); a figure that
+    pyplot manages is closed afterwards (as by :func:`shimmylab.plot.save`)."""
     from shimmylab.results import atomic_write
 
     def writer(fmt: str) -> Callable[[Path], None]:
@@ -31,10 +33,11 @@ def save_png_svg(fig: Figure, stem: str | os.PathLike[str], dpi: int = 130) -> l
     try:
         return [atomic_write(Path(f"{stem}.{fmt}"), writer(fmt)) for fmt in ("png", "svg")]
     finally:
-        plt.close(fig)
+        _close(fig)
 
 
-def transient_spectrogram(traj: Any, spec: dict[str, Any], zoom_s: float = 2.0) -> Figure:
+def transient_spectrogram(traj: Any, spec: dict[str, Any], zoom_s: float = 2.0,
+                          ax: Panels | None = None) -> Figure:
     """Fig. 5(c) style, for a :class:`~shimmylab.results.Trajectory` and the short-time
     spectrum ``spec`` of :func:`shimmylab.paper.figures.short_time_spectrum`:
 
@@ -44,9 +47,13 @@ def transient_spectrogram(traj: Any, spec: dict[str, Any], zoom_s: float = 2.0) 
        (the paper's panels c3/c4);
     4. the short-time spectrum of ψ (Hann window, dB) over time and frequency (Hz), with
        the torsional and lateral frequencies dashed and the switching time dotted.
+
+    ``ax`` is four Axes, in that order; default a new figure (with a tight layout).
+    Returns the new figure, or the one ``ax`` belongs to.
     """
-    fig, axes = _figure(4, 1, figsize=(8.0, 10.0),
-                        gridspec_kw={"height_ratios": [1.0, 1.0, 1.0, 1.4]})
+    fig, axes, own = _panels(ax, 4, "ψ; δ* and λ; the zoom; the spectrum",
+                             figsize=(8.0, 10.0),
+                             gridspec_kw={"height_ratios": [1.0, 1.0, 1.0, 1.4]})
     t = traj.t
     psi = np.degrees(traj["psi"])
     dstar = 1e3 * traj["delta_star"]
@@ -91,14 +98,19 @@ def transient_spectrogram(traj: Any, spec: dict[str, Any], zoom_s: float = 2.0) 
     ax.set_ylabel("f (Hz)")
     ax.set_title(f"short-time spectrum of ψ (Hann window {spec['window_s']:g} s)",
                  fontsize=9)
-    fig.tight_layout()
-    return fig
+    if own:
+        _root(fig).tight_layout()
+    return _root(fig)
 
 
-def rake_lines(curves: dict[str, dict[str, Any]]) -> Figure:
+def rake_lines(curves: dict[str, dict[str, Any]], ax: Axes | None = None) -> Figure:
     """Fig. 6(b) style with the straight-line fits: Hmin_t and Hmax_t (m/s) against φ (deg),
-    each with its least-squares line (dotted)."""
-    fig, ax = _figure(figsize=(6.0, 4.0))
+    each with its least-squares line (dotted).
+
+    ``ax`` is the Axes to draw into; default a new figure.  Returns the new figure, or the
+    one ``ax`` belongs to.
+    """
+    fig, ax, _ = _axes(ax, figsize=(6.0, 4.0))
     for name, d in curves.items():
         deg = np.degrees(d["phi_rad"])
         line = ax.plot(deg, d["V_m_s"], lw=1.6, label=name)[0]
@@ -108,4 +120,4 @@ def rake_lines(curves: dict[str, dict[str, Any]]) -> Figure:
     ax.set_ylabel("V (m/s)")
     ax.grid(alpha=0.3)
     ax.legend()
-    return fig
+    return _root(fig)

@@ -2,7 +2,8 @@
 
 :func:`history` draws the time history with the shimmy onsets and stops marked;
 :func:`path` draws the scenario's path through the (V, Fz) plane over the two-parameter
-diagram (or the region map), coloured by the shimmy amplitude.
+diagram (or the region map), coloured by the shimmy amplitude.  Both take ``ax=`` as every
+function of :mod:`shimmylab.plot` does.
 """
 
 from __future__ import annotations
@@ -12,13 +13,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.model import group_colour
-from shimmylab.plot import _figure, region_map, two_parameter_diagram
+from shimmylab.plot import _axes, _panels, _root, region_map, two_parameter_diagram
 
 if TYPE_CHECKING:
     import xarray as xr
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
     from shimmylab.analyses.scenario import ScenarioResult
+    from shimmylab.plot import Panels
 
 __all__ = ["history", "path", "relative_amplitude"]
 
@@ -48,16 +51,24 @@ def _scaled(unit: str) -> tuple[float, str]:
     return {"rad": (180.0 / np.pi, "deg"), "m": (1e3, "mm")}.get(unit, (1.0, unit))
 
 
-def history(result: ScenarioResult, title: str | None = None) -> Figure:
+def history(result: ScenarioResult, title: str | None = None, ax: Panels | None = None
+            ) -> Figure:
     """Time history: V (m/s) and Fz (kN); per oscillatory group of the model its leading
     coordinate (deg for an angle, mm for a length) with the group's modal amplitude and
     onset threshold (a model without one: its first state); the torsional and bending
     moments (kN m).  Onsets are solid, stops dashed vertical lines in the mode's colour,
-    kicks dotted grey."""
+    kicks dotted grey.
+
+    ``ax`` is one Axes per panel, top to bottom: V and Fz, one per oscillatory group of the
+    model (at least one), the moments (four for the Table 1 gear); default a new figure,
+    the panels sharing the time axis.  Returns the new figure, or the one ``ax`` belongs
+    to.
+    """
     model = result.model
     groups = list(model.oscillatory_groups)
     n_panels = 2 + max(1, len(groups))
-    fig, axes = _figure(n_panels, 1, figsize=(8.0, 2.1 * n_panels), sharex=True)
+    what = ", ".join(["V and Fz", *(groups or [model.states[0].name]), "the moments"])
+    fig, axes, _ = _panels(ax, n_panels, what, figsize=(8.0, 2.1 * n_panels), sharex=True)
     t = result.t
     ax = axes[0]
     ax.plot(t, result.V, color="k", lw=1.2, label="V")
@@ -91,27 +102,29 @@ def history(result: ScenarioResult, title: str | None = None) -> Figure:
         _mark_events(a, result)
     axes[0].set_title(title or f"scenario {result.profile.name}: {len(result.events)} shimmy "
                       f"events, damage {result.damage:.3g}", fontsize=10)
-    return fig
+    return _root(fig)
 
 
 def path(result: ScenarioResult, curves: list[Any] | None = None,
          points: list[Any] | None = None, regions: xr.Dataset | None = None,
-         title: str | None = None) -> Figure:
+         title: str | None = None, ax: Axes | None = None) -> Figure:
     """The scenario's path in the (V m/s, Fz kN) plane over the curves of
     :func:`~shimmylab.plot.two_parameter_diagram` (or over the region map ``regions`` of
     :func:`~shimmylab.analyses.regions.region_map` with the curves), coloured by the
-    amplitude relative to the onset threshold (log scale); onsets ▲, stops ▼."""
+    amplitude relative to the onset threshold (log scale); onsets ▲, stops ▼.
+
+    ``ax`` is the Axes to draw into; default a new figure.  Returns the new figure, or the
+    one ``ax`` belongs to.
+    """
     from matplotlib.collections import LineCollection
     from matplotlib.colors import LogNorm
 
+    fig, ax, _ = _axes(ax, figsize=(8.0, 6.0) if regions is not None else (7.5, 5.5))
     if regions is not None:
-        fig = region_map(regions, curves, points=points)
-        ax = fig.axes[0]
+        region_map(regions, curves, points=points, ax=ax)
     elif curves:
-        fig = two_parameter_diagram(curves, points)
-        ax = fig.axes[0]
+        two_parameter_diagram(curves, points, ax=ax)
     else:
-        fig, ax = _figure(figsize=(7.5, 5.5))
         ax.set_xlabel("V (m/s)")
         ax.set_ylabel("Fz (kN)")
         ax.grid(alpha=0.3)
@@ -143,4 +156,4 @@ def path(result: ScenarioResult, curves: list[Any] | None = None,
     if regions is None and not curves:
         ax.autoscale_view()
     ax.set_title(title or f"scenario {result.profile.name} in the (V, Fz) plane", fontsize=10)
-    return fig
+    return _root(fig)

@@ -8,9 +8,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from shimmylab.model import group_colour
+from shimmylab.plot import _axes, _root
 
 if TYPE_CHECKING:
     import xarray as xr
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 OUTCOME_COLOURS = {"none": "0.85", "unsettled": "gold"}
@@ -42,13 +44,13 @@ def _edges(values: np.ndarray, low: float | None = None) -> np.ndarray:
     return edges
 
 
-def basin_map(ds: xr.Dataset) -> Figure:
+def basin_map(ds: xr.Dataset, ax: Axes | None = None) -> Figure:
     """Polar map of the outcome of each disturbance: angle θ, radius its size (in units of
-    the scales), one coloured cell per computed point."""
-    import matplotlib
+    the scales), one coloured cell per computed point.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    ``ax`` is a polar Axes to draw into (e.g. ``fig.add_subplot(projection="polar")``);
+    default a new figure.  Returns the new figure, or the one ``ax`` belongs to.
+    """
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.patches import Patch
 
@@ -65,8 +67,7 @@ def basin_map(ds: xr.Dataset) -> Figure:
                          otypes=[int])(grid.values)
     step = np.diff(theta).mean() if theta.size > 1 else 2 * np.pi
     t_edges = np.concatenate([theta - step / 2, [theta[-1] + step / 2]])
-    fig = plt.figure(figsize=(6.4, 6.0))
-    ax = fig.add_subplot(projection="polar")
+    fig, ax, _ = _axes(ax, polar=True, figsize=(6.4, 6.0))
     cmap = ListedColormap([colours[n] for n in names])
     ax.pcolormesh(t_edges, _edges(amp, 0.0), codes, cmap=cmap,
                   norm=BoundaryNorm(np.arange(len(names) + 1) - 0.5, len(names)),
@@ -81,4 +82,4 @@ def basin_map(ds: xr.Dataset) -> Figure:
                for i, n in enumerate(names) if i in present]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8,
               title="leads to")
-    return fig
+    return _root(fig)
