@@ -37,9 +37,11 @@ import numpy as np
 
 from shimmylab.errors import InputError
 from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS, Gear
-from shimmylab.numerics.continuation.core import Continuation, Point, Settings
+from shimmylab.numerics.continuation.core import Point, Settings
+from shimmylab.numerics.continuation.follow import follow
 from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem
 from shimmylab.numerics.continuation.hopf_extremum import HopfExtremumProblem
+from shimmylab.numerics.continuation.problem import part
 
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
@@ -678,51 +680,41 @@ def _continue_edge(w: _Work, fixed: str, value: float, s_name: str, p: np.ndarra
                         mu_min=s_lo, mu_max=s_hi, mu_scale=ss)
 
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-        return {"tests": {"extreme": float(t[3 * n + 1])}}
+        return {"tests": {"extreme": float(part(prob, t, "parameters")[0])}}
 
     def until(point: Point) -> str | None:
-        cv = point.u[3 * n + 1]
+        cv = part(prob, point.u, "parameters")[0]
         return None if c_lo <= cv <= c_hi else "c_psi left its window"
 
-    runs: list[tuple[Continuation, list[Point]]] = []
-    for sign in (1, -1):
-        direction = np.zeros(u0.size)
-        direction[-1] = sign
-        prob.start(x0, float(omega), q, float(p[ic]), float(p[i_s]))
-        run = Continuation(prob, u0.copy(), direction, settings, observe, until=until)
-        pts = run.run()
-        runs.append((run, pts))
-        if any(r.stop is not None and r.stop.value == "closed loop" for r, _ in runs):
-            break
-    pts = runs[1][1][::-1] + runs[0][1][1:] if len(runs) == 2 else runs[0][1]
-    cv = np.array([pt.u[3 * n + 1] for pt in pts])
-    sv = np.array([pt.u[3 * n + 2] for pt in pts])
-    om = np.array([pt.u[3 * n] for pt in pts])
+    followed = follow(prob, u0, settings, observe, until=until)
+    pts = followed.points
+    cv, sv = np.array([part(prob, pt.u, "parameters") for pt in pts]).reshape(-1, 2).T
+    om = np.array([part(prob, pt.u, "omega")[0] for pt in pts])
     V = sv if s_name == "V" else np.full(sv.size, value)
     Fz = sv if s_name == "Fz" else np.full(sv.size, value)
     mode = ""
     for pt in pts:
         if pt.data.get("event") != "extreme":
             continue
-        here = {s_name: float(pt.u[3 * n + 2]), fixed: value}
-        cc = float(pt.u[3 * n + 1])
+        cc, s_here = (float(x) for x in part(prob, pt.u, "parameters"))
+        here = {s_name: s_here, fixed: value}
         if not (s_lo < here[s_name] < s_hi):
             continue
         pp = w.base(here["V"], here["Fz"], cc)
-        om0 = float(pt.u[3 * n])
+        om0 = float(part(prob, pt.u, "omega")[0])
         name, _ = _name_of(model, pp, 1j * om0)
         mode = mode or name
         if kind == "edge":
             w.candidates.append(Candidate(cc, here["V"], here["Fz"], name, om0,
                                           _source(fixed, value)))
         if fixed == "Fz":
-            vr, vi = pt.u[n:2 * n], pt.u[2 * n:3 * n]
+            vr, vi = part(prob, pt.u, "eigenvector_re"), part(prob, pt.u, "eigenvector_im")
             w.extremum_seeds.append((vr + 1j * vi, om0, cc, here["V"], here["Fz"]))
     if not mode:
         k = len(pts) // 2
         pp = w.base(float(V[k]), float(Fz[k]), float(cv[k]))
         mode, _ = _name_of(model, pp, 1j * om[k])
-    stops = "; ".join((r.reason or (r.stop.value if r.stop else "")) for r, _ in runs)
+    stops = "; ".join(half.ended for half in followed.halves)
     b = HopfBoundary(kind, {fixed: value}, mode, cv, V, Fz, om, stops)
     w.boundaries.append(b)
     return b
@@ -799,7 +791,6 @@ def _interior_candidates(w: _Work) -> None:
     sc, sv, sz = w.scale["c"], w.scale["V"], w.scale["Fz"]
     done: list[np.ndarray] = []
     c_lo, c_hi = w.c_wide
-    m = 3 * n + 1  # size of y = (x, v_r, v_i, ω) in the extremum problem's unknowns
     for qv, om0, cc, V0, Fz0 in w.extremum_seeds:
         here = np.array([cc / sc, V0 / sv, Fz0 / sz])
         if any(_polyline_distance(d, here) < 0.5 for d in done):
@@ -812,39 +803,33 @@ def _interior_candidates(w: _Work) -> None:
         settings = Settings(ds=1.0, ds_min=1e-9, ds_max=4.0, max_points=400, newton_tol=1e-10,
                             mu_min=w.Fz[0], mu_max=w.Fz[1], mu_scale=sz)
 
-        def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-            return {"tests": {"extreme": float(t[m + 1])}}
+        def observe(u: np.ndarray, t: np.ndarray, prob: _BatchedExtremum = prob
+                    ) -> dict[str, Any]:
+            return {"tests": {"extreme": float(part(prob, t, "a")[0])}}
 
-        def until(point: Point) -> str | None:
-            if not w.V[0] <= point.u[m] <= w.V[1]:
+        def until(point: Point, prob: _BatchedExtremum = prob) -> str | None:
+            if not w.V[0] <= part(prob, point.u, "b")[0] <= w.V[1]:
                 return "V left the envelope"
-            if not c_lo <= point.u[m + 1] <= c_hi:
+            if not c_lo <= part(prob, point.u, "a")[0] <= c_hi:
                 return "c_psi left its window"
             return None
 
-        runs = []
-        for sign in (1, -1):
-            u_curve = ab.start(x_eq, om0, qv, cc, V0)
-            u0 = prob.from_curve(u_curve, Fz0)
-            direction = np.zeros(u0.size)
-            direction[-1] = sign
-            run = Continuation(prob, u0.copy(), direction, settings, observe, until=until)
-            try:
-                pts = run.run()
-            except (np.linalg.LinAlgError, RuntimeError):
-                pts = run.points
-            runs.append((run, pts))
-        pts = runs[1][1][::-1] + runs[0][1][1:]
-        if not pts:
+        u0 = prob.from_curve(ab.start(x_eq, om0, qv, cc, V0), Fz0)
+        try:
+            followed = follow(prob, u0, settings, observe, until=until)
+        except RuntimeError:  # no Hopf extremum at this seed (the corrector failed there)
             continue
-        arr = np.array([[pt.u[m + 1], pt.u[m], pt.u[-1], pt.u[3 * n]] for pt in pts])
+        pts = followed.points
+        # columns (c_psi, V, Fz, omega)
+        arr = np.array([np.concatenate([part(prob, pt.u, key) for key in ("a", "b", "c",
+                                                                          "omega")])
+                        for pt in pts])
         done.append(arr[:, :3] / np.array([sc, sv, sz]))
         mode = ""
-        for pt in pts:
+        for pt, row in zip(pts, arr, strict=True):
             if pt.data.get("event") != "extreme":
                 continue
-            cv, vv, fz, om = float(pt.u[m + 1]), float(pt.u[m]), float(pt.u[-1]), \
-                float(pt.u[3 * n])
+            cv, vv, fz, om = (float(x) for x in row)
             if not (w.V[0] < vv < w.V[1] and w.Fz[0] < fz < w.Fz[1]):
                 continue
             name, _ = _name_of(model, w.base(vv, fz, cv), 1j * om)
@@ -854,7 +839,7 @@ def _interior_candidates(w: _Work) -> None:
             k = len(pts) // 2
             mode, _ = _name_of(model, w.base(float(arr[k, 1]), float(arr[k, 2]),
                                              float(arr[k, 0])), 1j * arr[k, 3])
-        stops = "; ".join((r.reason or (r.stop.value if r.stop else "")) for r, _ in runs)
+        stops = "; ".join(half.ended for half in followed.halves)
         w.boundaries.append(HopfBoundary("extremum", {}, mode, arr[:, 0], arr[:, 1],
                                          arr[:, 2], arr[:, 3], stops))
 

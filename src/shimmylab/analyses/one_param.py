@@ -16,10 +16,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.errors import InputError
+from shimmylab.kinds import BranchKind, PointKind, point_label
 from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS, Gear, default_gear
-from shimmylab.numerics.continuation.core import Continuation, Point, Settings, Stop
+from shimmylab.numerics.continuation.core import Point, Settings, Stop
 from shimmylab.numerics.continuation.equilibria import EquilibriumProblem, equilibrium_tests
-from shimmylab.results import Branch, SpecialPoint
+from shimmylab.numerics.continuation.follow import Followed, Half, StartFailure, follow
+from shimmylab.results import Branch, SpecialPoint, mark_located
 
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
@@ -82,9 +84,8 @@ def _values(model: Model, p: np.ndarray) -> dict[str, float]:
 
 
 def _label(kind: str, mode: str | None, counts: dict[str, int]) -> str:
-    base = kind if mode is None else f"{kind}{mode[0]}"
-    counts[base] = counts.get(base, 0) + 1
-    return f"{base}{counts[base]}"
+    """The next label of ``kind`` (with the mode's initial, e.g. ``Ht1``) on a result."""
+    return point_label(kind if mode is None else f"{kind}{mode[0]}", counts)
 
 
 def _stability_change(before: bool, others_stable: bool) -> str:
@@ -206,9 +207,9 @@ def equilibrium_branch(
         return {"tests": equilibrium_tests(jx, bordered), "eigenvalues": lam, "p": p,
                 "stable": bool(np.all(lam.real < 0)), "n_unstable": int(np.sum(lam.real > 0))}
 
-    run = Continuation(problem, u0, direction,
-                       _default_settings(parameter, start, stop, settings), observe)
-    points = _run(run, progress, "x0")
+    run = _followed(problem, u0, _default_settings(parameter, start, stop, settings), observe,
+                    name="x0", direction=direction, both_sides=False, progress=progress).forward
+    points = run.points
 
     specials: list[SpecialPoint] = []
     counts = {} if counts is None else counts
@@ -237,7 +238,7 @@ def equilibrium_branch(
             nf = lyapunov_at(model, p, pt.u[:-1], omega)
             rest = _without(lam_all, [1j * omega, -1j * omega])
             specials.append(SpecialPoint(
-                "H", _label("H", mode, counts), i, values, 2 * np.pi / omega,
+                PointKind.H, _label("H", mode, counts), i, values, 2 * np.pi / omega,
                 _stability_change(before, bool(np.all(rest.real < 0))),
                 {"mode": mode, "l1": nf.l1, "criticality": nf.criticality,
                  "omega_rad_s": omega}))
@@ -246,12 +247,12 @@ def equilibrium_branch(
                    < 1e-6 * mu_scale(parameter) for p2 in points):
                 continue  # det f_x vanishes at a branch point too: that one is the BP
             rest = _without(lam_all, [0.0])
-            specials.append(SpecialPoint("LP", _label("LP", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.LP, _label("LP", None, counts), i, values,
                                          stability=_stability_change(
                                              before, bool(np.all(rest.real < 0)))))
         elif event == "bp":
             rest = _without(lam_all, [0.0])
-            specials.append(SpecialPoint("BP", _label("BP", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.BP, _label("BP", None, counts), i, values,
                                          stability=_stability_change(
                                              before, bool(np.all(rest.real < 0)))))
     cols = {
@@ -265,7 +266,8 @@ def equilibrium_branch(
     for name in ("V", "Fz"):
         cols[name] = np.array([pt.data["p"][model.param_index(name)] for pt in points])
     assert run.stop is not None
-    return Branch("equilibrium", model.name, gear.name, parameter, cols, specials,
+    mark_located(specials, points)
+    return Branch(BranchKind.EQUILIBRIUM, model.name, gear.name, parameter, cols, specials,
                   run.stop.value, run.stop.message)
 
 
@@ -515,28 +517,22 @@ def orbit_branch(
                         f"{max(through):.6g}] and left it")
         return None
 
-    run = Continuation(prob, u0, heading, run_settings, observe, until=until)
-    points = _run(run, progress, "start")
+    run = _followed(prob, u0, run_settings, observe, until=until, direction=heading,
+                    both_sides=False, progress=progress).forward
+    points = run.points
     return _orbit_branch_result(model, gear, parameter, p, idx, points, run, mode,
                                 {} if counts is None else counts)
 
 
-def _run(run: Continuation, progress: Progress | None, name: str) -> list[Point]:
-    """All points of a run; a start that is no solution is bad input, not a crash."""
-    from shimmylab.numerics.continuation.core import NewtonFailure
-
-    points: list[Point] = []
+def _followed(problem: Any, u0: np.ndarray, settings: Settings, observe: Any, *,
+              name: str = "start", **options: Any) -> Followed:
+    """:func:`~shimmylab.numerics.continuation.follow.follow`, with a start that is no
+    solution reported as bad input of the argument ``name``, not as a crash."""
     try:
-        for point in run:
-            points.append(point)
-            if progress is not None:
-                progress(point)
-    except NewtonFailure as err:
-        if points:
-            raise
+        return follow(problem, u0, settings, observe, **options)
+    except StartFailure as err:
         raise InputError(name, "the start point", f"must be (near) a solution of the "
                          f"problem: the corrector did not converge there ({err})") from None
-    return points
 
 
 def _start_value(start: Any, model: Model, parameter: str, V: float, Fz: float,
@@ -659,7 +655,7 @@ def _dominant_group(model: Model, x: np.ndarray, p: np.ndarray) -> str:
 
 
 def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray, idx: int,
-                         points: list[Point], run: Continuation, mode: str | None,
+                         points: list[Point], run: Half, mode: str | None,
                          counts: dict[str, int]) -> Branch:
     specials: list[SpecialPoint] = []
     stable = [pt.data["stable"] for pt in points]
@@ -678,7 +674,7 @@ def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray
                 continue  # dμ/ds ~ 0 changed sign by round-off (e.g. next to a Hopf point)
             others = _without(rest, [1.0])
             change = _stability_change(before, bool(np.all(np.abs(others) < 1)))
-            specials.append(SpecialPoint("SL", _label("SL", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.SL, _label("SL", None, counts), i, values,
                                          pt.data["T"], change, common))
         elif event == "tr":
             k = int(np.argmin(np.abs(np.abs(rest) - 1.0) + np.where(rest.imag > 0, 0, np.inf)))
@@ -687,7 +683,7 @@ def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray
             theta = float(np.angle(rest[k]))
             others = _without(rest, [rest[k], np.conj(rest[k])])
             change = _stability_change(before, bool(np.all(np.abs(others) < 1)))
-            specials.append(SpecialPoint("TR", _label("T", mode, counts), i, values,
+            specials.append(SpecialPoint(PointKind.TR, _label("T", mode, counts), i, values,
                                          pt.data["T"], change,
                                          {**common, "rotation_number": theta / (2 * np.pi)}))
         elif event == "one":
@@ -698,12 +694,12 @@ def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray
                 continue  # the multiplier along the family of an orbit next to a Hopf point
             others = _without(rest, [1.0])
             change = _stability_change(before, bool(np.all(np.abs(others) < 1)))
-            specials.append(SpecialPoint("BP", _label("BP", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.BP, _label("BP", None, counts), i, values,
                                          pt.data["T"], change, common))
         elif event == "pd":
             others = _without(rest, [-1.0])
             change = _stability_change(before, bool(np.all(np.abs(others) < 1)))
-            specials.append(SpecialPoint("PD", _label("PD", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.PD, _label("PD", None, counts), i, values,
                                          pt.data["T"], change, common))
     cols: dict[str, np.ndarray] = {
         parameter: np.array([pt.data["mu"] for pt in points]),
@@ -728,7 +724,8 @@ def _orbit_branch_result(model: Model, gear: Gear, parameter: str, p: np.ndarray
     cols["profile_tau"], cols["profile_x"] = tau, prof
     assert run.stop is not None
     message = run.reason or run.stop.message
-    return Branch("periodic", model.name, gear.name, parameter, cols, specials,
+    mark_located(specials, points)
+    return Branch(BranchKind.PERIODIC, model.name, gear.name, parameter, cols, specials,
                   run.stop.value, message, {"mode": mode or "", "parameters": p.tolist()})
 
 

@@ -26,10 +26,12 @@ from shimmylab.analyses.one_param import (
     join_branches,
     mu_scale,
 )
+from shimmylab.kinds import BranchKind, PointKind, point_label
 from shimmylab.model.params import Gear, default_gear
-from shimmylab.numerics.continuation.core import Continuation, Point, Settings, Stop
+from shimmylab.numerics.continuation.core import Point, Settings, Stop
+from shimmylab.numerics.continuation.follow import Half, follow
 from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem, remaining_tests
-from shimmylab.results import Branch, SpecialPoint
+from shimmylab.results import Branch, SpecialPoint, mark_located
 
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
@@ -135,45 +137,15 @@ def hopf_curve(
         return {"tests": tests, "p": pp, "omega": om, "mu": (m1, m2), "l1": nf.l1,
                 "name_here": (clear, local), "eigenvalues": lam_all}
 
-    def make_until() -> Any:
-        state: dict[str, Any] = {}
-
-        def until(point: Point) -> str | tuple[Stop, str] | None:
-            m1, m2 = point.data["mu"]
-            lo, hi = window[p1]
-            if not lo <= m1 <= hi:
-                return f"{p1} left its window [{lo:g}, {hi:g}]"
-            first = state.setdefault("first", point.data["mu"])
-            prev = state.get("prev", point.data["mu"])
-            state["prev"] = point.data["mu"]
-            state["travel"] = state.get("travel", 0.0) + point.ds
-            if state["travel"] > 5 * run_settings.ds_max:
-                # back at the start: the segment from prev to here passes the first point
-                a = np.array([(prev[0] - first[0]) / mu_scale(p1),
-                              (prev[1] - first[1]) / mu_scale(p2)])
-                b = np.array([(m1 - first[0]) / mu_scale(p1), (m2 - first[1]) / mu_scale(p2)])
-                if a @ b < 0 and np.linalg.norm(a - b) < 2.5 * run_settings.ds_max:
-                    return Stop.CLOSED_LOOP, "the curve closed on itself (an isola)"
-            return None
-
-        return until
+    def until(point: Point) -> str | None:
+        lo, hi = window[p1]
+        m1 = point.data["mu"][0]
+        return None if lo <= m1 <= hi else f"{p1} left its window [{lo:g}, {hi:g}]"
 
     counts = {} if counts is None else counts
-    runs = []
-    for sign in (1, -1):
-        direction = np.zeros(u0.size)
-        direction[-1] = sign
-        run = Continuation(prob, u0.copy(), direction, run_settings, observe,
-                           until=make_until())
-        pts: list[Point] = []
-        for point in run:
-            pts.append(point)
-            if progress is not None:
-                progress(point)
-        runs.append((run, pts))
-        if "closed" in run.reason or run.stop is Stop.CLOSED_LOOP:
-            break
-        prob.start(x0, float(w[k].imag), vecs[:, k], p[i1], p[i2])  # reset normalisation
+    done = follow(prob, u0, run_settings, observe, until=until, closed_in_parameters=True,
+                  progress=progress)
+    runs = [(half, half.points) for half in done.halves]
     name, certain = _curve_name([pt for _, pts in runs for pt in pts])
     for _, pts in runs:
         for pt in pts:
@@ -182,7 +154,7 @@ def hopf_curve(
     branches = [_curve_result(model, gear, params, pts, run, modes_seen, counts)
                 for run, pts in runs]
     curve = branches[0] if len(branches) == 1 else join_branches(branches[1], branches[0])
-    curve.attrs["closed"] = "closed" in runs[0][0].reason or runs[0][0].stop is Stop.CLOSED_LOOP
+    curve.attrs["closed"] = done.closed
     curve.attrs["modes"] = modes_seen
     curve.attrs["mode"] = _dominant(curve, modes_seen)
     curve.attrs["mode_certain"] = certain
@@ -210,7 +182,7 @@ def _dominant(curve: Branch, modes: list[str]) -> str:
 
 
 def _curve_result(model: Model, gear: Gear, params: tuple[str, str], pts: list[Point],
-                  run: Continuation, modes: list[str], counts: dict[str, int]) -> Branch:
+                  run: Half, modes: list[str], counts: dict[str, int]) -> Branch:
     p1, p2 = params
     specials: list[SpecialPoint] = []
     for i, pt in enumerate(pts):
@@ -229,7 +201,7 @@ def _curve_result(model: Model, gear: Gear, params: tuple[str, str], pts: list[P
             k = int(np.argmin(np.abs(rest.real) + np.where(rest.imag > 0, 0.0, np.inf)))
             if not (rest[k].imag > 0 and abs(rest[k].real) < 1e-6 * abs(rest[k])):
                 continue  # a real pair ±λ: a neutral saddle, not a double Hopf
-            specials.append(SpecialPoint("HH", _label("HH", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.HH, _label("HH", None, counts), i, values,
                                          2 * np.pi / om, data={**common,
                                          "omega2_rad_s": float(rest[k].imag),
                                          "frequencies_Hz": [om / (2 * np.pi),
@@ -239,20 +211,20 @@ def _curve_result(model: Model, gear: Gear, params: tuple[str, str], pts: list[P
 
             nf2 = second_lyapunov_at(model, pp, pt.u[:model.n_states], om)
             sides = [float(pts[j].data["l1"]) for j in (i - 1, i + 1) if 0 <= j < len(pts)]
-            specials.append(SpecialPoint("DH", _label("DH", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.DH, _label("DH", None, counts), i, values,
                                          2 * np.pi / om, data={**common, "l2": nf2.l2,
                                                                "l1_sides": sides}))
         elif event == "zh":
-            specials.append(SpecialPoint("ZH", _label("ZH", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.ZH, _label("ZH", None, counts), i, values,
                                          2 * np.pi / om, data=common))
         elif event == "bt":
-            specials.append(SpecialPoint("BT", _label("BT", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.BT, _label("BT", None, counts), i, values,
                                          data=common))
         elif event == "extreme":
             m1 = pt.data["mu"][0]
             nb = [pts[j].data["mu"][0] for j in (i - 1, i + 1) if 0 <= j < len(pts)]
             kind = f"{p1}max" if all(m1 >= x for x in nb) else f"{p1}min"
-            specials.append(SpecialPoint("EX", _label(kind, None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.EX, _label(kind, None, counts), i, values,
                                          2 * np.pi / om, data=common))
     cols = {
         p1: np.array([pt.data["mu"][0] for pt in pts]),
@@ -266,7 +238,8 @@ def _curve_result(model: Model, gear: Gear, params: tuple[str, str], pts: list[P
     for name in ("V", "Fz"):
         cols[name] = np.array([pt.data["p"][model.param_index(name)] for pt in pts])
     assert run.stop is not None
-    return Branch("hopf", model.name, gear.name, p2, cols, specials, run.stop.value,
+    mark_located(specials, pts)
+    return Branch(BranchKind.HOPF, model.name, gear.name, p2, cols, specials, run.stop.value,
                   run.reason or run.stop.message, {"params": list(params)})
 
 
@@ -435,62 +408,53 @@ def hopf_extremum_curve(
         return {"V": float(u[m + 1]), "Fz": float(u[m]), "omega": float(u[3 * n]),
                 "mu": float(u[-1]), "tests": {"turn": float(t[-1])}}
 
+    def turned(point: Point) -> str | None:
+        return "turning point" if point.data.get("event") == "turn" else None
+
     if not lo <= here <= hi:  # reach the range first, landing on its near end
         near = lo if here < lo else hi
         toward = np.zeros(u0.size)
         toward[-1] = np.sign(near - here)
-        run = Continuation(prob, u0.copy(), toward, replace(
-            settings, mu_min=min(here, near), mu_max=max(here, near)), observe)
-        last = None
-        step = settings.ds
-        for point in run:
-            step = last.ds if last is not None and last.ds > 0 else step
-            last = point
-            if progress is not None:
-                progress(point)
-            if point.data.get("event") == "turn":
-                break
-        if last is None or run.stop is not Stop.BOUNDARY or last.data["mu"] != near:
+        approach = follow(prob, u0, replace(settings, mu_min=min(here, near),
+                                            mu_max=max(here, near)), observe,
+                          direction=toward, both_sides=False, halt=turned, progress=progress)
+        got = approach.points
+        last = got[-1] if got else None
+        if last is None or approach.forward.stop is not Stop.BOUNDARY or last.data["mu"] != near:
             from shimmylab.analyses.one_param import _describe
             from shimmylab.errors import InputError
 
             end = "it turns back at" if last is not None and last.data.get(
-                "event") == "turn" else f"its continuation ({run.stop}) ended at"
+                "event") == "turn" else f"its continuation ({approach.forward.stop}) ended at"
             reached = float(last.data["mu"]) if last is not None else here
             ends = [_describe(parameter, x).split(" = ", 1)[1] for x in (lo, hi)]
             raise InputError(parameter, ":".join(ends),
                              f"a range that the extremum {label} reaches from the gear's "
                              f"own {_describe(parameter, here)}: {end} "
                              f"{_describe(parameter, reached)}")
-        u0, here = last.u.copy(), near
-        u_curve = prob._curve_u(u0)
         # go on with the step the approach had reached (its last full step before landing)
+        step = next((q.ds for q in reversed(got[:-1]) if q.ds > 0), settings.ds)
+        u0, here = last.u.copy(), near
+        u_curve = prob.curve_point(u0)
         settings = replace(settings, ds=min(settings.ds_max, max(step, settings.ds)))
-
-    runs: list[tuple[str, list[Point] | None]] = []
-    for sign in (1, -1):
-        if (here >= hi) if sign > 0 else (here <= lo):  # the start is that end of the range
-            runs.append(("boundary", None))
-            continue
-        direction = np.zeros(u0.size)
-        direction[-1] = sign
         prob.from_curve(u_curve, here)
-        run = Continuation(prob, u0.copy(), direction, settings, observe)
-        pts = []
-        stop_value = ""
-        for point in run:
-            pts.append(point)
-            if progress is not None:
-                progress(point)
-            if stop_at_turn and point.data.get("event") == "turn":
-                stop_value = "turning point"
-                break
-        if not stop_value:
-            stop_value = run.stop.value if run.stop is not None else ""
-        runs.append((stop_value, pts))
-    back, fwd = runs[1][1], runs[0][1]
-    back = back if back is not None else (fwd or [])[:1]
-    fwd = fwd if fwd is not None else back[:1]
+
+    # a start at an end of the range is that side's end
+    sides = [sign for sign in (1, -1) if not ((here >= hi) if sign > 0 else (here <= lo))]
+    halt = turned if stop_at_turn else None
+    direction = np.zeros(u0.size)
+    direction[-1] = sides[0] if sides else 1.0
+    done = follow(prob, u0, settings, observe, direction=direction,
+                  both_sides=len(sides) == 2, halt=halt, progress=progress)
+    if len(sides) == 2:
+        back, fwd = done.backward.points, done.forward.points  # type: ignore[union-attr]
+        runs = [done.forward.ended, done.backward.ended]  # type: ignore[union-attr]
+    elif sides == [1]:
+        fwd, back, runs = done.forward.points, done.forward.points[:1], [done.forward.ended,
+                                                                         "boundary"]
+    else:
+        back, fwd, runs = done.forward.points, done.forward.points[:1], ["boundary",
+                                                                         done.forward.ended]
     pts = back[::-1] + fwd[1:]
     cols = {parameter: np.array([q.data["mu"] for q in pts]),
             "V": np.array([q.data["V"] for q in pts]),
@@ -505,7 +469,7 @@ def hopf_extremum_curve(
             continue
         nb = [pts[j].data["mu"] for j in (i - 1, i + 1) if 0 <= j < len(pts)]
         values = {"V": q.data["V"], "Fz": q.data["Fz"], parameter: q.data["mu"]}
-        turns.append(SpecialPoint("LP", _label("LP", None, counts), i, values,
+        turns.append(SpecialPoint(PointKind.LP, _label("LP", None, counts), i, values,
                                   2 * np.pi / q.data["omega"],
                                   data={"omega_rad_s": q.data["omega"],
                                         "turn": "max" if all(q.data["mu"] >= x for x in nb)
@@ -513,9 +477,10 @@ def hopf_extremum_curve(
     first = len(back) - 1  # the start: the curve's own extremum
     graph = [max([sp.index for sp in turns if sp.index <= first], default=0),
              min([sp.index for sp in turns if sp.index >= first], default=len(pts) - 1)]
-    stops = [value for value, _ in runs]
+    stops = runs
     message = f"backward: {stops[1]}; forward: {stops[0]}"
-    return Branch("hopf_extremum", model.name, gear.name, parameter, cols, turns,
+    mark_located(turns, pts)
+    return Branch(BranchKind.HOPF_EXTREMUM, model.name, gear.name, parameter, cols, turns,
                   stops[0], message,
                   {"params": [p1, p2, parameter], "extremum": label, "graph": graph})
 
@@ -603,7 +568,7 @@ def fold_of_cycles_curve(
     """
     from dataclasses import replace
 
-    from shimmylab.analyses.one_param import _orbit_start, _run
+    from shimmylab.analyses.one_param import _followed, _orbit_start
     from shimmylab.numerics.periodic.fold_curve import FoldOfCyclesProblem
 
     model = model or _default_model()
@@ -644,19 +609,9 @@ def fold_of_cycles_curve(
         lo, hi = window[p1]
         return None if lo <= point.data["a"] <= hi else f"{p1} left its window"
 
-    runs = []
-    for sign in (1, -1):
-        direction = np.zeros(u0.size)
-        direction[-1] = sign
-        per_state = (per.mesh.copy(), per.p.copy())
-        run = Continuation(prob, u0.copy(), direction, settings, observe, until=until)
-        runs.append((run, _run(run, progress, "label")))
-        # back to the starting mesh and bordering for the other direction
-        per._set_mesh(per_state[0])
-        per.p[:] = per_state[1]
-        per.set_reference(u_per)
-        prob.start(u_per, float(p[i2]))
-    pts = runs[1][1][::-1] + runs[0][1][1:]
+    done = _followed(prob, u0, settings, observe, name="label", until=until,
+                     progress=progress)
+    pts = done.points
     cols: dict[str, np.ndarray] = {
         p1: np.array([q.data["a"] for q in pts]),
         p2: np.array([q.data["b"] for q in pts]),
@@ -667,9 +622,8 @@ def fold_of_cycles_curve(
         if name not in cols:
             cols[name] = np.full(len(pts), p[model.param_index(name)])
     _amplitude_columns(model, p, cols)
-    stops = [r.reason or (r.stop.value if r.stop else "") for r, _ in runs]
-    return Branch("sl", model.name, gear.name, p2, cols, [], stops[0],
-                  f"backward: {stops[1]}; forward: {stops[0]}",
+    return Branch(BranchKind.SL, model.name, gear.name, p2, cols, [], done.forward.ended,
+                  done.message,
                   {"params": [p1, p2], "from": label, "mode": mode or "",
                    "start": {"V_m_s": sp.values["V"], "Fz_N": sp.values["Fz"]}})
 
@@ -810,32 +764,21 @@ def cycle_curve(
     settings = replace(Settings(ds=span / 400, ds_max=span / 60, ds_min=span * 1e-9,
                                 max_points=600, newton_tol=1e-9, newton_max_iter=8),
                        mu_min=window[p2][0], mu_max=window[p2][1], mu_scale=mu_scale(p2))
-    runs = []
-    for sign in (1, -1):
-        direction = np.zeros(u0.size)
-        direction[-1] = sign
-        prob.start(u0[:n], T0, p[i1], p[i2])
-        run = Continuation(prob, u0.copy(), direction, settings, observe, until=until)
-        runs.append((run, _run_points(run, progress)))
-        if run.stop is Stop.CLOSED_LOOP:  # the first direction went all the way round
-            break
-    closed = runs[0][0].stop is Stop.CLOSED_LOOP
-    pts = runs[0][1] if closed else runs[1][1][::-1] + runs[0][1][1:]
+    done = follow(prob, u0, settings, observe, until=until, progress=progress)
+    closed, pts = done.closed, done.points
     counts: dict[str, int] = {}
     specials = []
     for k, q in enumerate(pts):
         event = q.data.get("event")
         if event == "lpns":
-            counts["LPNS"] = counts.get("LPNS", 0) + 1
-            specials.append(SpecialPoint("LPNS", f"LPNS{counts['LPNS']}", k,
+            specials.append(SpecialPoint(PointKind.LPNS, point_label("LPNS", counts), k,
                                          {"V": _value(model, prob, q, "V"),
                                           "Fz": _value(model, prob, q, "Fz"),
                                           p1: q.data["a"], p2: q.data["b"]},
                                          q.data["T"], data={"kappa": q.data["kappa"]}))
         if event in _RESONANCES:
             name = _RESONANCES[event][0]
-            counts[name] = counts.get(name, 0) + 1
-            specials.append(SpecialPoint(name, f"{name}-{counts[name]}", k,
+            specials.append(SpecialPoint(PointKind(name), point_label(name, counts), k,
                                          {"V": _value(model, prob, q, "V"),
                                           "Fz": _value(model, prob, q, "Fz"),
                                           p1: q.data["a"], p2: q.data["b"]},
@@ -862,12 +805,13 @@ def cycle_curve(
         near = min(ends, key=lambda h, end=end: _distance(h, end, p1, p2))  # type: ignore[misc]
         if _distance(near, end, p1, p2) < END_RADIUS:
             ends_at.append({"label": near.label, p1: near.values[p1], p2: near.values[p2]})
-    stops = [r.reason or (r.stop.value if r.stop else "") for r, _ in runs]
-    message = stops[0] if closed else f"backward: {stops[1]}; forward: {stops[0]}"
+    message = done.message
+    mark_located(specials, pts)
     mode = str(branch.attrs.get("mode", ""))
-    kind = {"torus": "torus", "fold": "sl", "grazing": "grazing"}[condition]
+    kind = {"torus": BranchKind.TORUS, "fold": BranchKind.SL,
+            "grazing": BranchKind.GRAZING}[condition]
     extra = {"switch": switch} if condition == "grazing" else {}
-    return Branch(kind, model.name, gear.name, p2, cols, specials, stops[0], message,
+    return Branch(kind, model.name, gear.name, p2, cols, specials, done.forward.ended, message,
                   {"params": [p1, p2], "from": label if isinstance(label, str) else "",
                    "closed": closed,
                    "mode": mode,
@@ -936,15 +880,6 @@ def _value(model: Model, prob: Any, q: Point, name: str) -> float:
     return float(prob.params(q.u)[model.param_index(name)])
 
 
-def _run_points(run: Continuation, progress: Progress | None) -> list[Point]:
-    pts = []
-    for point in run:
-        pts.append(point)
-        if progress is not None:
-            progress(point)
-    return pts
-
-
 def _amplitude_columns(model: Model, p: np.ndarray, cols: dict[str, np.ndarray]) -> None:
     """The amplitude columns of :func:`~shimmylab.analyses.one_param.amplitude_columns`
     (e.g. ``max_psi_deg``, ``max_delta_star_mm``) from ``max_abs``."""
@@ -974,7 +909,7 @@ def _hopf_seed(curve: Branch, index: int, offset: float, side: int | None = None
     values = {"V": float(curve["V"][k]), "Fz": float(curve["Fz"][k]), p1: float(a[k]),
               p2: float(b[k])}
     om = float(curve["omega_rad_s"][k])
-    return SpecialPoint("H", "H", k, values, 2 * np.pi / om,
+    return SpecialPoint(PointKind.H, "H", k, values, 2 * np.pi / om,
                         data={"omega_rad_s": om, "mode": str(curve.attrs.get("mode", ""))})
 
 
@@ -1202,17 +1137,17 @@ def torus_criticality(model: Model | None, gear: Gear | None, curve: Branch, *,
     cols["torus_d"] = d
     specials = [sp for sp in curve.special_points if sp.kind != "CH"]
     done = np.nonzero(np.isfinite(d))[0]
-    count = 0
+    counts: dict[str, int] = {}
     for i, j in zip(done[:-1], done[1:], strict=False):
         # a sign change across a fold (another multiplier through 1, an LPNS point) is a
         # pole of d, not a change of criticality
         if d[i] * d[j] < 0 and fold[i] * fold[j] > 0:
-            count += 1
             values, period, d0 = _locate_criticality_change(model, gear, curve, int(i),
                                                             int(j), d[i], d[j])
-            specials.append(SpecialPoint("CH", f"CH{count}", int(i), values, period,
-                                         data={"d_before": float(d[i]),
-                                               "d_after": float(d[j]), "d": d0}))
+            specials.append(SpecialPoint(PointKind.CH, point_label("CH", counts), int(i),
+                                         values, period, data={"d_before": float(d[i]),
+                                                               "d_after": float(d[j]),
+                                                               "d": d0}))
     specials.sort(key=lambda sp: sp.index)
     return dataclasses.replace(curve, columns=cols, special_points=specials)
 

@@ -38,6 +38,7 @@ class Stop(enum.Enum):
     MAX_POINTS = "point limit"
     STOPPED = "stopped by caller"
     CONDITION = "end condition"
+    SINGULAR = "singular system"
 
     @property
     def message(self) -> str:
@@ -49,6 +50,8 @@ class Stop(enum.Enum):
             Stop.MAX_POINTS: "the point limit was reached; raise max_points to go further",
             Stop.STOPPED: "the caller stopped the run",
             Stop.CONDITION: "the problem's end condition was met (see the branch message)",
+            Stop.SINGULAR: "a linear system of the step was singular (a degenerate point of "
+                           "the branch): the points up to it are kept",
         }[self]
 
 
@@ -335,7 +338,8 @@ class Continuation:
         return self._point(u, t, s, its)
 
     def _locate(self, prev: Point, new: Point, key: str) -> Point | None:
-        """Regula falsi (Illinois) in arclength for the zero of test ``key``."""
+        """Regula falsi (Illinois) in arclength for the zero of test ``key``; the point's
+        ``data["located"]`` is (bracket closed to the tolerance, final bracket width)."""
         lo, hi = 0.0, new.ds
         f_lo, f_hi = prev.data["tests"][key], new.data["tests"][key]
         best = None
@@ -368,6 +372,8 @@ class Continuation:
                 break
         if best is not None:
             best.data["event"] = key
+            width = 0.0 if best.data["tests"].get(key) == 0.0 else hi - lo
+            best.data["located"] = (width <= 10 * self.locate_tol, width)
         return best
 
     def __iter__(self) -> Iterator[Point]:

@@ -183,7 +183,17 @@ class CycleCurveProblem:
         self.T_scale = T
         self.pair = None
         self._set_reference(u)
+        self._start = (u[:self.n].copy(), float(T), float(a), float(b))
         return u
+
+    def reset(self) -> None:
+        """Back to the references of the last :meth:`start`."""
+        self.start(*self._start)
+
+    def layout(self) -> dict[str, slice]:
+        n = self.n
+        return {"state": slice(0, n), "period": slice(n, n + 1), "a": slice(n + 1, n + 2),
+                "parameters": slice(n + 1, n + 3)}
 
     def _set_reference(self, u: np.ndarray) -> None:
         n = self.n

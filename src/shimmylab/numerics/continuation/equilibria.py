@@ -58,6 +58,12 @@ class EquilibriumProblem:
     def weights(self) -> np.ndarray:
         return np.ones(self.n + 1)
 
+    def reset(self) -> None:
+        """Nothing to reset: the problem keeps no state between points."""
+
+    def layout(self) -> dict[str, slice]:
+        return {"state": slice(0, self.n), "parameters": slice(self.n, self.n + 1)}
+
     def accept(self, u: np.ndarray, tangent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return u, tangent
 

@@ -47,6 +47,7 @@ class HopfCurveProblem:
         self.indices = indices
         self.n = n
         self.c = np.zeros(n)
+        self._start_c = self.c.copy()
         w = np.ones(3 * n + 3)
         w[n:3 * n] = 1e-2 / n  # the eigenvector moves without meaning for the step
         w[3 * n] = 1e-2  # ω
@@ -75,7 +76,18 @@ class HopfCurveProblem:
         if np.linalg.norm(q.real) < np.linalg.norm(q.imag):
             q = q * 1j
         self.c = q.real / (q.real @ q.real)
+        self._start_c = self.c.copy()
         return np.concatenate([x, q.real, q.imag, [omega, mu1, mu2]])
+
+    def reset(self) -> None:
+        """The normalisation of the last :meth:`start`."""
+        self.c = self._start_c.copy()
+
+    def layout(self) -> dict[str, slice]:
+        n = self.n
+        return {"state": slice(0, n), "eigenvector_re": slice(n, 2 * n),
+                "eigenvector_im": slice(2 * n, 3 * n), "omega": slice(3 * n, 3 * n + 1),
+                "parameters": slice(3 * n + 1, 3 * n + 3)}
 
     # ------------------------------------------------------------------ Problem protocol
     def residual(self, u: np.ndarray) -> np.ndarray:

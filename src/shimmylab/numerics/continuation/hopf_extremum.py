@@ -71,7 +71,24 @@ class HopfExtremumProblem:
         self.ac.c = self.ab.c.copy()
         u = np.concatenate([y, [b, a, c]])
         self._renew_borders(u)
+        self._start = (np.array(u_curve, dtype=float), float(c), self.ab.c.copy())
         return u
+
+    def curve_point(self, u: np.ndarray) -> np.ndarray:
+        """The point (y, a, b) of the (a, b) Hopf curve in ``u`` (sets c in both curves)."""
+        return self._curve_u(u)
+
+    def reset(self) -> None:
+        """Back to the point and normalisation of the last :meth:`from_curve`."""
+        u_curve, c, norm = self._start
+        self.ab.c = norm.copy()
+        self.from_curve(u_curve, c)
+
+    def layout(self) -> dict[str, slice]:
+        n, m = self.ab.n, self.m
+        return {"state": slice(0, n), "omega": slice(3 * n, m), "b": slice(m, m + 1),
+                "a": slice(m + 1, m + 2), "c": slice(m + 2, m + 3),
+                "parameters": slice(m, m + 3)}
 
     def _a_matrix(self, u: np.ndarray) -> np.ndarray:
         jac = self.ab.jacobian(self._curve_u(u))  # columns y, a, b

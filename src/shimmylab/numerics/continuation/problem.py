@@ -2,7 +2,9 @@
 
 A problem is a map F: R^(N+1) → R^N whose zero set near a regular point is a curve.  The
 unknown vector ``u`` ends with the continued parameter μ: ``u[-1]``.  Equilibria use
-u = (x, μ); periodic orbits u = (mesh values, T, μ).  The core never looks inside ``u``.
+u = (x, μ); periodic orbits u = (mesh values, T, μ).  The core never looks inside ``u``;
+everyone else reads it through the problem's :meth:`~Problem.layout` (named slices), never
+by raw index.
 """
 
 from __future__ import annotations
@@ -36,3 +38,18 @@ class Problem(Protocol):
         instance on an adapted mesh), after updating any internal reference (phase condition).
         """
         ...
+
+    def reset(self) -> None:
+        """Return to the state of the last ``start`` (mesh, normalisation, references), so
+        that a second direction starts where the first did."""
+        ...
+
+    def layout(self) -> dict[str, slice]:
+        """Named parts of ``u``: at least ``"parameters"`` (the free parameters, the
+        continued one last); e.g. ``"state"``, ``"period"``, ``"eigenvector_re"``."""
+        ...
+
+
+def part(problem: Problem, u: np.ndarray, name: str) -> np.ndarray:
+    """The named part of ``u`` (a view), by the problem's layout."""
+    return u[problem.layout()[name]]

@@ -161,6 +161,7 @@ class PeriodicProblem:
         self._ref_value = np.zeros((self.n_nodes, self.n))
         self._ref_shape = np.zeros((self.n_nodes, self.n))
         self._update_phase()
+        self._mark: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ sizes and layout
     @staticmethod
@@ -318,6 +319,26 @@ class PeriodicProblem:
             tangent = tangent if moved is None else moved
         self.set_reference(u, tangent)
         return u, tangent
+
+    def mark(self, u: np.ndarray) -> None:
+        """Remember the mesh, the parameters and the orbit ``u`` as the state :meth:`reset`
+        returns to."""
+        self._mark = (self.mesh, self.p.copy(), np.array(u, dtype=float))
+
+    def reset(self) -> None:
+        """Back to the mesh, parameters and phase reference of the last :meth:`mark`
+        (nothing if none was made)."""
+        if self._mark is None:
+            return
+        mesh, p, u = self._mark
+        self._set_mesh(mesh)
+        self.p[:] = p
+        self.set_reference(u)
+
+    def layout(self) -> dict[str, slice]:
+        nx = self.n_nodes * self.n
+        return {"state": slice(0, nx), "period": slice(nx, nx + 1),
+                "parameters": slice(nx + 1, nx + 2)}
 
     # ------------------------------------------------------------------ phase condition
     def set_reference(self, u: np.ndarray, tangent: np.ndarray | None = None) -> None:

@@ -69,9 +69,22 @@ class FoldOfCyclesProblem:
 
     def start(self, u_periodic: np.ndarray, b: float) -> np.ndarray:
         """U from a point (X, T, a) of an orbit branch near a fold, at b."""
+        self.per.mark(u_periodic)
+        self._start = (np.array(u_periodic, dtype=float), float(b))
         u = np.concatenate([u_periodic, [b]])
         self._renew(u)
         return u
+
+    def reset(self) -> None:
+        """Back to the mesh, references and borders of the last :meth:`start`."""
+        self.per.reset()
+        self.start(*self._start)
+
+    def layout(self) -> dict[str, slice]:
+        inner = self.per.layout()
+        nx = inner["state"].stop
+        return {"state": inner["state"], "period": inner["period"],
+                "parameters": slice(nx + 1, nx + 3)}
 
     def _renew(self, u: np.ndarray) -> None:
         _, w, v = self._null(self._set_b(u))
