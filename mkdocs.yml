@@ -25,6 +25,7 @@ nav:
   - Model catalogue: models.md
   - Write your own gear model: own-model.md
   - Theory: theory.md
+  - Results and their vocabulary: results.md
   - Examples: examples.md
   - Design notes: design.md
   - Validation: validation.md

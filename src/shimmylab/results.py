@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab._files import atomic_folder, atomic_write
+from shimmylab._json import dumps, jsonable
+from shimmylab.kinds import BranchKind, Located, PointKind
 
 __all__ = ["Branch", "SpecialPoint", "StateHistory", "Trajectory", "atomic_folder",
            "atomic_write", "find_special", "load_branches", "save_branches"]
@@ -160,12 +162,12 @@ class SpecialPoint:
     Attributes
     ----------
     kind
-        ``"H"`` (Hopf), ``"LP"`` (fold of equilibria), ``"BP"`` (branch point), ``"SL"``
-        (saddle-node of limit cycles), ``"TR"`` (torus / Neimark–Sacker), ``"PD"`` (period
-        doubling), ``"EP"`` (end point).
+        A :class:`~shimmylab.kinds.PointKind` (``"H"``, ``"SL"``, ``"TR"``, ``"HH"``, …;
+        every value with its test function in ``docs/results.md``).
     label
         Display label, e.g. ``"Ht"``, ``"Hl"``, ``"SL"``, ``"Tt"``, with a running number
-        (``"SL2"``) to make it unique on the branch.
+        (``"SL2"``, ``"R1-1"``: :func:`~shimmylab.kinds.point_label`) to make it unique on
+        the branch.
     index
         Row of the point in the branch's columns.
     values
@@ -177,28 +179,66 @@ class SpecialPoint:
     data
         Kind-specific numbers: ``l1`` and ``mode`` for Hopf points, ``rotation_number`` for
         torus points, multipliers, ...
+    status, precision
+        How it was found (:class:`~shimmylab.kinds.Located`, ``""`` if not recorded) and the
+        width of the last bracket of its test function's zero, in the weighted arclength of
+        the continuation (display units; None if not recorded).
     """
 
-    kind: str
+    kind: PointKind
     label: str
     index: int
     values: dict[str, float]
     period_s: float = float("nan")
     stability: str = ""
     data: dict[str, Any] = field(default_factory=dict)
+    status: str = ""
+    precision: float | None = None
+
+    def __post_init__(self) -> None:
+        self.kind = PointKind(self.kind)
+        if self.status:
+            self.status = Located(self.status)
+
+    def __repr__(self) -> str:
+        where = ", ".join(f"{k}={_shown(k, v)}" for k, v in self.values.items()
+                          if k in ("V", "Fz"))
+        return f"<{self.label} ({self.kind}) at {where}>"
+
+    def _repr_html_(self) -> str:
+        return _html_table(f"{self.label} ({self.kind})", [
+            (k, _shown(k, v)) for k, v in self.values.items()] + [
+            ("period", f"{self.period_s:.6g} s"), ("stability", self.stability),
+            ("status", f"{self.status} ({self.precision:.1e})" if self.precision is not None
+             else self.status)])
 
     @property
     def frequency_Hz(self) -> float:
         return 1.0 / self.period_s if self.period_s > 0 else float("nan")
 
     def as_dict(self) -> dict[str, object]:
-        out: dict[str, object] = {"type": self.kind, "label": self.label, "index": self.index}
+        out: dict[str, object] = {"type": str(self.kind), "label": self.label, "index": self.index}
         out.update({f"{k}_{unit_suffix(k)}": v for k, v in self.values.items()})
         out.update({"period_s": _finite_or_none(self.period_s),
                     "frequency_Hz": _finite_or_none(self.frequency_Hz),
                     "stability_change": self.stability})
-        out.update({k: _jsonable(v) for k, v in self.data.items()})
+        if self.status:
+            out.update({"status": str(self.status), "precision_arclength": self.precision})
+        out.update({k: jsonable(v, annotate=False) for k, v in self.data.items()})
         return out
+
+
+def mark_located(specials: list[SpecialPoint], points: list[Any]) -> None:
+    """Set ``status`` and ``precision`` of each special point from the continuation point
+    it was built from (``points[sp.index]``, whose ``data["located"]`` the core sets)."""
+    for sp in specials:
+        if not 0 <= sp.index < len(points):
+            continue
+        found = points[sp.index].data.get("located")
+        if found is not None:
+            closed, width = found
+            sp.status = Located.LOCATED if closed else Located.APPROXIMATE
+            sp.precision = float(width)
 
 
 def unit_suffix(name: str) -> str:
@@ -218,19 +258,19 @@ def _finite_or_none(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
-def _jsonable(v: object) -> object:
-    if isinstance(v, complex | np.complexfloating):
-        z = complex(v)
-        return [z.real, z.imag]
-    if isinstance(v, np.ndarray):
-        if np.iscomplexobj(v):
-            return [[float(z.real), float(z.imag)] for z in v.ravel()]
-        return v.tolist()
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, float):
-        return _finite_or_none(v)
-    return v
+def _shown(name: str, value: float) -> str:
+    """A value for a summary: forces in kN, everything else in SI."""
+    if name == "Fz":
+        return f"{value / 1e3:.6g} kN"
+    return f"{value:.6g}"
+
+
+def _html_table(title: str, rows: list[tuple[str, str]]) -> str:
+    from html import escape
+
+    body = "".join(f"<tr><th style='text-align:left'>{escape(str(k))}</th>"
+                   f"<td>{escape(str(v))}</td></tr>" for k, v in rows)
+    return f"<table><caption>{escape(title)}</caption>{body}</table>"
 
 
 @dataclass(eq=False)
@@ -240,7 +280,9 @@ class Branch:
     Attributes
     ----------
     kind
-        ``"equilibrium"`` or ``"periodic"``.
+        A :class:`~shimmylab.kinds.BranchKind`: ``"equilibrium"`` or ``"periodic"`` for
+        one-parameter branches, ``"hopf"``, ``"sl"``, ``"torus"``, ``"grazing"`` or
+        ``"hopf_extremum"`` for curves in two (or three) parameters.
     model_name, gear_name
         What was continued.
     parameter
@@ -258,7 +300,7 @@ class Branch:
         Why the run ended and what to change.
     """
 
-    kind: str
+    kind: BranchKind
     model_name: str
     gear_name: str
     parameter: str
@@ -267,6 +309,31 @@ class Branch:
     stop: str = ""
     message: str = ""
     attrs: dict[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.kind = BranchKind(self.kind)
+
+    def __repr__(self) -> str:
+        labels = " ".join(sp.label for sp in self.special_points[:12])
+        more = f" … +{len(self.special_points) - 12}" if len(self.special_points) > 12 else ""
+        return (f"<Branch {self.kind} in {self.parameter}: {len(self)} points, "
+                f"{self._span()}; {labels or 'no special points'}{more}; stop: {self.stop}>")
+
+    def _span(self) -> str:
+        values = np.asarray(self.columns[self.parameter], dtype=float)
+        if not values.size:
+            return "empty"
+        return (f"{self.parameter} {_shown(self.parameter, float(values.min()))} to "
+                f"{_shown(self.parameter, float(values.max()))}")
+
+    def _repr_html_(self) -> str:
+        rows = [("kind", str(self.kind)), ("model / gear", f"{self.model_name} / "
+                                                            f"{self.gear_name}"),
+                ("points", f"{len(self)} ({self._span()})"), ("stop", self.message)]
+        rows += [(sp.label, ", ".join(f"{k} = {_shown(k, v)}" for k, v in sp.values.items()
+                                      if k in ("V", "Fz", self.parameter)))
+                 for sp in self.special_points]
+        return _html_table(f"Branch ({self.kind})", rows)
 
     def __len__(self) -> int:
         return int(self.columns[self.parameter].shape[0])
@@ -290,8 +357,6 @@ class Branch:
     # ------------------------------------------------------------------ storage
     def to_dataset(self) -> xr.Dataset:
         """xarray Dataset with dimension ``point`` (complex columns split in real/imag)."""
-        import json
-
         import xarray as xr
 
         data = {}
@@ -302,11 +367,13 @@ class Branch:
                 data[f"{name}_imag"] = (dims, arr.imag)
             else:
                 data[name] = (dims, arr)
-        attrs = {"kind": self.kind, "model": self.model_name, "gear": self.gear_name,
+        attrs = {"kind": str(self.kind), "model": self.model_name, "gear": self.gear_name,
                  "parameter": self.parameter, "stop": self.stop, "message": self.message,
-                 "special_points": json.dumps([sp.as_dict() for sp in self.special_points]),
-                 "special_points_raw": json.dumps([_raw(sp) for sp in self.special_points])}
-        attrs.update({k: json.dumps(_jsonable(v)) for k, v in self.attrs.items()})
+                 "special_points": dumps([sp.as_dict() for sp in self.special_points],
+                                         indent=None),
+                 "special_points_raw": dumps([_raw(sp) for sp in self.special_points],
+                                             indent=None, annotate=False)}
+        attrs.update({k: dumps(v, indent=None, annotate=False) for k, v in self.attrs.items()})
         return xr.Dataset(data, attrs=attrs)
 
     def to_netcdf(self, path: str | os.PathLike[str]) -> Path:
@@ -314,9 +381,7 @@ class Branch:
         return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
 
     def special_points_json(self) -> str:
-        import json
-
-        return json.dumps([sp.as_dict() for sp in self.special_points], indent=2)
+        return dumps([sp.as_dict() for sp in self.special_points])
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], group: str | None = None) -> Branch:
@@ -349,9 +414,10 @@ class Branch:
 
 
 def _raw(sp: SpecialPoint) -> dict[str, object]:
-    return {"kind": sp.kind, "label": sp.label, "index": sp.index, "values": sp.values,
+    return {"kind": str(sp.kind), "label": sp.label, "index": sp.index, "values": sp.values,
             "period_s": _finite_or_none(sp.period_s),
-            "stability": sp.stability, "data": {k: _jsonable(v) for k, v in sp.data.items()}}
+            "stability": sp.stability, "data": jsonable(sp.data, annotate=False),
+            "status": str(sp.status), "precision": sp.precision}
 
 
 def save_branches(path: str | os.PathLike[str], branches: list[Branch],
