@@ -48,6 +48,7 @@ LONGEST_FIRST = (
     "numerics/test_shooting.py",  # 15
     "test_processes.py",  # 15
     "analyses/test_scenario.py",  # 15
+    "test_notebook.py",  # 10 (a kernel runs examples/workflow.ipynb)
     "structures/test_shimmy_stress.py",  # 10
 )
 HERE = Path(__file__).parent
