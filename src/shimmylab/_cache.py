@@ -251,17 +251,12 @@ def _read(path: Path) -> bytes | None:
 
 
 def _write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` in one rename (private mode, never through a link)."""
-    tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0),
-                 0o600)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    """Write ``data`` to ``path`` in one rename (private mode; the temporary file is new, so
+    never written through a link)."""
+    from shimmylab._files import atomic_write
+
+    atomic_write(path, lambda tmp: tmp.write_bytes(data), "SHIMMYLAB_CACHE_DIR", mode=0o600,
+                 parents=False)
 
 
 def _run(name: str, path: Path, data: bytes) -> ModuleType:

@@ -227,12 +227,30 @@ def _mkdir_parents(folder: Path, parameter: str, shown: str) -> None:
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], object],
-                 parameter: str = "out") -> Path:
+                 parameter: str = "out", *, mode: int | None = None, parents: bool = True,
+                 tidy: bool = True) -> Path:
     """Call ``write(tmp_path)`` and move the finished file onto ``path`` in one rename.
 
-    The temporary file lives beside ``path``; if ``write`` or the rename fails it is
-    removed, so no partial file is ever left.  The file gets mode ``0o666`` minus the
-    umask, as ``open`` would give it.
+    The temporary file lives beside ``path``; once ``write`` returns it is flushed to the
+    disk (``fsync``) and renamed onto ``path`` (``os.replace``).  If ``write``, the flush or
+    the rename fails it is removed, so no partial file is ever left.
+
+    Parameters
+    ----------
+    path
+        The file to write (replaced if it is a file; never if it is a folder).
+    write
+        Writes the complete content to the path it is given.
+    parameter
+        Name of the destination, for messages.
+    mode
+        Permission bits of the file; default ``0o666`` minus the umask, as ``open`` would
+        give it (``0o600`` for a private file, the old file's mode to keep it).
+    parents
+        Create missing folders above ``path`` (else a missing folder is a failed write).
+    tidy
+        First remove the temporary files killed runs left beside ``path``
+        (:func:`clean_stale`); a caller that has just done so for the folder may skip it.
 
     Raises
     ------
@@ -243,9 +261,11 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], object],
     shown = os.fspath(path)
     if target.is_dir():
         raise OutputError(parameter, shown, "a file (a folder of that name exists)")
-    _mkdir_parents(target.parent, parameter, shown)
+    if parents:
+        _mkdir_parents(target.parent, parameter, shown)
     try:
-        clean_stale(target)
+        if tidy:
+            clean_stale(target)
         fd, tmp_name = tempfile.mkstemp(prefix=_tmp_prefix(target), suffix=".tmp",
                                         dir=target.parent)
     except OSError as err:
@@ -254,16 +274,25 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], object],
     tmp = Path(tmp_name)
     try:
         write(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())
+        _fsync(tmp)
+        os.chmod(tmp, 0o666 & ~_umask() if mode is None else mode)
         os.replace(tmp, target)
     except BaseException as err:
         reason = _failed_write(err, target.parent)  # before the space is freed again
         tmp.unlink(missing_ok=True)
         if reason is None:
             raise
-        raise OutputError(parameter, shown, f"cannot write ({reason}); nothing was written "
-                          "there") from None
+        raise OutputError.failed_write(parameter, shown, reason) from None
     return target
+
+
+def _fsync(path: str | os.PathLike[str]) -> None:
+    """Flush a written file to the disk (before it is renamed into place)."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def _write_marker(folder: Path) -> None:
@@ -288,7 +317,10 @@ def clean_stale(target: str | os.PathLike[str]) -> list[Path]:
 
     Only entries named ``.<name>.shimmylab-tmp-<host>-<pid>-*`` (or ``shimmylab-old``) by a
     process of this host that is gone are removed: folders only if they hold
-    :data:`MARKER`, files only if they end in ``.tmp``.  Returns what was removed.
+    :data:`MARKER`, files only if they end in ``.tmp``.  A folder that a killed
+    :func:`atomic_folder` had moved aside (``shimmylab-old``) is put back first when
+    ``target`` is missing, so the previous result survives a kill between the two renames.
+    Returns what was removed.
     """
     target = Path(os.path.abspath(target))
     removed: list[Path] = []
@@ -304,6 +336,10 @@ def clean_stale(target: str | os.PathLike[str]) -> list[Path]:
             continue
         try:
             if item.is_dir() and not match[2] and is_shimmylab_folder(item):
+                replaced = item / "replaced"
+                if (_OLD in item.name and replaced.is_dir() and not replaced.is_symlink()
+                        and not os.path.lexists(target)):
+                    os.replace(replaced, target)  # killed between the two renames
                 shutil.rmtree(item)
             elif item.is_file() and match[2]:
                 item.unlink()
@@ -343,6 +379,8 @@ def atomic_folder(path: str | os.PathLike[str], parameter: str = "out") -> Itera
         _write_marker(tmp)
         tmp.chmod(0o777 & ~_umask())  # as an ordinary mkdir would (mkdtemp's is private)
         yield tmp
+        if not (tmp / MARKER).is_file():  # a writer that cleared the folder (Zarr's mode "w")
+            _write_marker(tmp)
         _fix_modes(tmp)
         check_folder_target(path, parameter)  # still ours: nobody put files there meanwhile
         old = None
@@ -362,20 +400,25 @@ def atomic_folder(path: str | os.PathLike[str], parameter: str = "out") -> Itera
         reason: str | None = None
         if isinstance(err, OutputError):
             where = Path(str(err.value))
-            if where.is_relative_to(tmp):  # a file of the folder
-                reason = f"{where.relative_to(tmp)}: {err.allowed}"
+            if where.is_relative_to(tmp):  # a file of the folder: named in the message
+                shutil.rmtree(tmp, ignore_errors=True)
+                text = f"{where.relative_to(tmp)}: {err.allowed}"
+                if not text.endswith("nothing was written there"):
+                    text = f"cannot write ({text}); nothing was written there"
+                failed = OutputError(parameter, shown, text)
+                failed.reason = err.reason or err.allowed
+                raise failed from None
         else:
             reason = _failed_write(err, tmp)
         shutil.rmtree(tmp, ignore_errors=True)
         if reason is None:
             raise
-        if not reason.endswith("nothing was written there"):
-            reason = f"cannot write ({reason}); nothing was written there"
-        raise OutputError(parameter, shown, reason) from None
+        raise OutputError.failed_write(parameter, shown, reason) from None
 
 
 def _fix_modes(folder: Path) -> None:
-    """Give files made with private modes (mkstemp) the umask's modes."""
+    """Give files made with private modes (mkstemp) the umask's modes, and flush every file
+    to the disk before the folder is moved into place."""
     mask = _umask()
     for root, dirs, files in os.walk(folder):
         for d in dirs:
@@ -383,4 +426,5 @@ def _fix_modes(folder: Path) -> None:
         for f in files:
             p = os.path.join(root, f)
             if not os.path.islink(p):
+                _fsync(p)
                 os.chmod(p, 0o666 & ~mask)

@@ -64,5 +64,15 @@ class OutputError(InputError):
     """A result cannot be written at the place asked for (refused, or the write failed).
 
     Raised before any computation when the place is unsuitable, or after a failed write;
-    in both cases nothing partial is left there.
+    in both cases nothing partial is left there.  :attr:`reason` is the cause of a failed
+    write (e.g. ``"no space left on the device"``), None for a refusal.
     """
+
+    reason: str | None = None
+
+    @classmethod
+    def failed_write(cls, parameter: str, value: object, reason: str) -> OutputError:
+        """The error of a write that failed for ``reason``: nothing was written there."""
+        err = cls(parameter, value, f"cannot write ({reason}); nothing was written there")
+        err.reason = reason
+        return err

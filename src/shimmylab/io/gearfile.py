@@ -42,13 +42,13 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 from typing import Any
 
+from shimmylab._files import atomic_write
 from shimmylab._inputs import read_toml
 from shimmylab.errors import InputError
 from shimmylab.model.params import (
@@ -406,29 +406,13 @@ def dump_gear(gear: Gear, path: str | PathLike[str]) -> None:
         lines.extend(["", f"[{kind}]", f"model = {_toml_string(law)}"])
         rows([k for k in specs if own.get(k) == kind])
     text = "\n".join(lines) + "\n"
-
-    target = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(target))
-    tmp_name = None
     try:
-        with tempfile.NamedTemporaryFile(
-            "w", encoding="utf-8", dir=directory, prefix=".gear-", suffix=".toml.tmp",
-            delete=False,
-        ) as tmp:
-            tmp_name = tmp.name
-            tmp.write(text)
-            tmp.flush()
-            os.fsync(tmp.fileno())
-        os.chmod(tmp_name, _new_file_mode(target))
-        os.replace(tmp_name, target)
-        tmp_name = None
-    except OSError as exc:
-        raise InputError("gear file", target, f"cannot write: {exc.strerror or exc}") from None
+        data = text.encode("utf-8")
     except UnicodeEncodeError:
         raise InputError("name", gear.name, "cannot be written as UTF-8") from None
-    finally:
-        if tmp_name is not None:
-            try:
-                os.unlink(tmp_name)
-            except OSError:
-                pass
+    target = os.fspath(path)
+    try:
+        atomic_write(target, lambda tmp: tmp.write_bytes(data), "gear file",
+                     mode=_new_file_mode(target), parents=False)
+    except OSError as exc:  # one atomic_write does not word as a failed write
+        raise InputError("gear file", target, f"cannot write: {exc.strerror or exc}") from None

@@ -21,7 +21,6 @@ otherwise; the stored chunks are kept in both cases.
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import threading
 import time
@@ -35,8 +34,9 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from shimmylab._files import atomic_folder, atomic_write, check_folder_target
 from shimmylab._json import dumps
-from shimmylab.errors import InputError
+from shimmylab.errors import InputError, OutputError
 from shimmylab.sweep.analyses import ANALYSES, Output, evaluate_point
 from shimmylab.sweep.cluster import (
     connect,
@@ -50,7 +50,6 @@ from shimmylab.sweep.store import (
     OutputLock,
     parts_folder,
     remove_stale,
-    temporary_path,
 )
 
 __all__ = ["SweepError", "SweepInterrupted", "SweepOutcome", "assemble", "run_chunk",
@@ -166,6 +165,7 @@ def _check_out(out: Path) -> None:
                 (out / marker).exists() for marker in (".zgroup", "zarr.json"))):
             raise InputError("--out", str(out), "a new .zarr name, or a Zarr store to "
                              "replace; this is something else (move it away)")
+        check_folder_target(out, "--out")  # replaced only if shimmylab wrote it
     elif out.is_dir():
         raise InputError("--out", str(out), "a file name; this is a folder")
 
@@ -253,8 +253,10 @@ def run_sweep(
                 raise SweepError(f"{err}; run again with --resume to compute it") from None
             try:
                 _write(ds, out)
-            except (OSError, RuntimeError) as err:
-                raise SweepError(f"cannot write {out} ({_one_line(err)}); all {len(chunks)} "
+            except (OSError, RuntimeError, OutputError) as err:
+                why = (err.reason or err.allowed) if isinstance(err, OutputError) else \
+                    _one_line(err)
+                raise SweepError(f"cannot write {out} ({why}); all {len(chunks)} "
                                  f"chunks are stored in {store.folder.name}: run again with "
                                  "--resume to write it") from None
         except KeyboardInterrupt:
@@ -393,9 +395,11 @@ def _compute(client: Any, spec: SweepSpec, chunks: list[np.ndarray], todo: list[
                                  f"({_one_line(err)}); {stored()}") from None
             try:
                 store.save(k, arrays)
-            except OSError as err:
+            except (OSError, OutputError) as err:
+                why = ((err.reason or err.allowed) if isinstance(err, OutputError) else
+                       (err.strerror or err))
                 raise SweepError(f"cannot store chunk {k} in {store.folder} "
-                                 f"({err.strerror or err}); {stored()}") from None
+                                 f"({why}); {stored()}") from None
             fut.release()
             n_finished += len(chunks[k])
             if progress:
@@ -452,28 +456,13 @@ def assemble(spec: SweepSpec, store: Checkpoint) -> xr.Dataset:
 
 
 def _write(ds: xr.Dataset, out: Path) -> None:
-    """Write ``ds`` to ``out`` in one rename (a folder for .zarr)."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temporary_path(out)
-    try:
-        if out.suffix.lower() == ".zarr":
+    """Write ``ds`` to ``out`` in one rename: :func:`~shimmylab._files.atomic_write`, or
+    :func:`~shimmylab._files.atomic_folder` for a .zarr folder."""
+    if out.suffix.lower() == ".zarr":
+        with atomic_folder(out, "--out") as tmp:
             ds.to_zarr(tmp, mode="w")
-            if out.exists():
-                old = out.with_name(f".{out.name}.old")
-                os.replace(out, old)
-                os.replace(tmp, out)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                os.replace(tmp, out)
-        else:
-            ds.to_netcdf(tmp, engine="netcdf4")
-            os.replace(tmp, out)
-    except BaseException:
-        if tmp.is_dir():
-            shutil.rmtree(tmp, ignore_errors=True)
-        else:
-            tmp.unlink(missing_ok=True)
-        raise
+    else:
+        atomic_write(out, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"), "--out")
 
 
 def _open(out: Path) -> xr.Dataset:

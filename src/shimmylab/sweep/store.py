@@ -19,7 +19,6 @@ import json
 import os
 import re
 import shutil
-import tempfile
 import uuid
 from pathlib import Path
 from types import TracebackType
@@ -27,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from shimmylab._files import atomic_write
 from shimmylab._json import dumps
 from shimmylab.errors import InputError
 from shimmylab.sweep.spec import SweepSpec
@@ -40,8 +40,10 @@ __all__ = ["Checkpoint", "OutputLock", "lock_path", "parts_folder", "remove_stal
            "temporary_path"]
 
 _CHUNK = re.compile(r"chunk-(\d{6,})\.npz")
-# what tempfile.mkstemp(prefix=".<name>.") leaves of a killed write inside the folder
-_PART_TMP = re.compile(r"\.(?:chunk-\d{6,}\.npz|sweep\.json)\.[a-z0-9_]{8}")
+# what a killed write leaves inside the folder: atomic_write's temporary files, and those
+# of earlier versions (tempfile.mkstemp(prefix=".<name>."))
+_PART_TMP = re.compile(r"\.(?:chunk-\d{6,}\.npz|sweep\.json)\.(?:[a-z0-9_]{8}"
+                       r"|shimmylab-tmp-[0-9a-f]{6}-\d+-[a-z0-9_]+\.tmp)")
 
 
 def parts_folder(out: Path) -> Path:
@@ -55,7 +57,10 @@ def lock_path(out: Path) -> Path:
 
 
 def temporary_path(out: Path) -> Path:
-    """A fresh temporary name for writing ``out``: ``.<name>.<8 hex digits>.tmp`` beside it."""
+    """A temporary name of the form earlier versions wrote ``out`` under:
+    ``.<name>.<8 hex digits>.tmp`` beside it (results are now written by
+    :func:`~shimmylab._files.atomic_write`, whose temporary files it removes itself; these
+    names are still recognised by :func:`remove_stale`)."""
     return out.with_name(f".{out.name}.{uuid.uuid4().hex[:8]}.tmp")
 
 
@@ -70,7 +75,9 @@ def remove_stale(out: Path) -> list[str]:
     """Remove what a killed run left of its temporary files for ``out``; the names removed.
 
     Only names of the forms :func:`temporary_path` makes, and ``.<name>.old`` (the previous
-    Zarr result while it is being replaced: put back when the result itself is missing).
+    Zarr result while earlier versions replaced it: put back when the result itself is
+    missing).  The temporary files of :func:`~shimmylab._files.atomic_write` and
+    :func:`~shimmylab._files.atomic_folder` are removed by those functions.
     Call it only while holding the :class:`OutputLock` of ``out``.
     """
     folder = out.parent
@@ -309,13 +316,10 @@ class Checkpoint:
         shutil.rmtree(self.folder, ignore_errors=True)
 
     def _write_atomic(self, target: Path, write: Any) -> None:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=self.folder)
-        try:
-            with os.fdopen(fd, "wb") as f:
+        """``write(file)`` into ``target`` through :func:`~shimmylab._files.atomic_write`
+        (the folder's temporary files were tidied by :meth:`inspect`)."""
+        def into(tmp: Path) -> None:
+            with open(tmp, "wb") as f:
                 write(f)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+
+        atomic_write(target, into, "--out", parents=False, tidy=False)
