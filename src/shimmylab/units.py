@@ -24,16 +24,20 @@ if TYPE_CHECKING:
     import pint
 
 __all__ = [
+    "DISPLAY_SCALES",
+    "STATE_DISPLAY",
     "DisplayValue",
     "UNITS",
     "UnitInfo",
     "describe_unit",
+    "display_scale",
     "format_number",
     "format_quantity",
     "parse_assignments",
     "parse_quantity",
     "parse_range",
     "pretty_unit",
+    "state_scale",
 ]
 
 
@@ -77,8 +81,11 @@ UNITS: dict[str, UnitInfo] = {
     "Pa": UnitInfo("a stress", "Pa", "1103 MPa"),
 }
 
-# Display units convertible without pint: display unit -> (SI unit, size in SI units).
-_DISPLAY_FACTORS: dict[str, tuple[str, float]] = {
+#: The one table of display units: display unit -> (SI unit, size of one display unit in SI
+#: units).  These are converted without pint, both ways (parsing "150 kN", showing a value in
+#: kN); modules that scale values for tables and plots take their factors from here
+#: (:func:`display_scale`, :func:`state_scale`).
+DISPLAY_SCALES: dict[str, tuple[str, float]] = {
     "kN": ("N", 1e3),
     "MN": ("N", 1e6),
     "deg": ("rad", math.pi / 180.0),
@@ -90,6 +97,27 @@ _DISPLAY_FACTORS: dict[str, tuple[str, float]] = {
     "MPa": ("Pa", 1e6),
     "GPa": ("Pa", 1e9),
 }
+
+#: How states are shown in time series: SI unit -> display unit (angles in degrees, lengths
+#: in millimetres).
+STATE_DISPLAY: dict[str, str] = {"rad": "deg", "m": "mm"}
+
+
+def display_scale(display_unit: str | None) -> float:
+    """Size of one ``display_unit`` in its SI unit (``1e3`` for ``"kN"``, π/180 for
+    ``"deg"``); 1.0 for None, an SI unit or a unit not in :data:`DISPLAY_SCALES`.
+    Divide an SI value by it to show it in ``display_unit``."""
+    return DISPLAY_SCALES.get(display_unit or "", ("", 1.0))[1]
+
+
+def state_scale(unit: str) -> tuple[float, str]:
+    """Factor (SI value times factor = shown value) and unit label of a state in SI
+    ``unit``, as :data:`STATE_DISPLAY` shows it: ``(180/π, "deg")`` for ``"rad"``,
+    ``(1e3, "mm")`` for ``"m"``, ``(1.0, unit)`` otherwise."""
+    shown = STATE_DISPLAY.get(unit)
+    if shown is None:
+        return 1.0, unit
+    return 1.0 / display_scale(shown), shown
 
 # ASCII digits only: Python's float() takes any Unicode digit ("１２"), TOML and most tools do not
 _NUMBER = re.compile(
@@ -134,7 +162,7 @@ def pretty_unit(unit: str) -> str:
     """A unit string as printed for humans, e.g. ``"N*m/rad"`` -> ``"N m/rad"``."""
     if unit in UNITS:
         return UNITS[unit].pretty
-    if unit in _DISPLAY_FACTORS:
+    if unit in DISPLAY_SCALES:
         return unit.replace("*", " ")
     return describe_unit(unit).pretty
 
@@ -218,7 +246,7 @@ def _fast_factor(unit_text: str, unit: str) -> float | None:
     text = re.sub(r"\s+", "*", text).replace("·", "*").replace("^", "**")
     if text == unit:
         return 1.0
-    target, factor = _DISPLAY_FACTORS.get(text, (None, 0.0))
+    target, factor = DISPLAY_SCALES.get(text, (None, 0.0))
     return factor if target == unit else None
 
 
@@ -398,8 +426,8 @@ def format_quantity(
     shown = unit if display_unit is None else display_unit
     if shown == unit:
         number = value_si
-    elif _DISPLAY_FACTORS.get(shown, ("", 0.0))[0] == unit:
-        number = value_si / _DISPLAY_FACTORS[shown][1]
+    elif DISPLAY_SCALES.get(shown, ("", 0.0))[0] == unit:
+        number = value_si / DISPLAY_SCALES[shown][1]
     else:
         number = float(_registry().Quantity(value_si, unit).to(shown).magnitude)
     text = format_number(number, digits)

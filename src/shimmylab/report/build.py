@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.errors import InputError
+from shimmylab.units import display_scale, pretty_unit
 
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
@@ -217,15 +218,15 @@ def _share(fraction: float) -> str:
     return "<0.1" if 0 < pct < 0.05 else f"{pct:.1f}"
 
 
-_SETTING_UNITS = {"_m_s2": ("m/s²", 1.0), "_m_s": ("m/s", 1.0), "_N": ("kN", 1e3),
-                  "_s": ("s", 1.0)}
+# key suffix of a profile setting -> the unit it is shown in (scales from shimmylab.units)
+_SETTING_UNITS = {"_m_s2": "m/s²", "_m_s": "m/s", "_N": "kN", "_s": "s"}
 
 
 def _setting(key: str, value: float) -> str:
     """A profile setting ``V_R_m_s`` = 80 as ``V_R 80 m/s``."""
-    for suffix, (unit, scale) in _SETTING_UNITS.items():
+    for suffix, unit in _SETTING_UNITS.items():
         if key.endswith(suffix):
-            return f"{key[: -len(suffix)]} {_f(value / scale, 4)} {unit}"
+            return f"{key[: -len(suffix)]} {_f(value / display_scale(unit), 4)} {unit}"
     return f"{key} {_f(value, 4)}"
 
 
@@ -725,7 +726,8 @@ def _kilo(load: str) -> tuple[str, float]:
     unit = str(getattr(loads, "COMPONENTS", {}).get(load, ""))
     if not unit:
         return "SI", 1.0
-    return ("kN m" if "m" in unit else "kN"), 1e3
+    shown = "kN*m" if "m" in unit else "kN"
+    return pretty_unit(shown), display_scale(shown)
 
 
 def _section_design(ctx: _Context) -> Section:
