@@ -7,7 +7,7 @@ import pytest
 
 from shimmylab.numerics.continuation.core import Settings, Stop
 from shimmylab.numerics.continuation.follow import StartFailure, follow
-from shimmylab.numerics.continuation.problem import Problem, part
+from shimmylab.numerics.continuation.problem import Problem, named_part
 
 
 class _Curve:
@@ -62,7 +62,7 @@ def test_both_directions_are_joined_in_arclength_order_after_a_reset() -> None:
     assert prob.resets == 1
     assert done.message == "backward: boundary; forward: boundary"
     assert not done.closed
-    x = np.array([part(prob, pt.u, "state")[0] for pt in done.points])
+    x = np.array([named_part(prob, pt.u, "state")[0] for pt in done.points])
     np.testing.assert_allclose(x, 2 * mu, atol=1e-10)
 
 

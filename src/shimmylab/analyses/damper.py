@@ -41,7 +41,7 @@ from shimmylab.numerics.continuation.core import Point, Settings
 from shimmylab.numerics.continuation.follow import follow
 from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem
 from shimmylab.numerics.continuation.hopf_extremum import HopfExtremumProblem
-from shimmylab.numerics.continuation.problem import part
+from shimmylab.numerics.continuation.problem import named_part
 
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
@@ -680,35 +680,36 @@ def _continue_edge(w: _Work, fixed: str, value: float, s_name: str, p: np.ndarra
                         mu_min=s_lo, mu_max=s_hi, mu_scale=ss)
 
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-        return {"tests": {"extreme": float(part(prob, t, "parameters")[0])}}
+        return {"tests": {"extreme": float(named_part(prob, t, "parameters")[0])}}
 
     def until(point: Point) -> str | None:
-        cv = part(prob, point.u, "parameters")[0]
+        cv = named_part(prob, point.u, "parameters")[0]
         return None if c_lo <= cv <= c_hi else "c_psi left its window"
 
     followed = follow(prob, u0, settings, observe, until=until)
     pts = followed.points
-    cv, sv = np.array([part(prob, pt.u, "parameters") for pt in pts]).reshape(-1, 2).T
-    om = np.array([part(prob, pt.u, "omega")[0] for pt in pts])
+    cv, sv = np.array([named_part(prob, pt.u, "parameters") for pt in pts]).reshape(-1, 2).T
+    om = np.array([named_part(prob, pt.u, "omega")[0] for pt in pts])
     V = sv if s_name == "V" else np.full(sv.size, value)
     Fz = sv if s_name == "Fz" else np.full(sv.size, value)
     mode = ""
     for pt in pts:
         if pt.data.get("event") != "extreme":
             continue
-        cc, s_here = (float(x) for x in part(prob, pt.u, "parameters"))
+        cc, s_here = (float(x) for x in named_part(prob, pt.u, "parameters"))
         here = {s_name: s_here, fixed: value}
         if not (s_lo < here[s_name] < s_hi):
             continue
         pp = w.base(here["V"], here["Fz"], cc)
-        om0 = float(part(prob, pt.u, "omega")[0])
+        om0 = float(named_part(prob, pt.u, "omega")[0])
         name, _ = _name_of(model, pp, 1j * om0)
         mode = mode or name
         if kind == "edge":
             w.candidates.append(Candidate(cc, here["V"], here["Fz"], name, om0,
                                           _source(fixed, value)))
         if fixed == "Fz":
-            vr, vi = part(prob, pt.u, "eigenvector_re"), part(prob, pt.u, "eigenvector_im")
+            vr = named_part(prob, pt.u, "eigenvector_re")
+            vi = named_part(prob, pt.u, "eigenvector_im")
             w.extremum_seeds.append((vr + 1j * vi, om0, cc, here["V"], here["Fz"]))
     if not mode:
         k = len(pts) // 2
@@ -805,12 +806,12 @@ def _interior_candidates(w: _Work) -> None:
 
         def observe(u: np.ndarray, t: np.ndarray, prob: _BatchedExtremum = prob
                     ) -> dict[str, Any]:
-            return {"tests": {"extreme": float(part(prob, t, "a")[0])}}
+            return {"tests": {"extreme": float(named_part(prob, t, "a")[0])}}
 
         def until(point: Point, prob: _BatchedExtremum = prob) -> str | None:
-            if not w.V[0] <= part(prob, point.u, "b")[0] <= w.V[1]:
+            if not w.V[0] <= named_part(prob, point.u, "b")[0] <= w.V[1]:
                 return "V left the envelope"
-            if not c_lo <= part(prob, point.u, "a")[0] <= c_hi:
+            if not c_lo <= named_part(prob, point.u, "a")[0] <= c_hi:
                 return "c_psi left its window"
             return None
 
@@ -821,7 +822,7 @@ def _interior_candidates(w: _Work) -> None:
             continue
         pts = followed.points
         # columns (c_psi, V, Fz, omega)
-        arr = np.array([np.concatenate([part(prob, pt.u, key) for key in ("a", "b", "c",
+        arr = np.array([np.concatenate([named_part(prob, pt.u, key) for key in ("a", "b", "c",
                                                                           "omega")])
                         for pt in pts])
         done.append(arr[:, :3] / np.array([sc, sv, sz]))

@@ -21,6 +21,7 @@ from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS, Gear, default_g
 from shimmylab.numerics.continuation.core import Point, Settings, Stop
 from shimmylab.numerics.continuation.equilibria import EquilibriumProblem, equilibrium_tests
 from shimmylab.numerics.continuation.follow import Followed, Half, StartFailure, follow
+from shimmylab.numerics.continuation.problem import named_part
 from shimmylab.results import Branch, SpecialPoint, mark_located
 
 if TYPE_CHECKING:
@@ -200,8 +201,8 @@ def equilibrium_branch(
     direction[-1] = np.sign(stop - start)
 
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-        p = problem.params(u[-1])
-        jx = c.jac(u[:-1], p)
+        p = problem.params(named_part(problem, u, "parameters")[0])
+        jx = c.jac(named_part(problem, u, "state"), p)
         bordered = np.vstack([problem.jacobian(u), t[None, :]])
         lam = np.linalg.eigvals(jx)
         return {"tests": equilibrium_tests(jx, bordered), "eigenvalues": lam, "p": p,
@@ -221,21 +222,22 @@ def equilibrium_branch(
         before = bool(_previous_regular(points, i).data["stable"])
         lam_all = pt.data["eigenvalues"]
         values = _values(model, p)
-        values[parameter] = float(pt.u[-1])
+        values[parameter] = float(named_part(problem, pt.u, "parameters")[0])
         if event == "hopf":
             lam = pt.data["eigenvalues"]
             crit = int(np.argmin(np.abs(lam.real) + np.where(lam.imag > 0, 0.0, np.inf)))
             if not (lam[crit].imag > 0 and abs(lam[crit].real) < 1e-6 * abs(lam[crit])):
                 continue  # a neutral saddle, not a Hopf point
             omega = float(lam[crit].imag)
-            if _on_straight_rolling(model, pt.u[:-1], p):  # the name of the Hopf curve
+            x_here = named_part(problem, pt.u, "state")
+            if _on_straight_rolling(model, x_here, p):  # the name of the Hopf curve
                 mode = hopf_mode(model, p, omega)[0]
             else:
-                w_all, vecs = np.linalg.eig(c.jac(pt.u[:-1], p))
+                w_all, vecs = np.linalg.eig(c.jac(named_part(problem, pt.u, "state"), p))
                 named = _order_modes(model, w_all, vecs, p)
                 j = int(np.argmin(np.abs(named.eigenvalues - lam[crit])))
                 mode = named.labels[named.codes[j]].rstrip("*")
-            nf = lyapunov_at(model, p, pt.u[:-1], omega)
+            nf = lyapunov_at(model, p, named_part(problem, pt.u, "state"), omega)
             rest = _without(lam_all, [1j * omega, -1j * omega])
             specials.append(SpecialPoint(
                 PointKind.H, _label("H", mode, counts), i, values, 2 * np.pi / omega,
@@ -243,7 +245,8 @@ def equilibrium_branch(
                 {"mode": mode, "l1": nf.l1, "criticality": nf.criticality,
                  "omega_rad_s": omega}))
         elif event == "fold":
-            if any(p2.data.get("event") == "bp" and abs(p2.u[-1] - pt.u[-1])
+            if any(p2.data.get("event") == "bp" and abs(values[parameter] - float(
+                    named_part(problem, p2.u, "parameters")[0]))
                    < 1e-6 * mu_scale(parameter) for p2 in points):
                 continue  # det f_x vanishes at a branch point too: that one is the BP
             rest = _without(lam_all, [0.0])
@@ -256,8 +259,8 @@ def equilibrium_branch(
                                          stability=_stability_change(
                                              before, bool(np.all(rest.real < 0)))))
     cols = {
-        parameter: np.array([pt.u[-1] for pt in points]),
-        "x": np.array([pt.u[:-1] for pt in points]),
+        parameter: np.array([named_part(problem, pt.u, "parameters")[0] for pt in points]),
+        "x": np.array([named_part(problem, pt.u, "state") for pt in points]),
         "eigenvalues": np.array([pt.data["eigenvalues"] for pt in points]),
         "stable": np.array([pt.data["stable"] for pt in points]),
         "n_unstable": np.array([pt.data["n_unstable"] for pt in points]),
@@ -464,7 +467,8 @@ def orbit_branch(
         rest = nontrivial_multipliers(mult)
         max_abs = fit.norm_max(u)
         tau, x, T, mu = fit.orbit(u)
-        return {"tests": _orbit_tests(rest, t[-1]), "multipliers": mult, "T": T, "mu": mu,
+        dmu = float(named_part(prob, t, "parameters")[0])
+        return {"tests": _orbit_tests(rest, dmu), "multipliers": mult, "T": T, "mu": mu,
                 "max_abs": max_abs, "stable": bool(np.all(np.abs(rest) < 1.0)),
                 "n_unstable": int(np.sum(np.abs(rest) > 1.0)), "profile": (tau, x),
                 "shape": shape, "size": size}

@@ -31,6 +31,7 @@ from shimmylab.model.params import Gear, default_gear
 from shimmylab.numerics.continuation.core import Point, Settings, Stop
 from shimmylab.numerics.continuation.follow import Half, follow
 from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem, remaining_tests
+from shimmylab.numerics.continuation.problem import named_part
 from shimmylab.results import Branch, SpecialPoint, mark_located
 
 if TYPE_CHECKING:
@@ -133,8 +134,8 @@ def hopf_curve(
         nf = lyapunov_at(model, pp, x, om)
         tests = remaining_tests(lam_all, om)
         tests["gh"] = nf.l1
-        tests["extreme"] = float(t[3 * n + 1])
-        return {"tests": tests, "p": pp, "omega": om, "mu": (m1, m2), "l1": nf.l1,
+        tests["extreme"] = float(named_part(prob, t, "parameters")[0])
+        return {"tests": tests, "p": pp, "omega": om, "mu": (m1, m2), "l1": nf.l1, "x": x.copy(),
                 "name_here": (clear, local), "eigenvalues": lam_all}
 
     def until(point: Point) -> str | None:
@@ -209,7 +210,7 @@ def _curve_result(model: Model, gear: Gear, params: tuple[str, str], pts: list[P
         elif event == "gh":
             from shimmylab.numerics.normal_forms import second_lyapunov_at
 
-            nf2 = second_lyapunov_at(model, pp, pt.u[:model.n_states], om)
+            nf2 = second_lyapunov_at(model, pp, pt.data["x"], om)
             sides = [float(pts[j].data["l1"]) for j in (i - 1, i + 1) if 0 <= j < len(pts)]
             specials.append(SpecialPoint(PointKind.DH, _label("DH", None, counts), i, values,
                                          2 * np.pi / om, data={**common, "l2": nf2.l2,
@@ -400,13 +401,13 @@ def hopf_extremum_curve(
     settings = replace(Settings(ds=span / 20, ds_max=span / 2, ds_min=span * 1e-9,
                                 max_points=500, newton_tol=1e-9),
                        mu_min=lo, mu_max=hi, mu_scale=mu_scale(parameter))
-    m = prob.m
-
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
         # the tangent's component along the continued parameter vanishes where the curve
         # turns back in it
-        return {"V": float(u[m + 1]), "Fz": float(u[m]), "omega": float(u[3 * n]),
-                "mu": float(u[-1]), "tests": {"turn": float(t[-1])}}
+        a, b, c_here, om = (float(named_part(prob, u, key)[0])
+                            for key in ("a", "b", "c", "omega"))
+        return {"V": a, "Fz": b, "omega": om, "mu": c_here,
+                "tests": {"turn": float(named_part(prob, t, "c")[0])}}
 
     def turned(point: Point) -> str | None:
         return "turning point" if point.data.get("event") == "turn" else None
@@ -601,9 +602,10 @@ def fold_of_cycles_curve(
                        mu_min=window[p2][0], mu_max=window[p2][1], mu_scale=mu_scale(p2))
 
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-        inner = u[:-1]
+        inner = named_part(prob, u, "orbit")
         _, _, T, a = per.orbit(inner)
-        return {"a": a, "b": float(u[-1]), "T": T, "max_abs": per.norm_max(inner)}
+        return {"a": a, "b": float(named_part(prob, u, "parameters")[1]), "T": T,
+                "max_abs": per.norm_max(inner)}
 
     def until(point: Point) -> str | None:
         lo, hi = window[p1]
@@ -704,7 +706,6 @@ def cycle_curve(
                          "parameter first")
     window = _window(params, bounds)
     i = branch.special(label).index if isinstance(label, str) else int(label)
-    n = model.n_states
     p = np.array(branch.attrs["parameters"], dtype=float)
     for name in ("V", "Fz", branch.parameter):
         p[model.param_index(name)] = branch[name][i]
@@ -730,8 +731,9 @@ def cycle_curve(
 
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
         pp = prob.params(u)
-        T = float(u[n])
-        xs = orbit_states(model, pp, u[:n], grid * T, rtol=1e-9)
+        T = float(named_part(prob, u, "period")[0])
+        x0 = named_part(prob, u, "state").copy()
+        xs = orbit_states(model, pp, x0, grid * T, rtol=1e-9)
         pair = prob.pair_of(u)
         kappa = float((pair[0] + pair[1]).real / 2)
         tests = ({key: kappa - value for key, (_, value) in _RESONANCES.items()}
@@ -744,8 +746,8 @@ def cycle_curve(
                 fold = float(min(rest, key=lambda m: abs(m - 1.0)).real - 1.0)
                 tests["lpns"] = fold
         size = float(np.max(np.ptp(xs, axis=0) / 2 / prob.x_scale))
-        return {"tests": tests, "a": float(u[n + 1]), "b": float(u[n + 2]), "T": T,
-                "x0": u[:n].copy(), "fold": fold,
+        a, b = (float(v) for v in named_part(prob, u, "parameters"))
+        return {"tests": tests, "a": a, "b": b, "T": T, "x0": x0, "fold": fold,
                 "kappa": kappa, "theta": float(abs(np.angle(pair[0]))),
                 "max_abs": np.max(np.abs(xs), axis=0), "size": size}
 

@@ -50,6 +50,6 @@ class Problem(Protocol):
         ...
 
 
-def part(problem: Problem, u: np.ndarray, name: str) -> np.ndarray:
+def named_part(problem: Problem, u: np.ndarray, name: str) -> np.ndarray:
     """The named part of ``u`` (a view), by the problem's layout."""
     return u[problem.layout()[name]]
