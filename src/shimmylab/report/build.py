@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.errors import InputError
+from shimmylab.progress import Progress, resolve
 from shimmylab.units import display_scale, pretty_unit
 
 if TYPE_CHECKING:
@@ -125,8 +126,21 @@ class _Context:
         return Figure(f"img/{name}.png", f"Figure {self.figure_count}. {caption}", alt)
 
 
-Progress = Callable[[str, str], None]
-"""Called as ``progress(event, title)`` with event ``"start"`` or ``"done"``."""
+SectionProgress = Callable[[str, str], None]
+"""The older progress callback of :func:`build_report`: ``progress(event, title)`` with
+event ``"start"`` or ``"done"``."""
+
+
+def _sections(legacy: SectionProgress) -> Progress:
+    """The older ``progress(event, title)`` callback as a Progress: the first call for a
+    section is its start, the second its end."""
+    running: list[str | None] = [None]
+
+    def say(done: int, total: int | None, what: str) -> None:
+        event = "done" if running[0] == what else "start"
+        running[0] = what if event == "start" else None
+        legacy(event, what)
+    return say
 
 
 # --------------------------------------------------------------------------- inputs
@@ -180,20 +194,20 @@ def _check_options(options: ReportOptions) -> None:
     from shimmylab.model.params import OPERATING_SPECS
 
     if not options.Fz_rows:
-        raise InputError("--Fz", "", "at least one force, e.g. 150kN,500kN")
+        raise InputError("Fz_rows", "", "at least one force, e.g. 150kN,500kN")
     for fz in options.Fz_rows:
         OPERATING_SPECS["Fz"].check(fz)
         if not 1e3 <= fz <= 1200e3:
-            raise InputError("--Fz", fz, "forces between 1 kN and 1200 kN")
+            raise InputError("Fz_rows", fz, "forces between 1 kN and 1200 kN")
     if isinstance(options.workers, bool) or int(options.workers) < 1:
-        raise InputError("--workers", options.workers, "an integer >= 1")
+        raise InputError("workers", options.workers, "an integer >= 1")
     for name, (lo, hi) in (("envelope V", options.envelope_V),
                            ("envelope Fz", options.envelope_Fz)):
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
-            raise InputError(f"--{name.replace(' ', '-')}", (lo, hi), "start:stop, "
+            raise InputError(name.replace(" ", "_"), (lo, hi), "start:stop, "
                              "0 <= start < stop")
     if options.envelope_V[0] <= 0:
-        raise InputError("--envelope-V", options.envelope_V, "speeds > 0 m/s")
+        raise InputError("envelope_V", options.envelope_V, "speeds > 0 m/s")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -881,7 +895,7 @@ def _resolved(gear: str | os.PathLike[str] | None, options: ReportOptions
     resolved = resolve_gear(gear, asked)
     model = resolved[0].for_model()
     if asked is not None and type(asked) is not type(model):
-        raise InputError("--model", options.model, f"the gear {resolved[3]} is for model "
+        raise InputError("model", options.model, f"the gear {resolved[3]} is for model "
                          f"{model.label}: drop --model, or give a gear for {asked.label}")
     return resolved, model
 
@@ -903,13 +917,14 @@ def check_inputs(gear: str | os.PathLike[str] | None, out: str | os.PathLike[str
     resolved[1][0].material.require_fatigue()
     from shimmylab._files import check_folder_target
 
-    check_folder_target(out, "--out")
+    check_folder_target(out, "out")
     return resolved
 
 
 def build_report(gear: str | os.PathLike[str] | None, out: str | os.PathLike[str],
                  options: ReportOptions | None = None, *,
-                 progress: Progress | None = None) -> Path:
+                 on_progress: Progress | None = None,
+                 progress: SectionProgress | None = None) -> Path:
     """Build the HTML report of a gear into the folder ``out``.
 
     Parameters
@@ -923,8 +938,13 @@ def build_report(gear: str | os.PathLike[str] | None, out: str | os.PathLike[str
         ``out`` when complete (an existing folder is replaced only then).
     options
         Forces, resolution, workers and the damper envelope (:class:`ReportOptions`).
+    on_progress
+        A :class:`~shimmylab.progress.Progress`: called as ``on_progress(k, n, title)``
+        when section ``k + 1`` of ``n`` starts and as ``on_progress(k + 1, n, title)`` when
+        it is done.
     progress
-        Called with ``("start", title)`` and ``("done", title)`` around each section.
+        The older form: called with ``("start", title)`` and ``("done", title)`` around
+        each section.
 
     Returns
     -------
@@ -946,20 +966,20 @@ def build_report(gear: str | os.PathLike[str] | None, out: str | os.PathLike[str
     g, stations, materials, source, from_file = check_inputs(gear, out, options)
     model = _resolved(gear, options)[1]
     target = Path(out).absolute()
-    say = progress or (lambda event, title: None)
+    say = resolve(on_progress, progress, _sections)
     started = time.perf_counter()
     with atomic_folder(target, "out") as tmp:
         (tmp / "img").mkdir()
         ctx = _Context(model, g, source, stations, from_file, materials, options,
                        tmp / "img")
         sections = []
-        for _, title, func in SECTIONS:
-            say("start", title)
+        for k, (_, title, func) in enumerate(SECTIONS):
+            say(k, len(SECTIONS), title)
             t0 = time.perf_counter()
             sec = func(ctx)
             sec.seconds = time.perf_counter() - t0
             sections.append(sec)
-            say("done", title)
+            say(k + 1, len(SECTIONS), title)
         meta = {"gear": g.name, "source": source, "model": model.label,
                 "model_import": model_spec(model)[0],
                 "version": shimmylab.__version__,

@@ -37,6 +37,7 @@ import xarray as xr
 from shimmylab._files import atomic_folder, atomic_write, check_folder_target
 from shimmylab._json import dumps
 from shimmylab.errors import InputError, OutputError
+from shimmylab.progress import Progress, resolve
 from shimmylab.sweep.analyses import ANALYSES, Output, evaluate_point
 from shimmylab.sweep.cluster import (
     connect,
@@ -154,20 +155,20 @@ def warm_up(spec: SweepSpec) -> None:
 
 def _check_out(out: Path) -> None:
     if out.suffix.lower() not in SUFFIXES:
-        raise InputError("--out", str(out), "a file name ending in .nc (netCDF) or .zarr")
+        raise InputError("out", str(out), "a file name ending in .nc (netCDF) or .zarr")
     if out.suffix.lower() == ".zarr":
         try:
             import zarr  # noqa: F401
         except ImportError:
-            raise InputError("--out", str(out), "a .nc file (writing .zarr needs the zarr "
+            raise InputError("out", str(out), "a .nc file (writing .zarr needs the zarr "
                              "package: pip install zarr)") from None
         if out.exists() and not (out.is_dir() and not out.is_symlink() and any(
                 (out / marker).exists() for marker in (".zgroup", "zarr.json"))):
-            raise InputError("--out", str(out), "a new .zarr name, or a Zarr store to "
+            raise InputError("out", str(out), "a new .zarr name, or a Zarr store to "
                              "replace; this is something else (move it away)")
         check_folder_target(out, "--out")  # replaced only if shimmylab wrote it
     elif out.is_dir():
-        raise InputError("--out", str(out), "a file name; this is a folder")
+        raise InputError("out", str(out), "a file name; this is a folder")
 
 
 def run_sweep(
@@ -177,6 +178,7 @@ def run_sweep(
     scheduler: str | None = None,
     workers: int | None = None,
     resume: bool = False,
+    on_progress: Progress | None = None,
     progress: Callable[[int, int], None] | None = None,
     on_start: Callable[[int, str | None, str | None], None] | None = None,
     connect_timeout: float | None = None,
@@ -198,8 +200,11 @@ def run_sweep(
         Worker processes of the local cluster (default: one per core).
     resume
         Continue from the checkpoint folder of an interrupted run of the same sweep.
+    on_progress
+        A :class:`~shimmylab.progress.Progress`, called as ``on_progress(points finished,
+        points in all, "points")`` at the start and as chunks finish.
     progress
-        Called with (points finished, points in all) as chunks finish.
+        The older form of ``on_progress``: called with (points finished, points in all).
     on_start
         Called once with (workers, scheduler address, dashboard link) when connected.
     connect_timeout
@@ -219,10 +224,11 @@ def run_sweep(
     """
     out = Path(out)
     _check_out(out)
+    say = resolve(on_progress, progress, _points)
     if workers is not None:
         from shimmylab.limits import MAX_WORKERS, check_count
 
-        workers = check_count("--workers", workers, 1, MAX_WORKERS, "processes")
+        workers = check_count("workers", workers, 1, MAX_WORKERS, "processes")
     address, parameter = scheduler_address(scheduler)
     if connect_timeout is not None and not (isinstance(connect_timeout, int | float)
                                             and 0 < connect_timeout <= 3600):
@@ -241,12 +247,11 @@ def run_sweep(
             todo = [k for k in range(len(chunks)) if k not in done]
             reused = sum(len(chunks[k]) for k in done)
             n_workers, dashboard = 0, None
-            if progress:
-                progress(reused, spec.n_points)
+            say(reused, spec.n_points, "points")
             if todo:
                 n_workers, dashboard = _run_chunks(spec, chunks, todo, store, reused, address,
                                                    parameter, workers, connect_timeout,
-                                                   progress, on_start)
+                                                   say, on_start)
             try:
                 ds = assemble(spec, store)
             except ValueError as err:
@@ -266,9 +271,16 @@ def run_sweep(
                         time.perf_counter() - started, n_workers, address, dashboard)
 
 
+def _points(legacy: Callable[[int, int], None]) -> Progress:
+    """The older ``progress(done, total)`` callback of :func:`run_sweep` as a Progress."""
+    def say(done: int, total: int | None, what: str) -> None:
+        legacy(done, total if total is not None else done)
+    return say
+
+
 def _run_chunks(spec: SweepSpec, chunks: list[np.ndarray], todo: list[int], store: Checkpoint,
                 n_finished: int, address: str | None, parameter: str, workers: int | None,
-                timeout: float | None, progress: Callable[[int, int], None] | None,
+                timeout: float | None, say: Progress,
                 on_start: Callable[[int, str | None, str | None], None] | None
                 ) -> tuple[int, str | None]:
     """Connect (or start the local cluster), compute the chunks ``todo``, close.
@@ -278,12 +290,12 @@ def _run_chunks(spec: SweepSpec, chunks: list[np.ndarray], todo: list[int], stor
     """
     with quiet_dask():
         return _connected(spec, chunks, todo, store, n_finished, address, parameter, workers,
-                          timeout, progress, on_start)
+                          timeout, say, on_start)
 
 
 def _connected(spec: SweepSpec, chunks: list[np.ndarray], todo: list[int], store: Checkpoint,
                n_finished: int, address: str | None, parameter: str, workers: int | None,
-               timeout: float | None, progress: Callable[[int, int], None] | None,
+               timeout: float | None, say: Progress,
                on_start: Callable[[int, str | None, str | None], None] | None
                ) -> tuple[int, str | None]:
     if address is not None:
@@ -301,7 +313,7 @@ def _connected(spec: SweepSpec, chunks: list[np.ndarray], todo: list[int], store
         store.create()
         if on_start:
             on_start(n_workers, address, dashboard)
-        _compute(client, spec, chunks, todo, store, n_finished, progress,
+        _compute(client, spec, chunks, todo, store, n_finished, say,
                  max(4 * max(n_workers, 1), 8))
         return n_workers, dashboard
     finally:
@@ -350,7 +362,7 @@ def _close(client: Any, cluster: Any) -> None:
 
 
 def _compute(client: Any, spec: SweepSpec, chunks: list[np.ndarray], todo: list[int],
-             store: Checkpoint, n_finished: int, progress: Callable[[int, int], None] | None,
+             store: Checkpoint, n_finished: int, say: Progress,
              window: int) -> int:
     """Submit the missing chunks (at most ``window`` in flight) and store each result."""
     from dask.distributed import as_completed
@@ -402,8 +414,7 @@ def _compute(client: Any, spec: SweepSpec, chunks: list[np.ndarray], todo: list[
                                  f"({why}); {stored()}") from None
             fut.release()
             n_finished += len(chunks[k])
-            if progress:
-                progress(n_finished, spec.n_points)
+            say(n_finished, spec.n_points, "points")
             if queue:
                 running.add(submit())
     except KeyboardInterrupt:
