@@ -93,6 +93,25 @@ class Trajectory(StateHistory):
     attrs: dict[str, object] = field(default_factory=dict)
 
 
+    def _display(self) -> tuple[str, list[tuple[str, str]]]:
+        t = np.asarray(self.t)
+        span = f"{t[0]:.6g} to {t[-1]:.6g} s" if t.size else "empty"
+        return (f"Trajectory of {self.model.name}", [
+            ("V", f"{self.V:.6g} m/s"), ("Fz", _shown("Fz", self.Fz)),
+            ("t", f"{span} ({t.size} samples)"), ("status", self.status),
+            ("gear", self.gear.name), ("steps", f"{self.n_accept} accepted, "
+                                                f"{self.n_reject} rejected")])
+
+    def __repr__(self) -> str:
+        from shimmylab._display import one_line
+
+        return one_line(self)
+
+    def _repr_html_(self) -> str:
+        from shimmylab._display import html_table
+
+        return html_table(self)
+
     def summary(self, settle_fraction: float = 0.5) -> Summary:
         """Frequencies, amplitudes and classification of the settled motion."""
         from shimmylab.analyses.simulation import summarize
@@ -266,11 +285,9 @@ def _shown(name: str, value: float) -> str:
 
 
 def _html_table(title: str, rows: list[tuple[str, str]]) -> str:
-    from html import escape
+    from shimmylab._display import table
 
-    body = "".join(f"<tr><th style='text-align:left'>{escape(str(k))}</th>"
-                   f"<td>{escape(str(v))}</td></tr>" for k, v in rows)
-    return f"<table><caption>{escape(title)}</caption>{body}</table>"
+    return table(title, rows)
 
 
 @dataclass(eq=False)
@@ -466,4 +483,4 @@ def find_special(branches: list[Branch], label: str) -> tuple[Branch, SpecialPoi
     from shimmylab.errors import InputError
 
     known = ", ".join(sp.label for b in branches for sp in b.special_points) or "none"
-    raise InputError("--from", label, f"a label of a stored special point: {known}")
+    raise InputError("label", label, f"a label of a stored special point: {known}")

@@ -62,6 +62,28 @@ class BifurcationSet:
     def curves(self) -> list[Branch]:
         return [*self.hopf, *self.sl, *self.torus]
 
+    def _display(self) -> tuple[str, list[tuple[str, str]]]:
+        kinds: dict[str, int] = {}
+        for c in self.curves:
+            kinds[str(c.kind)] = kinds.get(str(c.kind), 0) + 1
+        p1, p2 = self.params
+        rows = [("curves", ", ".join(f"{n} {k}" for k, n in kinds.items()) or "none"),
+                ("points", " ".join(sp.label for sp in self.points) or "none"),
+                (p1, "{:g} to {:g}".format(*self.window[p1])),
+                (p2, "{:g} to {:g}".format(*self.window[p2])),
+                ("reused", str(self.reused)), ("failures", str(len(self.failures)))]
+        return f"Bifurcation set in ({p1}, {p2})", rows
+
+    def __repr__(self) -> str:
+        from shimmylab._display import one_line
+
+        return one_line(self)
+
+    def _repr_html_(self) -> str:
+        from shimmylab._display import html_table
+
+        return html_table(self)
+
 
 def _key(model: Model, gear: Gear, params: tuple[str, str], fixed: dict[str, float]) -> str:
     """Key of stored curves: the model's generated-code key (its source files, its laws,
@@ -82,7 +104,8 @@ def _numerics_key() -> str:
     """Hash of the sources of the numerics and of the two-parameter analyses."""
     here = Path(__file__).resolve().parent
     files = sorted((here.parent / "numerics").rglob("*.py")) + [
-        here / "two_param.py", here / "one_param.py", here / "stability.py", Path(__file__)]
+        here / "two_param.py", here / "one_param.py", *sorted((here / "stability").glob("*.py")),
+        Path(__file__)]
     h = hashlib.sha256()
     for f in files:
         h.update(f.read_bytes())

@@ -30,6 +30,8 @@ from shimmylab.errors import InputError
 from shimmylab.model.params import Gear, default_gear
 
 if TYPE_CHECKING:
+    import xarray as xr
+
     from shimmylab.model.base import Model
     from shimmylab.structures import TubeSection
 
@@ -60,6 +62,42 @@ class StressReport:
     warnings: list[str] = field(default_factory=list)
     history: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     """Time (s) and, at the critical angle, σ, τ and von Mises (Pa), static (Kt)."""
+
+    def _display(self) -> tuple[str, list[tuple[str, str]]]:
+        from shimmylab._display import kn
+
+        life = ("no fatigue damage" if self.seconds_to_failure is None
+                else f"{self.seconds_to_failure:.4g} s to failure")
+        return (f"Stress at {self.station}", [
+            ("V", f"{self.V:.6g} m/s"), ("Fz", kn(self.Fz)), ("motion", self.motion),
+            ("von Mises max", f"{self.von_mises_max_Pa / 1e6:.4g} MPa"),
+            ("tau max", f"{self.tau_max_Pa / 1e6:.4g} MPa"), ("fatigue", life),
+            ("frequency", f"{self.frequency_Hz:.5g} Hz"), ("material", self.material),
+            ("route", self.route)])
+
+    def __repr__(self) -> str:
+        from shimmylab._display import one_line
+
+        return one_line(self)
+
+    def _repr_html_(self) -> str:
+        from shimmylab._display import html_table
+
+        return html_table(self)
+
+    def to_dataset(self) -> xr.Dataset:
+        """The stress history at the critical angle (dimension ``t_s``, SI) with the rest of
+        the report as JSON attributes."""
+        import xarray as xr
+
+        from shimmylab._json import dumps
+
+        hist = dict(self.history)
+        t = np.asarray(hist.pop("t_s", np.zeros(0)), dtype=float)
+        data = {k: ("t_s", np.asarray(v, dtype=float)) for k, v in hist.items()
+                if np.size(v) == t.size}
+        attrs = {k: dumps(v, indent=None) for k, v in self.as_dict().items()}
+        return xr.Dataset(data, coords={"t_s": t}, attrs=attrs)
 
     def as_dict(self) -> dict[str, Any]:
         """Everything but the history (JSON-ready, SI)."""
