@@ -9,8 +9,10 @@ here directly.
 
 from __future__ import annotations
 
+import json
 import os
 import re
+import sys
 import time
 from pathlib import Path
 
@@ -52,6 +54,29 @@ def test_notebook_is_stored_valid_and_without_outputs():
     assert "matplotlib.use" not in "".join(c.source for c in code)
 
 
+KERNEL = "shimmylab-tests"
+
+
+def _kernel_manager(folder: Path) -> type:
+    """A kernel manager class that starts a kernel of this interpreter (whatever kernel
+    named python3 a Jupyter installation of the machine may define elsewhere)."""
+    from jupyter_client.kernelspec import KernelSpecManager
+    from jupyter_client.manager import AsyncKernelManager
+
+    spec = folder / KERNEL
+    spec.mkdir()
+    (spec / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "shimmylab tests", "language": "python"}))
+
+    class Manager(AsyncKernelManager):
+        def __init__(self, **kwargs: object) -> None:
+            specs = KernelSpecManager(kernel_dirs=[str(folder)])
+            super().__init__(kernel_spec_manager=specs, **kwargs)
+
+    return Manager
+
+
 @pytest.fixture(scope="module")
 def executed(tmp_path_factory):
     """The notebook run in a fresh kernel in a folder of its own, and its run time (s)."""
@@ -62,8 +87,9 @@ def executed(tmp_path_factory):
     env = dict(os.environ)  # SHIMMYLAB_CACHE_DIR: the suite's cache folder (conftest)
     assert env.get("SHIMMYLAB_CACHE_DIR")
     env.pop("MPLBACKEND", None)  # the kernel's own inline backend, as in Jupyter
-    client = NotebookClient(nb, timeout=300, kernel_name="python3",
-                            resources={"metadata": {"path": str(folder)}})
+    manager = _kernel_manager(tmp_path_factory.mktemp("kernels"))
+    client = NotebookClient(nb, kernel_name=KERNEL, kernel_manager_class=manager,
+                            timeout=300, resources={"metadata": {"path": str(folder)}})
     start = time.perf_counter()
     client.execute(env=env)
     return nb, folder, time.perf_counter() - start
