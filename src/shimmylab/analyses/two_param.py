@@ -1157,10 +1157,12 @@ def torus_criticality(model: Model | None, gear: Gear | None, curve: Branch, *,
 def _locate_criticality_change(model: Model, gear: Gear, curve: Branch, i: int, j: int,
                                d_i: float, d_j: float) -> tuple[dict[str, float], float,
                                                                 float]:
-    """The point between curve points i and j where the torus coefficient d vanishes: the
-    Illinois method on the chord parameter w ∈ [0, 1], each trial point corrected onto the
+    """The point between curve points i and j where the torus coefficient d vanishes: Brent's
+    method (scipy) on the chord parameter w ∈ [0, 1], each trial point corrected onto the
     curve by Newton's method on the shooting system normal to the chord.  Falls back to
     linear interpolation (with d = NaN) if a correction fails."""
+    from scipy.optimize import brentq
+
     from shimmylab.numerics.continuation.core import NewtonFailure, correct
     from shimmylab.numerics.continuation.cycle_curve import CycleCurveProblem
     from shimmylab.numerics.neimark_sacker import torus_coefficient_at
@@ -1188,24 +1190,17 @@ def _locate_criticality_change(model: Model, gear: Gear, curve: Branch, i: int, 
         return torus_coefficient_at(model, pp, u[:n], float(u[n]),
                                     curve["max_abs"][i]).d, u
 
-    a, fa, b, fb = 0.0, d_i, 1.0, d_j  # fa fb < 0
-    side = 0
+    # the ends are known (no correction there); scipy's Brent method on w, each value once
+    memo: dict[float, tuple[float, np.ndarray]] = {0.0: (d_i, ui), 1.0: (d_j, uj)}
+
+    def d_of(w: float) -> float:
+        if w not in memo:
+            memo[w] = d_at(w)
+        return memo[w][0]
+
     try:
-        for _ in range(30):
-            w = (a * fb - b * fa) / (fb - fa)
-            d0, u = d_at(w)
-            if abs(d0) < 1e-6 * max(abs(d_i), abs(d_j)) or b - a < 1e-6:
-                break
-            if d0 * fb > 0:  # the root lies in [a, w]
-                b, fb = w, d0
-                if side == -1:
-                    fa /= 2  # Illinois: halve the end kept twice
-                side = -1
-            else:  # in [w, b]
-                a, fa = w, d0
-                if side == 1:
-                    fb /= 2
-                side = 1
+        w = float(brentq(d_of, 0.0, 1.0, xtol=1e-6))
+        d0, u = memo[w] if w in memo else d_at(w)
     except (NewtonFailure, ValueError, RuntimeError):
         w = d_i / (d_i - d_j)
         u, d0 = ui + w * chord, np.nan

@@ -338,42 +338,59 @@ class Continuation:
         return self._point(u, t, s, its)
 
     def _locate(self, prev: Point, new: Point, key: str) -> Point | None:
-        """Regula falsi (Illinois) in arclength for the zero of test ``key``; the point's
-        ``data["located"]`` is (bracket closed to the tolerance, final bracket width)."""
-        lo, hi = 0.0, new.ds
-        f_lo, f_hi = prev.data["tests"][key], new.data["tests"][key]
-        best = None
-        side = 0
-        for _ in range(60):
-            s = hi - f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
-            if not lo < s < hi or hi - lo < 4 * self.locate_tol:
-                s = 0.5 * (lo + hi)
+        """The zero of test ``key`` between ``prev`` and ``new``: Brent's method (scipy) in
+        the arclength s ∈ [0, new.ds], each trial point corrected onto the branch.  The
+        point's ``data["located"]`` is (bracket closed to the tolerance, final bracket
+        width); a trial that fails exactly at a singular point is stepped a hair aside, and
+        if that fails too the nearest point computed so far is returned."""
+        from scipy.optimize import brentq
+
+        ends = {0.0: prev.data["tests"][key], new.ds: new.data["tests"][key]}
+        tried: dict[float, Point] = {}
+
+        class _Stop(Exception):
+            pass
+
+        def test_at(s: float) -> float:
+            if s in ends and s not in tried:
+                return float(ends[s])
             try:
-                best = self._at(prev, s, exact=True)
-            except NewtonFailure:  # exactly on a singular point: step a hair aside
+                pt = self._at(prev, s, exact=True)
+            except NewtonFailure:
                 try:
-                    best = self._at(prev, s + 1e-6 * (hi - lo), exact=True)
+                    pt = self._at(prev, s + 1e-6 * new.ds, exact=True)
                 except NewtonFailure:
-                    return best
-            f = best.data["tests"].get(key, np.nan)
-            if not np.isfinite(f) or f == 0.0:
-                break
-            if f * f_lo < 0:
-                hi, f_hi = s, f
-                if side == -1:
-                    f_lo *= 0.5
-                side = -1
-            else:
-                lo, f_lo = s, f
-                if side == 1:
-                    f_hi *= 0.5
-                side = 1
-            if hi - lo < self.locate_tol:
-                break
-        if best is not None:
-            best.data["event"] = key
-            width = 0.0 if best.data["tests"].get(key) == 0.0 else hi - lo
-            best.data["located"] = (width <= 10 * self.locate_tol, width)
+                    raise _Stop from None
+            tried[s] = pt
+            f = pt.data["tests"].get(key, np.nan)
+            if not np.isfinite(f):
+                raise _Stop
+            return float(f)
+
+        try:
+            root = float(brentq(test_at, 0.0, new.ds, xtol=self.locate_tol,
+                                rtol=4 * np.finfo(float).eps, maxiter=60))
+        except (_Stop, RuntimeError, ValueError):
+            root = None
+        if root is not None and root not in tried:
+            try:
+                tried[root] = self._at(prev, root, exact=True)
+            except NewtonFailure:
+                root = None
+        if not tried:
+            return None
+        if root is None:  # the last trial
+            root = next(reversed(tried))
+        best = tried[root]
+        best.data["event"] = key
+        f_root = best.data["tests"].get(key, np.nan)
+        values = {**{s: float(v) for s, v in ends.items()},
+                  **{s: float(q.data["tests"].get(key, np.nan)) for s, q in tried.items()}}
+        # the bracket: from the root to the nearest value of the other sign
+        other = [s for s, v in values.items() if np.sign(v) == -np.sign(f_root)]
+        width = 0.0 if f_root == 0.0 else min((abs(s - root) for s in other),
+                                              default=float(new.ds))
+        best.data["located"] = (width <= 10 * self.locate_tol, width)
         return best
 
     def __iter__(self) -> Iterator[Point]:

@@ -61,6 +61,7 @@ import scipy.linalg as sla
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 from scipy.interpolate import CubicSpline
+from scipy.optimize.elementwise import find_root
 
 from shimmylab.errors import InputError
 from shimmylab.numerics.periodic.tables import collocation_tables, lagrange_values
@@ -551,29 +552,11 @@ class PeriodicProblem:
             i = np.flatnonzero(np.sign(v[:-1]) * np.sign(v[1:]) < 0)
             if i.size == 0:
                 continue
-            # regula falsi (Illinois variant) on all brackets at once
-            lo, hi, g_lo, g_hi = tau[i], tau[i + 1], v[i], v[i + 1]
-            last = np.full(lo.shape, np.inf)
-            side = np.zeros(lo.shape, dtype=int)  # which end moved last: -1 lo, +1 hi
-            for _ in range(60):
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    mid = hi - g_hi * (hi - lo) / (g_hi - g_lo)
-                bad = ~((lo < mid) & (mid < hi))
-                mid[bad] = 0.5 * (lo[bad] + hi[bad])
-                g_mid = g(mid)[:, col]
-                left = np.sign(g_mid) == np.sign(g_lo)
-                # Illinois: halve the kept end's value when the same end moves twice
-                g_hi = np.where(left & (side == -1), 0.5 * g_hi, g_hi)
-                g_lo = np.where(~left & (side == 1), 0.5 * g_lo, g_lo)
-                lo, g_lo = np.where(left, mid, lo), np.where(left, g_mid, g_lo)
-                hi, g_hi = np.where(left, hi, mid), np.where(left, g_hi, g_mid)
-                side = np.where(left, -1, 1)
-                exact = g_mid == 0.0
-                lo, hi = np.where(exact, mid, lo), np.where(exact, mid, hi)
-                if np.all((hi - lo < 1e-12) | (np.abs(mid - last) < 1e-13)):
-                    break
-                last = mid
-            found.extend(np.where(hi - lo < 1e-12, 0.5 * (lo + hi), last).tolist())
+            # all brackets at once (scipy's elementwise bracketing root finder)
+            roots = find_root(lambda t, col=col: g(t)[:, col], (tau[i], tau[i + 1]),
+                              tolerances={"xatol": 1e-12, "xrtol": 0.0})
+            lo, hi = roots.bracket
+            found.extend(np.where(roots.success, roots.x, 0.5 * (lo + hi)).tolist())
         return np.sort(np.array(found, dtype=float))
 
     def _adapted_mesh(self, x: np.ndarray, mu: float) -> np.ndarray:
