@@ -13,7 +13,7 @@ H = {(V, Fz, c): Re λ = 0}; a largest real part of zero at (V*, Fz*) at c* is o
    free operating parameter, the other one held at its bound) has an extremum in c; the
    curves are continued with the extended Hopf system of
    :mod:`shimmylab.numerics.continuation.hopf_curve` and the extrema located as zeros of
-   the c component of the tangent (Illinois regula falsi to 1e-9 in arclength);
+   the c component of the tangent (Brent's method to 1e-9 in arclength);
 3. an *interior* critical point of c on H, ∂c/∂V = ∂c/∂Fz = 0: the folds in c of the Hopf
    curves in (c, V) at fixed Fz are continued in Fz with the minimally augmented system of
    :mod:`shimmylab.numerics.continuation.hopf_extremum` (Govaerts 2000, Sect. 4.3), and
