@@ -18,7 +18,7 @@ from shimmylab.results import Branch
 SR, T, L = STRAIGHT_ROLLING, R.TORSIONAL, R.LATERAL
 
 
-def curve(V, Fz, kind="test", **attrs) -> Branch:
+def curve(V, Fz, kind="hopf", **attrs) -> Branch:
     V = np.asarray(V, dtype=float)
     return Branch(kind, "m", "g", "Fz", {"V": V, "Fz": np.asarray(Fz, dtype=float)}, [],
                   attrs=dict(attrs))
