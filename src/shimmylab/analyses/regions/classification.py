@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shimmylab._json import dumps
 from shimmylab.analyses.regions.geometry import DEFAULT_WINDOW, describe_curve, faces
 from shimmylab.analyses.regions.rows import (
     Row,
@@ -36,6 +37,11 @@ if TYPE_CHECKING:
 
     from shimmylab.model.base import Model
 
+
+
+def _attr(value: Any) -> str:
+    """A netCDF attribute holding JSON (standard JSON, one line)."""
+    return dumps(value, indent=None, annotate=False)
 
 def region_map(
     model: Model | None,
@@ -230,7 +236,7 @@ def region_map(
         "long_name": "region of the operating plane by its stable attractors",
         "flag_values": np.array([r.code for r in table.regions], dtype=np.int8),
         "flag_meanings": " ".join(_flag_word(r.label) for r in table.regions),
-        "labels": json.dumps({str(r.code): r.label for r in table.regions}),
+        "labels": _attr({str(r.code): r.label for r in table.regions}),
     }
     groups = {g: (dims, present & (bits & table.mode_bit[g] > 0),
                   {"long_name": f"a {g} shimmy orbit is stable"}) for g in table.groups}
@@ -248,15 +254,15 @@ def region_map(
         coords={"V": ("V", grid.V, {"units": "m/s", "long_name": "forward velocity"}),
                 "Fz": ("Fz", grid.Fz, {"units": "N", "long_name": "vertical force"})},
         attrs={
-            "model": model.name, "gear": gear.name, "groups": json.dumps(list(table.groups)),
+            "model": model.name, "gear": gear.name, "groups": _attr(list(table.groups)),
             "n_curves": len(curves), "n_faces": fc.count,
-            "curves": json.dumps([describe_curve(c) for c in curves]),
-            "rows": json.dumps([{"Fz_N": r.Fz, "source": r.source, "reason": r.reason,
+            "curves": _attr([describe_curve(c) for c in curves]),
+            "rows": _attr([{"Fz_N": r.Fz, "source": r.source, "reason": r.reason,
                                  "notes": r.notes} for r in row_list]),
-            "orbit_frequencies_Hz": json.dumps(_frequency_ranges(row_list)),
-            "row_errors": json.dumps(row_errors),
-            "faces": json.dumps(face_info),
-            "conflicts": json.dumps(conflict_info),
+            "orbit_frequencies_Hz": _attr(_frequency_ranges(row_list)),
+            "row_errors": _attr(row_errors),
+            "faces": _attr(face_info),
+            "conflicts": _attr(conflict_info),
             "margin_px": margin, "min_face_pixels": min_face_pixels,
             "conflict_pixels": conflict_pixels,
         })
