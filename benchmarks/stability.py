@@ -25,9 +25,9 @@ import time
 import numpy as np
 
 from shimmylab.analyses.stability import (
-    _order_modes,
-    _precise_eigenvalue,
     linear_hopf_points,
+    order_modes,
+    precise_eigenvalue,
     stability_map,
 )
 from shimmylab.model.params import preset
@@ -50,7 +50,7 @@ def former_map(model, gear, V, Fz):
     point, the per-mode fields and the masks of the edges where a name jumped."""
     p = model.param_vector(gear, V[None, :], Fz[:, None])
     w, v = eig(model.compiled().jac(np.zeros(model.n_states), p))
-    m = _order_modes(model, w, v, p)
+    m = order_modes(model, w, v, p)
     out = {"max_real": m.max_real, "stable": m.stable}
     lams = {}
     for g in model.oscillatory_groups:
@@ -82,18 +82,18 @@ def former_hopf(model, gear, Fz, V_min=0.5, V_max=300.0, n_grid=600):
     V = np.linspace(V_min, V_max, n_grid)
     p = model.param_vector(gear, V, Fz)
     w, v = eig(model.compiled().jac(np.zeros(model.n_states), p))
-    m = _order_modes(model, w, v, p)
+    m = order_modes(model, w, v, p)
     found = []
     for g in model.oscillatory_groups:
         sign = np.sign(m.of(g).real)
         for i in np.nonzero(sign[:-1] * sign[1:] < 0)[0]:
             def f(x, g=g):
-                return _precise_eigenvalue(model, model.param_vector(gear, x, Fz), g).real
+                return precise_eigenvalue(model, model.param_vector(gear, x, Fz), g).real
             fa, fb = f(V[i]), f(V[i + 1])
             if fa * fb > 0:
                 continue
             root = brentq(f, V[i], V[i + 1], xtol=1e-10, rtol=4 * np.finfo(float).eps)
-            lam = _precise_eigenvalue(model, model.param_vector(gear, root, Fz), g)
+            lam = precise_eigenvalue(model, model.param_vector(gear, root, Fz), g)
             if abs(lam.real) <= 1e-6 * abs(lam):
                 found.append((float(root), g))
     return sorted(found)

@@ -35,7 +35,7 @@ def test_ht_is_a_closed_torsional_isola_below_650kN(ht, thota, gear):
 def test_ht_keeps_one_name_round_the_isola(ht, thota, gear):
     """The critical eigenvalue is continuous along the curve; energy shares alone named
     points at its top (500–546 kN, where both modes are over 90 % torsional) lateral."""
-    from shimmylab.analyses.stability import _order_modes
+    from shimmylab.analyses.stability import order_modes
 
     assert ht.attrs["modes"] == ["torsional"] and ht.attrs["mode_certain"]
     assert set(np.asarray(ht["mode_code"]).tolist()) == {0}
@@ -45,7 +45,7 @@ def test_ht_keeps_one_name_round_the_isola(ht, thota, gear):
     for i in top:
         p = thota.param_vector(gear, ht["V"][i], ht["Fz"][i])
         w, v = np.linalg.eig(thota.compiled().jac(np.zeros(thota.n_states), p))
-        named = _order_modes(thota, w, v, p)
+        named = order_modes(thota, w, v, p)
         j = int(np.argmin(np.abs(named.eigenvalues - 1j * ht["omega_rad_s"][i])))
         local.append(named.labels[named.codes[j]])
     assert "lateral" in local and "torsional" in local

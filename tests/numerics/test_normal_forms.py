@@ -20,7 +20,7 @@ from sympy.polys.domains import QQ
 from sympy.polys.rings import ring
 
 from shimmylab.analyses.simulation import simulate
-from shimmylab.analyses.stability import _precise_eigenvalue, linear_hopf_points
+from shimmylab.analyses.stability import linear_hopf_points, precise_eigenvalue
 from shimmylab.errors import InputError
 from shimmylab.numerics.normal_forms import (
     DEGENERATE_RTOL,
@@ -264,7 +264,7 @@ def _predicted_orbit(model, gear, hopf, nf, dV):
     """Normal-form prediction at V = V_H + dV: ż = (μ + iω) z + ω l1 z|z|², hence the orbit
     |z|² = −μ / (ω l1) and x(0) ≈ 2 Re(z q) (NaN when no orbit is predicted)."""
     p = model.param_vector(gear, hopf.V + dV, hopf.Fz)
-    mu = _precise_eigenvalue(model, p, hopf.mode).real
+    mu = precise_eigenvalue(model, p, hopf.mode).real
     r2 = -mu / (nf.omega * nf.l1)
     return p, 2 * np.real(np.sqrt(abs(r2)) * nf.q), r2 > 0
 
@@ -290,7 +290,7 @@ def test_thota_bifurcating_orbit_where_the_normal_form_says(thota, gear, hopf_po
     traj = simulate(hopf.V + dV, Fz, gear=gear, model=thota, x0=x, t_end=T, dt_out=T / 400,
                     rtol=1e-12)
     amp = np.max(np.abs(traj.x[:, 0]))
-    mu = _precise_eigenvalue(thota, p, hopf.mode).real
+    mu = precise_eigenvalue(thota, p, hopf.mode).real
     predicted = 2 * abs(nf.q[0]) * np.sqrt(-mu / (nf.omega * nf.l1))
     assert amp == pytest.approx(predicted, rel=0.02)
     # the multiplier of the centre-manifold direction: < 1 supercritical, > 1 subcritical

@@ -350,10 +350,10 @@ def _point_eig(model: Model, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _name_of(model: Model, p: np.ndarray, target: complex) -> tuple[str, complex]:
     """Name of the eigenvalue nearest ``target`` (Im > 0 side) and that eigenvalue."""
-    from shimmylab.analyses.stability import _order_modes
+    from shimmylab.analyses.stability import order_modes
 
     w, v = _point_eig(model, p)
-    named = _order_modes(model, w, v, p)
+    named = order_modes(model, w, v, p)
     k = int(np.argmin(np.abs(named.eigenvalues - target)))
     return named.labels[named.codes[k]].rstrip("*"), complex(named.eigenvalues[k])
 
@@ -367,10 +367,10 @@ def _tracked(model: Model, p: np.ndarray, target: complex) -> tuple[complex, np.
 
 def _top(model: Model, p: np.ndarray) -> tuple[float, str, complex]:
     """Largest real part at one point (LAPACK), the name of its mode and the eigenvalue."""
-    from shimmylab.analyses.stability import _order_modes
+    from shimmylab.analyses.stability import order_modes
 
     w, v = _point_eig(model, p)
-    named = _order_modes(model, w, v, p)
+    named = order_modes(model, w, v, p)
     k = int(np.argmax(named.eigenvalues.real))
     lam = complex(named.eigenvalues[k])
     return lam.real, named.labels[named.codes[k]].rstrip("*"), complex(lam.real, abs(lam.imag))

@@ -61,14 +61,12 @@ def _check_mesh(ntst: int, ncol: int) -> None:
     check_count("ncol", ncol, 1, MAX_NCOL, "collocation points per interval")
 
 
-_DISPLAY_SCALE = {"kN": 1e3, "MN": 1e6, "deg": np.pi / 180, "mm": 1e-3}
-
-
 def mu_scale(name: str) -> float:
     """Size of one display unit of a parameter in SI (1 kN for Fz, 1° for angles, else 1):
     continuation steps are measured in display units."""
-    spec = _spec(name)
-    return _DISPLAY_SCALE.get(getattr(spec, "display_unit", None) or "", 1.0)
+    from shimmylab.units import display_scale
+
+    return display_scale(getattr(_spec(name), "display_unit", None))
 
 
 def _default_settings(name: str, start: float, stop: float,
@@ -175,7 +173,7 @@ def equilibrium_branch(
     fixed
         Other parameters to override, SI.
     """
-    from shimmylab.analyses.stability import _order_modes, hopf_mode
+    from shimmylab.analyses.stability import hopf_mode, order_modes
     from shimmylab.numerics.normal_forms import lyapunov_at
 
     model = model or _default_model()
@@ -234,7 +232,7 @@ def equilibrium_branch(
                 mode = hopf_mode(model, p, omega)[0]
             else:
                 w_all, vecs = np.linalg.eig(c.jac(named_part(problem, pt.u, "state"), p))
-                named = _order_modes(model, w_all, vecs, p)
+                named = order_modes(model, w_all, vecs, p)
                 j = int(np.argmin(np.abs(named.eigenvalues - lam[crit])))
                 mode = named.labels[named.codes[j]].rstrip("*")
             nf = lyapunov_at(model, p, named_part(problem, pt.u, "state"), omega)

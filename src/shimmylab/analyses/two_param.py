@@ -123,14 +123,14 @@ def hopf_curve(
     run_settings = replace(base, mu_min=window[p2][0], mu_max=window[p2][1],
                            mu_scale=mu_scale(p2))
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-        from shimmylab.analyses.stability import _point_name
+        from shimmylab.analyses.stability import point_name
         from shimmylab.numerics.normal_forms import lyapunov_at
 
         x, _, _, om, m1, m2 = prob.split(u)
         pp = prob.params(m1, m2)
         lam_all, v = np.linalg.eig(c.jac(x, pp))
         jc = int(np.argmin(np.abs(lam_all - 1j * om)))
-        clear, local = _point_name(model, lam_all, v, pp, jc)
+        clear, local = point_name(model, lam_all, v, pp, jc)
         nf = lyapunov_at(model, pp, x, om)
         tests = remaining_tests(lam_all, om)
         tests["gh"] = nf.l1

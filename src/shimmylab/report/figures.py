@@ -1,4 +1,4 @@
-"""Figures of the report that the plot package has no function for (matplotlib, Agg)."""
+"""Figures of the report that the plot package has no function for (built without pyplot)."""
 
 from __future__ import annotations
 

@@ -31,11 +31,6 @@ from shimmylab.analyses.stability.modes import (
 )
 from shimmylab.analyses.stability.tracking import CUT_PENALTY, ModeTracking, tracked_modes
 
-# the names these functions had before they were shared between the modules of this package
-_order_modes = order_modes
-_point_name = point_name
-_precise_eigenvalue = precise_eigenvalue
-
 __all__ = [
     "APERIODIC",
     "CUT_PENALTY",
