@@ -574,16 +574,8 @@ def fold_of_cycles_curve(
 
     model = model or _default_model()
     gear = gear or default_gear(model)
-    if branch is None or branch.kind != "periodic":
-        from shimmylab.errors import InputError
-
-        raise InputError("branch", type(branch).__name__, "an orbit branch with SL points")
+    branch = _orbit_branch_of(branch, params, "SL points")
     p1, p2 = params
-    if branch.parameter != p1:
-        from shimmylab.errors import InputError
-
-        raise InputError("params", params, f"({branch.parameter}, ...): the branch's own "
-                         "parameter first")
     window = {**DEFAULT_WINDOW, **(bounds or {})}
     sp = branch.special(label)
     c = model.compiled()
@@ -694,16 +686,8 @@ def cycle_curve(
 
     model = model or _default_model()
     gear = gear or default_gear(model)
-    if branch is None or branch.kind != "periodic":
-        from shimmylab.errors import InputError
-
-        raise InputError("branch", type(branch).__name__, "an orbit branch with TR or SL points")
+    branch = _orbit_branch_of(branch, params, "TR or SL points")
     p1, p2 = params
-    if branch.parameter != p1:
-        from shimmylab.errors import InputError
-
-        raise InputError("params", params, f"({branch.parameter}, ...): the branch's own "
-                         "parameter first")
     window = _window(params, bounds)
     i = branch.special(label).index if isinstance(label, str) else int(label)
     p = np.array(branch.attrs["parameters"], dtype=float)
@@ -880,6 +864,19 @@ def _window(params: tuple[str, str], bounds: dict[str, tuple[float, float]] | No
 
 def _value(model: Model, prob: Any, q: Point, name: str) -> float:
     return float(prob.params(q.u)[model.param_index(name)])
+
+
+def _orbit_branch_of(branch: Branch | None, params: tuple[str, str], points: str) -> Branch:
+    """``branch`` if it is an orbit branch in ``params[0]`` (the start of a curve of orbit
+    bifurcations with ``points``); the one-line error otherwise."""
+    from shimmylab.errors import InputError
+
+    if branch is None or branch.kind != BranchKind.PERIODIC:
+        raise InputError("branch", type(branch).__name__, f"an orbit branch with {points}")
+    if branch.parameter != params[0]:
+        raise InputError("params", params, f"({branch.parameter}, ...): the branch's own "
+                         "parameter first")
+    return branch
 
 
 def _amplitude_columns(model: Model, p: np.ndarray, cols: dict[str, np.ndarray]) -> None:
