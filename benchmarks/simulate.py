@@ -90,7 +90,7 @@ def bench_simulation(repeat: int) -> None:
 
 
 def bench_cli() -> None:
-    cmd = [sys.executable, "-m", "shimmylab.cli", "simulate", "--V", "40", "--Fz", "150kN",
+    cmd = [sys.executable, "-m", "shimmylab", "simulate", "--V", "40", "--Fz", "150kN",
            "--t-end", "20", "--json"]
     base = [sys.executable, "-c", "import numpy"]
     with tempfile.TemporaryDirectory() as cache:

@@ -118,10 +118,75 @@ def test_bad_gear_file_key(capsys, tmp_path):
 
 
 def test_help_on_every_command(capsys):
-    for cmd in ("simulate", "stability", "stability-map", "hopf", "continue", "diagram",
-                "rake", "demo", "models"):
+    from shimmylab.cli import COMMANDS
+
+    for cmd, _ in COMMANDS:
         code, out, _ = run(capsys, cmd, "--help")
         assert code == 0 and "--help" in out
+
+
+def _wide_help(name: str | None) -> str:
+    """The help of a command (None: the top level) on a terminal too wide to wrap it."""
+    import typer
+
+    from shimmylab.cli import app
+
+    group = typer.main.get_command(app)
+    root = group.context_class(group, info_name="shimmylab", terminal_width=10_000,
+                               max_content_width=10_000)
+    if name is None:
+        return group.get_help(root)
+    command = group.commands[name]  # type: ignore[attr-defined]
+    return command.get_help(command.context_class(command, info_name=name, parent=root))
+
+
+def test_help_is_sentences_not_lines_of_source():
+    """On a wide terminal every paragraph and every option's help is one line: a line that
+    goes on with a small letter was broken mid-sentence (a line break of the source)."""
+    import re
+
+    from shimmylab.cli import COMMANDS
+
+    for name in [None, *(c for c, _ in COMMANDS)]:
+        text = _wide_help(name)
+        broken = [ln for ln in text.splitlines() if re.match(r"\s+[a-z(]", ln)
+                  and not re.match(r"\s+[a-z][a-z-]*\s{2,}[A-Z]", ln)]  # not a command row
+        assert not broken, (name, broken)
+        assert "; ;" not in text and "( " not in text, name
+    top = _wide_help(None)
+    for topic in ("simulation", "linear stability", "continuation", "torus", "grazing",
+                  "region maps", "fatigue", "scenarios", "sweeps", "reports", "figures"):
+        assert topic in top, topic
+    assert "[sweep]" not in _wide_help("sweep") and "fixed, grid, sample" in _wide_help("sweep")
+
+
+def test_python_m_shimmylab_help_and_version():
+    import subprocess
+    import sys
+    from importlib.metadata import version
+
+    help_ = subprocess.run([sys.executable, "-m", "shimmylab", "--help"], capture_output=True,
+                           text=True, timeout=120)
+    assert help_.returncode == 0 and "Usage:" in help_.stdout and "simulate" in help_.stdout
+    assert "--install-completion" in help_.stdout  # shell completion is on
+    shown = subprocess.run([sys.executable, "-m", "shimmylab", "--version"],
+                           capture_output=True, text=True, timeout=120)
+    assert shown.returncode == 0 and shown.stdout.strip() == f"shimmylab {version('shimmylab')}"
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (("simulate", "--V", "40", "--Fz", "150kN", "--t-end", "-1"), "--t-end = "),
+    (("simulate", "--V", "40", "--Fz", "150kN", "--x0", "psi=abc"), "--x0 psi"),
+    (("stability-map", "--plot", "map.txt"), "--plot = 'map.txt'"),
+    (("sweep", "nothing.toml", "--out", "s.txt"), "SPEC"),
+    (("report", "--envelope-V", "0:10"), "--envelope-V = "),
+    (("basin", "--out", "b.txt"), "--out = 'b.txt'"),
+])
+def test_library_errors_are_printed_with_the_flag(capsys, args, needle):
+    """The library names Python parameters (t_end, plot); the CLI prints the flag."""
+    code, out, err = run(capsys, *args)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1, err
+    assert needle in err, err
 
 
 def test_continue_json_and_restart(capsys, tmp_path):
@@ -226,7 +291,7 @@ def test_diagram_json(capsys, tmp_path, fig3_set):
     assert kinds == ["DH", "DH", "HH", "HH"]
     hopf = {c["mode"]: c for c in data["curves"] if c["type"] == "hopf"}
     assert hopf["torsional"]["closed"] and not hopf["lateral"]["closed"]
-    assert hopf["torsional"]["Fz_extent"][1] < 650e3
+    assert hopf["torsional"]["Fz_extent_N"][1] < 650e3
     assert {p["criticality"] for p in hopf["torsional"]["parts"]} == {"subcritical",
                                                                      "supercritical"}
     torus = [c for c in data["curves"] if c["type"] == "torus"]
@@ -251,11 +316,12 @@ def test_diagram_in_speed_and_rake_angle(capsys):
                         "--range", "phi=0deg:10deg", "--no-reuse", "--json")
     assert code == 0
     data = json.loads(text)
-    assert data["operating"] == {"Fz": 300e3}
+    assert data["operating"] == {"Fz_N": 300e3}
+    assert data["window"]["phi_rad"] == pytest.approx([0.0, np.radians(10.0)])
     hh = [p for p in data["codimension_two_points"] if p["type"] == "HH"]
     low = min(hh, key=lambda p: p["V_m_s"])
     assert low["V_m_s"] == pytest.approx(3.86, abs=0.05)
-    assert np.degrees(low["phi"]) == pytest.approx(9.0, abs=0.2)
+    assert np.degrees(low["phi_rad"]) == pytest.approx(9.0, abs=0.2)
     assert {c["type"] for c in data["curves"]} >= {"hopf", "torus"}
 
 
@@ -280,8 +346,8 @@ def test_rake_json(capsys, tmp_path):
                         str(tmp_path / "fig6b.png"))
     assert code == 0
     data = json.loads(text)
-    assert data["Hmax_t"]["slope_m_s_per_deg"] < 0
-    assert abs(data["Hmin_t"]["slope_m_s_per_deg"]) < 1.0
+    assert data["Hmax_t"]["slope_m_s_per_rad"] < 0
+    assert abs(np.radians(data["Hmin_t"]["slope_m_s_per_rad"])) < 1.0  # m/s per degree
     assert data["Hmax_t"]["r_squared"] > 0.99 and data["Hmin_t"]["r_squared"] > 0.99
     # on 0°–10° both are graphs over φ: fitted on the whole range, nothing to warn about
     assert data["warnings"] == []

@@ -48,7 +48,7 @@ def test_numbers_need_ascii_digits(value: str, capfd: pytest.CaptureFixture[str]
     """Python's float() reads any Unicode digit; shimmylab, like TOML, only ASCII ones."""
     assert main(["stability", "--V", "40", "--Fz", value]) == 2
     err = capfd.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("error: Fz = ")
+    assert err.count("\n") == 1 and err.startswith("error: --Fz = ")
     assert "not a number" in err or "cannot read the unit" in err
 
 

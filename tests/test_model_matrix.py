@@ -80,8 +80,9 @@ def _check(model: str, command: str, code: int, out: str, err: str) -> None:
         assert refused in lines[0]
         return
     assert code == 0, err
-    data = json.loads(out)
+    data = _standard_json(out)
     assert data["model"] == get_model(model).label, data
+    assert unitless_numbers(data) == [], "keys without a unit suffix"
 
 
 @pytest.mark.parametrize("command", ["simulate", "stability", "stability-map", "hopf",
@@ -126,3 +127,86 @@ def test_heavy_command_runs_on_every_model(model, command, capsys, tmp_path):
         folder = (tmp_path / named).parent
         assert (folder / ".shimmylab-output").exists()
         assert get_model(model).label in (tmp_path / named).read_text(encoding="utf-8")
+
+
+# --------------------------------------------------------------------------- --json keys
+UNIT_TOKENS = {"m", "m2", "s", "s2", "N", "Hz", "rad", "Pa", "kg", "J", "W", "1", "per"}
+"""The words of a unit suffix (``_m_s``, ``_N_m_s_rad``, ``_kg_m2``, ``_1_s``, ``_per_s``)."""
+
+
+def _has_unit(key: str) -> bool:
+    words = key.split("_")
+    n = 0
+    while n < len(words) - 1 and words[-1 - n] in UNIT_TOKENS:
+        n += 1
+    return n > 0 and words[-1] != "per"
+
+
+def _states_unit(record: dict, key: str) -> bool:
+    """A record of a quantity of varying unit: ``value_SI`` beside ``unit``, ``dV_dp_SI``
+    beside ``dV_dp_unit``, ``ours_value`` and ``difference`` beside ``unit``."""
+    stem = key.removesuffix("_SI").removesuffix("_value")
+    named = key.endswith(("_SI", "_value")) or key in ("value", "difference")
+    return named and any(isinstance(record.get(k), str) for k in ("unit", f"{stem}_unit"))
+
+
+def unitless_numbers(data, path="", key=None, scope=False, record=None) -> list[str]:
+    """The paths of the numbers of ``--json`` output whose key names no unit, following
+    the rules of :mod:`shimmylab.cli.output` (a suffix, a mapping of one unit, a record
+    stating its unit, or a dimensionless name of ``DIMENSIONLESS``)."""
+    from shimmylab.cli.output import DIMENSIONLESS
+
+    if isinstance(data, dict):
+        bad = []
+        for k, v in data.items():
+            inner = scope if not isinstance(v, dict) else (_has_unit(k) or k in DIMENSIONLESS)
+            bad += unitless_numbers(v, f"{path}.{k}", k, inner, data)
+        return bad
+    if isinstance(data, list):
+        return [p for item in data for p in unitless_numbers(
+            item, f"{path}[]", key, scope if not isinstance(item, dict) else False, record)]
+    if isinstance(data, bool) or not isinstance(data, int | float):
+        return []
+    ok = (scope or key is None or _has_unit(key) or key in DIMENSIONLESS
+          or (record is not None and _states_unit(record, key)))
+    return [] if ok else [path]
+
+
+def _standard_json(text: str):
+    def refuse(token):
+        raise AssertionError(f"non-standard JSON token {token}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+HEAVY = {"demo", "report", "paper"}  # whole folders: minutes each
+
+
+def _json_args(command: str, tmp: Path) -> list[str]:
+    if command == "models":
+        return ["models", "--json"]
+    if command in HEAVY:
+        extra = ["--quick"] if command == "report" else []
+        return [command, *extra, "--out", str(tmp / command), "--json"]
+    if command == "sweep":
+        (tmp / "sweep.toml").write_text(
+            '[sweep]\nanalysis = "stability"\n[fixed]\nFz = "150 kN"\n[grid]\nV = "20:60:2"\n',
+            encoding="utf-8")
+    return _args(command, "thota2009", tmp)
+
+
+def _every_command():
+    from shimmylab.cli import COMMANDS
+
+    return [pytest.param(name, marks=pytest.mark.slow) if name in HEAVY else name
+            for name, _ in COMMANDS]
+
+
+@pytest.mark.parametrize("command", _every_command())
+def test_json_is_standard_and_every_dimensional_number_has_its_unit(command, capsys,
+                                                                    tmp_path):
+    code, out, err = _run(capsys, _json_args(command, tmp_path))
+    assert code == 0, err
+    data = _standard_json(out)
+    assert isinstance(data, dict)
+    assert unitless_numbers(data) == [], "keys without a unit suffix"

@@ -259,7 +259,7 @@ def test_gamma_is_checked_whatever_the_method(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err[0] == "warning: gamma = 0.5 has no effect with method 'swt' (only 'walker' " \
                      "uses it)"
-    assert err[1].startswith("error: scatter")
+    assert err[1].startswith("error: --scatter")
 
 
 def test_torque_link_arm(capsys):

@@ -87,7 +87,7 @@ def test_hopf_agrees_with_eigenvalues_and_simulation(capsys, spec):
     for V in (V1 - 1.0, V1 + 1.0):
         sim = _json(capsys, "simulate", "--V", str(V), "--Fz", "150kN", "--t-end", "6",
                     "--x0", "psi=1e-4", "--model", spec)
-        amplitudes.append(sim["amplitude_SI"]["psi"])
+        amplitudes.append(sim["amplitude"]["psi_rad"])
     assert amplitudes[0] < 1e-4 < amplitudes[1]
 
 

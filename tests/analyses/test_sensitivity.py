@@ -208,7 +208,8 @@ def test_cli_table_and_netcdf(capsys, tmp_path):
 def test_cli_bad_input(capsys, args, word):
     code, _, err = run(capsys, "sensitivity", *args)
     assert code == 2
-    assert err.startswith(f"error: {word}") and err.count("\n") == 1
+    flag = word if word.startswith("--") else f"--{word}"  # printed as the option
+    assert err.startswith(f"error: {flag}") and err.count("\n") == 1
 
 
 def test_the_boundaries_of_the_isola_top_carry_the_name_of_their_curve(thota, gear, at150):

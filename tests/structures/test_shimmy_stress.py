@@ -102,10 +102,12 @@ def test_stress_cli_json(capsys):
     out = capsys.readouterr()
     assert code == 0
     data = json.loads(out.out)
-    assert data["loads"]["M_t"]["amplitude"] == pytest.approx(51.4e3, rel=0.01)
+    assert data["V_m_s"] == 40.0 and data["Fz_N"] == 150e3
+    assert data["loads"]["M_t"]["amplitude_N_m"] == pytest.approx(51.4e3, rel=0.01)
+    assert data["loads"]["F_link"]["peak_N"] > 0
     assert data["material"] == "AISI 4340" and "Dowling" in data["material_source"]
     for key in ("von_mises_max_Pa", "critical_angle_rad", "damage_per_s",
-                "seconds_to_failure", "fatigue_angle_rad", "fatigue_plane_rad"):
+                "safe_life_s", "fatigue_angle_rad", "fatigue_plane_rad"):
         assert key in data
     # the torsional shimmy peak exceeds the 40 kN m limit: flagged, with a warning
     assert data["margins"]["exceeds_limit"]["M_t"] and data["warnings"]

@@ -250,7 +250,7 @@ def test_malformed_scheduler_address_is_one_line_before_anything(tmp_path, addre
     with pytest.raises(InputError) as err:
         run_sweep(spec, out, scheduler=address)
     message = str(err.value)
-    assert err.value.parameter == "--scheduler" and "tcp://HOST:PORT" in message
+    assert err.value.parameter == "scheduler" and "tcp://HOST:PORT" in message
     assert "\n" not in message and len(message) < 400
     monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", address)
     if address.strip():  # empty counts as unset: the local cluster would start
@@ -264,7 +264,7 @@ def test_scheduler_address_forms():
     from shimmylab.sweep.cluster import scheduler_address
 
     env: dict[str, str] = {}
-    assert scheduler_address("tcp://10.0.0.5:8786", env) == ("tcp://10.0.0.5:8786", "--scheduler")
+    assert scheduler_address("tcp://10.0.0.5:8786", env) == ("tcp://10.0.0.5:8786", "scheduler")
     assert scheduler_address(" 10.0.0.5:8786 ", env)[0] == "tcp://10.0.0.5:8786"
     assert scheduler_address("TLS://node-1.example.org:1", env)[0] == \
         "tls://node-1.example.org:1"
@@ -332,7 +332,7 @@ def test_unusable_scheduler_fails_within_the_timeout(tmp_path, hostile_server, k
     elapsed = time.monotonic() - t0
     assert elapsed < 0.5 + 1.5, elapsed  # the deadline, and the start of a thread or two
     message = str(err.value)
-    assert err.value.parameter == "--scheduler" and address in message and "\n" not in message
+    assert err.value.parameter == "scheduler" and address in message and "\n" not in message
     reason = {"silent": "within 0.5 s", "http": "dask protocol", "chatter": "dask protocol",
               "closed": "connection refused"}[kind]
     assert reason in message, message
@@ -739,7 +739,7 @@ def _files(folder: Path, *skip: str) -> dict[str, tuple[int, int]]:
 def test_interrupted_terminated_and_killed_runs_resume_to_the_identical_result(
         slow_reference, tmp_path, capsys):
     """Ctrl-C (SIGINT to the process group, as a terminal sends it), SIGTERM and SIGKILL to
-    the main process of ``python -m shimmylab.cli sweep``: each time no process of its tree
+    the main process of ``python -m shimmylab sweep``: each time no process of its tree
     survives, no file but the checkpoint folder and the lock file is touched, the first two
     end in one line and exit 130; a second sweep on the same output is refused at once while
     one runs; the last run resumes to the result of an uninterrupted run."""
@@ -753,7 +753,7 @@ def test_interrupted_terminated_and_killed_runs_resume_to_the_identical_result(
     before = _files(tmp_path)
 
     def start(*extra: str) -> subprocess.Popen:
-        return subprocess.Popen([sys.executable, "-m", "shimmylab.cli", "sweep", str(spec),
+        return subprocess.Popen([sys.executable, "-m", "shimmylab", "sweep", str(spec),
                                  "--out", str(out), "--workers", "1", *extra], env=_env(),
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 start_new_session=True)
@@ -876,7 +876,7 @@ def test_a_gear_file_gives_the_sweep_its_model_and_laws(tmp_path, capsys):
     code = main(["stress", "--V", "40", "--Fz", "150kN", "--gear",
                  str(tmp_path / "linear.toml"), "--json"])
     assert code == 0
-    direct = json.loads(capsys.readouterr().out)["loads"]["M_t"]["amplitude"]
+    direct = json.loads(capsys.readouterr().out)["loads"]["M_t"]["amplitude_N_m"]
     assert linear == pytest.approx(direct, rel=1e-9)
     with pytest.raises(InputError, match="sweep.model"):
         parse_spec(text.replace("[fixed]", 'model = "torsion_only"\n[fixed]'), base=tmp_path)

@@ -1,4 +1,5 @@
-"""The ``shimmylab scenario`` command."""
+"""``shimmylab scenario``: a simulation along an operating profile V(t), Fz(t) with kicks:
+shimmy onsets and stops, peak loads and fatigue damage."""
 
 from __future__ import annotations
 
@@ -8,17 +9,8 @@ from typing import Annotated, Any
 
 import typer
 
-from shimmylab.cli import (
-    GearOpt,
-    JsonOpt,
-    ModelOpt,
-    _console,
-    _gear,
-    _model,
-    _out_folder,
-    _print_json,
-    app,
-)
+from shimmylab.cli.options import GearOpt, JsonOpt, ModelOpt, gear_of, model_of, out_folder
+from shimmylab.cli.output import console, emit, unit_key
 from shimmylab.errors import InputError
 
 # units of the settings of the built-in profiles (see shimmylab.analyses.scenario)
@@ -37,11 +29,11 @@ def _settings(profile: str, items: list[str]) -> dict[str, float]:
     units = _SETTING_UNITS[profile]
     out: dict[str, float] = {}
     for item in items:
-        for name, text in parse_assignments(item, "--set").items():
+        for name, text in parse_assignments(item, "settings").items():
             if name not in units:
-                raise InputError("--set", name, f"a setting of the {profile} profile: "
+                raise InputError("settings", name, f"a setting of the {profile} profile: "
                                  f"{', '.join(units)}")
-            out[name] = parse_quantity(text, units[name], f"--set {name}")
+            out[name] = parse_quantity(text, units[name], f"settings {name}")
     return out
 
 
@@ -50,7 +42,7 @@ def _write_folder(out: Path, write: Any) -> None:
     (an existing folder is replaced only after the new one is complete)."""
     from shimmylab.results import atomic_folder
 
-    with atomic_folder(out, "--out") as tmp:
+    with atomic_folder(out) as tmp:
         write(tmp)
 
 
@@ -70,25 +62,24 @@ def _diagram(m: Any, gear: Any, regions: bool) -> tuple[list[Any], list[Any], An
     return result.curves, result.points, ds
 
 
-@app.command()
-def scenario(
-    profile: Annotated[str, typer.Argument(help="taxi, takeoff, landing or table "
-                                           "(with --table).")],
-    table: Annotated[Path | None, typer.Option("--table", help="CSV (header t [s],V [m/s],"
-                                               "Fz [N]) or TOML ([scenario] t, V, Fz) "
-                                               "file.")] = None,
+def command(
+    profile: Annotated[str, typer.Argument(
+        metavar="PROFILE", help="The operating profile: taxi, takeoff, landing, or table (with "
+        "--table).", show_default=False)],
+    table: Annotated[Path | None, typer.Option(
+        "--table", help="CSV (header t [s],V [m/s],Fz [N]) or TOML ([scenario] t, V, Fz) "
+        "file.")] = None,
     settings: Annotated[list[str] | None, typer.Option(
         "--set", help="Profile setting, e.g. accel=2 or 'V_R=75 m/s' (repeatable).")] = None,
     kick: Annotated[list[str] | None, typer.Option(
         "--kick", help="Disturbance, e.g. 't=2s,torsional_impulse=5': keys t, the model's "
         "states (a jump, in their units) and <group>_impulse (N m s) of its oscillatory "
         "groups; repeatable.")] = None,
-    t_end: Annotated[str | None, typer.Option("--t-end", help="End time (s); default the "
-                                              "profile's end.")] = None,
-    x0: Annotated[str, typer.Option("--x0", help="Initial state, e.g. psi=0.001 (others "
-                                    "at straight rolling); default straight rolling with "
-                                    "the leading oscillatory coordinate displaced by "
-                                    "1e-3.")] = "",
+    t_end: Annotated[str | None, typer.Option(
+        "--t-end", help="End time (s); default the profile's end.")] = None,
+    x0: Annotated[str, typer.Option(
+        "--x0", help="Initial state, e.g. psi=0.001 (others at straight rolling); default "
+        "straight rolling with the leading oscillatory coordinate displaced by 1e-3.")] = "",
     threshold: Annotated[str | None, typer.Option(
         "--threshold", help="Onset threshold: a value for the model's first oscillatory "
         "group (default 0.1 deg), or group=value pairs, e.g. 'lateral=0.05deg'.")] = None,
@@ -96,12 +87,11 @@ def scenario(
         "--psi-threshold", hidden=True, help="Earlier name of --threshold VALUE.")] = None,
     gear: GearOpt = None,
     model: ModelOpt = "thota2009",
-    out: Annotated[Path | None, typer.Option("--out", help="Folder for history.nc, "
-                                             "scenario.json and the plots.")] = None,
-    regions: Annotated[bool, typer.Option("--regions/--no-regions", help="Draw the path "
-                                          "over the region map and the full bifurcation "
-                                          "set (slow the first time) or over the Hopf "
-                                          "curves only.")] = True,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Folder for history.nc, scenario.json and the plots.")] = None,
+    regions: Annotated[bool, typer.Option(
+        "--regions/--no-regions", help="Draw the path over the region map and the full "
+        "bifurcation set (slow the first time) or over the Hopf curves only.")] = True,
     as_json: JsonOpt = False,
 ) -> None:
     """Simulate an operating scenario with V(t), Fz(t) and kicks; report shimmy onsets and
@@ -109,33 +99,33 @@ def scenario(
     from shimmylab.analyses import scenario as sc
     from shimmylab.units import parse_assignments, parse_quantity
 
-    m = _model(model)
-    g = _gear(gear)
-    _out_folder(out)
+    m = model_of(model)
+    g = gear_of(gear)
+    out_folder(out)
     kicks = [sc.parse_kick(k, m) for k in kick or []]
     if profile == "table":
         if table is None:
-            raise InputError("--table", None, "a CSV or TOML file for the profile 'table'")
+            raise InputError("table", None, "a CSV or TOML file for the profile 'table'")
         if settings:
-            raise InputError("--set", settings, "settings of a built-in profile, not a table")
+            raise InputError("settings", settings, "settings of a built-in profile, not a table")
         prof, listed = sc.read_table(table, m)
         kicks = listed + kicks
     elif profile in sc.PROFILES:
         if table is not None:
-            raise InputError("--table", str(table), "only with the profile 'table'")
+            raise InputError("table", str(table), "only with the profile 'table'")
         prof = sc.make_profile(profile, **_settings(profile, settings or []))
     else:
         raise InputError("profile", profile, "taxi, takeoff, landing or table")
     units = {s.name: s.unit for s in m.states}
     init = {}
-    for name, text in parse_assignments(x0, "--x0").items():
+    for name, text in parse_assignments(x0, "x0").items():
         if name not in units:
-            raise InputError("--x0", name, f"a state of {m.name}: {', '.join(units)}")
-        init[name] = parse_quantity(text, units[name], f"x0.{name}")
+            raise InputError("x0", name, f"a state of {m.name}: {', '.join(units)}")
+        init[name] = parse_quantity(text, units[name], f"x0 {name}")
     first, per_group = _thresholds(m, threshold, psi_threshold)
     result = sc.run_scenario(
         prof, gear=g, model=m, x0=init or None, kicks=kicks,
-        t_end=None if t_end is None else parse_quantity(t_end, "s", "--t-end"),
+        t_end=None if t_end is None else parse_quantity(t_end, "s", "t_end"),
         threshold=first, thresholds=per_group)
     summary = result.summary()
     if out is not None:
@@ -155,10 +145,24 @@ def scenario(
                 plots.save(scplot.path(result, curves, points, ds), folder / f"path.{ext}")
 
         _write_folder(out, write)
-    if as_json:
-        _print_json(summary)
-        return
-    _print_summary(result, out)
+    emit(summary_json(m, summary), as_json, lambda _: _print_summary(result, out))
+
+
+def summary_json(m: Any, summary: dict[str, Any]) -> dict[str, Any]:
+    """The scenario's summary with every dimensional number under a key with its unit:
+    peak loads (``M_t_N_m``) and kicks (``t_s``, ``psi_rad``, ``torsional_impulse_N_m_s``)."""
+    from shimmylab.cli.stress import load_units
+
+    data = dict(summary)
+    loads = load_units(m)
+    data["peak_loads"] = {unit_key(k, loads.get(k, "SI")): v
+                          for k, v in data.pop("peak_loads_SI", {}).items()}
+    units = {s.name: s.unit for s in m.states}
+    units.update({f"{g}_impulse": "N*m*s" for g in m.oscillatory_groups})
+    units["t"] = "s"
+    data["kicks"] = [{unit_key(k, units.get(k, "SI")): v for k, v in kick.items()}
+                     for kick in data.get("kicks", [])]
+    return data
 
 
 def _thresholds(m: Any, text: str | None, legacy: str | None
@@ -170,7 +174,7 @@ def _thresholds(m: Any, text: str | None, legacy: str | None
 
     if legacy is not None:
         if text is not None:
-            raise InputError("--psi-threshold", legacy, "only one of --threshold and "
+            raise InputError("psi_threshold", legacy, "only one of --threshold and "
                              "--psi-threshold (its earlier name)")
         text = legacy
     if text is None:
@@ -178,13 +182,13 @@ def _thresholds(m: Any, text: str | None, legacy: str | None
     groups = m.oscillatory_groups
     if "=" not in text:
         unit = m.states[m.groups[groups[0]][0]].unit if groups else "rad"
-        return parse_quantity(text, unit, "--threshold"), {}
+        return parse_quantity(text, unit, "threshold"), {}
     out = {}
-    for g, value in parse_assignments(text, "--threshold").items():
+    for g, value in parse_assignments(text, "threshold").items():
         if g not in groups:
-            raise InputError("--threshold", g, f"an oscillatory group of model {m.name}: "
+            raise InputError("threshold", g, f"an oscillatory group of model {m.name}: "
                              f"{', '.join(groups) or 'none'}")
-        out[g] = parse_quantity(value, m.states[m.groups[g][0]].unit, f"--threshold {g}")
+        out[g] = parse_quantity(value, m.states[m.groups[g][0]].unit, f"threshold {g}")
     return DEFAULT_THRESHOLD, out
 
 
@@ -194,7 +198,7 @@ def _print_summary(result: Any, out: Path | None) -> None:
     from rich.table import Table
     from rich.text import Text
 
-    con = _console()
+    con = console()
     head = f"scenario {result.profile.name}"
     con.print(Text.assemble(
         (head, "bold"),

@@ -1,4 +1,4 @@
-"""The ``shimmylab paper`` command: recompute the figures of Thota, Krauskopf & Lowenberg
+"""``shimmylab paper``: recompute the figures of Thota, Krauskopf & Lowenberg
 (2009) and validate every number the paper states (:mod:`shimmylab.paper`)."""
 
 from __future__ import annotations
@@ -8,29 +8,27 @@ from typing import Annotated, Any
 
 import typer
 
-from shimmylab.cli import (
+from shimmylab.cli.options import (
     GearOpt,
     JsonOpt,
     ModelOpt,
-    _console,
-    _gear,
-    _model,
-    _out_folder,
-    _print_json,
-    _workers,
-    app,
+    gear_of,
+    model_of,
+    out_folder,
+    workers_count,
 )
+from shimmylab.cli.output import console, emit
 
 
-@app.command()
-def paper(
-    out: Annotated[Path, typer.Option("--out", help="Output folder (replaced when the run "
-                                      "is complete).")] = Path("shimmylab-paper"),
-    reuse: Annotated[bool, typer.Option("--reuse/--no-reuse", help="Take curves and region "
-                                        "maps stored by earlier runs (default: recompute "
-                                        "every curve).")] = False,
-    workers: Annotated[int | None, typer.Option("--workers", help="Processes; default the "
-                                                "number of CPU cores.")] = None,
+def command(
+    out: Annotated[Path, typer.Option(
+        "--out", help="Output folder (replaced when the run is complete).")]
+    = Path("shimmylab-paper"),
+    reuse: Annotated[bool, typer.Option(
+        "--reuse/--no-reuse", help="Take curves and region maps stored by earlier runs "
+        "(default: recompute every curve).")] = False,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", help="Processes; default the number of CPU cores.")] = None,
     gear: GearOpt = None,
     model: ModelOpt = None,
     as_json: JsonOpt = False,
@@ -42,17 +40,23 @@ def paper(
     paper's statements (exit code 0)."""
     from shimmylab.paper import run_paper
 
-    _workers(workers)
-    _out_folder(out)
-    console = _console()
-    summary = run_paper(out, model=_model(model), gear=_gear(gear), workers=workers,
-                        reuse=reuse, console=None if as_json else console)
-    if as_json:
-        _print_json({k: v for k, v in summary.items() if k != "results"})
-    else:
-        _print_table(summary, console)
+    workers_count(workers)
+    out_folder(out)
+    con = console()
+    summary = run_paper(out, model=model_of(model), gear=gear_of(gear), workers=workers,
+                        reuse=reuse, console=None if as_json else con)
+    emit(summary_json(summary), as_json, lambda _: _print_table(summary, con))
     if summary["status"] == "fail":
         raise typer.Exit(1)
+
+
+def summary_json(summary: dict[str, Any]) -> dict[str, Any]:
+    """The run's summary without the figures' data, durations under keys in seconds (the
+    numbers of each row are in the row's ``unit``)."""
+    data = {k: v for k, v in summary.items() if k != "results"}
+    data["stage_runtime_s"] = data.pop("stage_seconds", {})
+    data["runtime_s"] = data.pop("total_seconds", None)
+    return data
 
 
 def _print_table(summary: dict[str, Any], console: Any) -> None:

@@ -1,4 +1,4 @@
-"""The ``shimmylab models`` command: the built-in and installed models, what each declares.
+"""``shimmylab models``: the built-in and installed models, what each declares.
 
 For each model: its states with their mode groups, its parameters with units, ranges and
 the values of its first preset, its components (the law chosen by default and the laws a
@@ -14,7 +14,8 @@ from typing import Annotated, Any
 
 import typer
 
-from shimmylab.cli import JsonOpt, _console, _print_json, app
+from shimmylab.cli.options import JsonOpt
+from shimmylab.cli.output import console, emit, unit_key
 
 
 def _spec_of(model: Any, name: str) -> Any:
@@ -33,6 +34,15 @@ def _parameter(model: Any, name: str, default: float | None) -> dict[str, Any]:
             "display_unit": spec.shown_unit, "description": spec.description,
             "allowed": spec.allowed(), "default_SI": default,
             "default": spec.format(default) if default is not None else None}
+
+
+def _with_units(model: Any, values: Mapping[str, float]) -> dict[str, float]:
+    """A preset's values under keys with their SI units (``e_m``, ``c_psi_N_m_s_rad``)."""
+    out = {}
+    for name, value in values.items():
+        spec = _spec_of(model, name)
+        out[unit_key(name, spec.unit) if spec is not None else f"{name}_SI"] = value
+    return out
 
 
 def describe(model: Any, source: str = "") -> dict[str, Any]:
@@ -64,7 +74,7 @@ def describe(model: Any, source: str = "") -> dict[str, Any]:
         "oscillatory_groups": list(model.oscillatory_groups),
         "parameters": [_parameter(model, n, first.get(n)) for n in model.parameters],
         "laws": laws,
-        "presets": {k: dict(v) for k, v in model.presets.items()},
+        "presets": {k: _with_units(model, v) for k, v in model.presets.items()},
         "outputs": [{"name": q.name, "symbol": q.symbol, "unit": q.unit,
                      "description": q.description} for q in model.outputs],
         "loads": dict(model.loads),
@@ -89,8 +99,7 @@ def catalogue() -> list[dict[str, Any]]:
     return out
 
 
-@app.command()
-def models(
+def command(
     name: Annotated[str | None, typer.Argument(
         metavar="[NAME]", help="One model: a built-in name, an installed plugin, "
         "file.py:Class or package.module:Class.", show_default=False)] = None,
@@ -101,21 +110,14 @@ def models(
     NAME, describe that model in full."""
     if name is None:
         found = catalogue()
-        if as_json:
-            _print_json({"models": found})
-            return
-        _print_list(found)
+        emit({"models": found}, as_json, lambda data: _print_list(data["models"]))
         return
     from shimmylab.model import MODELS, get_model, installed_plugins
 
     source = ("built-in" if name in MODELS else
               f"plugin {installed_plugins()[name]}" if name in installed_plugins() else
               "user file" if ".py:" in name else "module")
-    data = describe(get_model(name), source)
-    if as_json:
-        _print_json(data)
-        return
-    _print_one(data)
+    emit(describe(get_model(name), source), as_json, _print_one)
 
 
 def _laws_text(d: dict[str, Any]) -> str:
@@ -135,7 +137,7 @@ def _states_text(d: dict[str, Any]) -> str:
 def _print_list(found: list[dict[str, Any]]) -> None:
     from rich.markup import escape
 
-    con = _console()
+    con = console()
     for d in found:
         if "error" in d:
             con.print(f"{d['name']} ({d['source']}): cannot be loaded: {d['error']}")
@@ -158,7 +160,7 @@ def _short(p: dict[str, Any]) -> str:
 def _print_one(d: dict[str, Any]) -> None:
     from rich.table import Table
 
-    con = _console()
+    con = console()
     con.print(f"model {d['label']} ({d['source']}, import {d['import']}): "
               f"{d['description']}", style="bold")
     states = Table("state", "symbol", "unit", "group", "description", title="states")
