@@ -32,7 +32,8 @@ DIMENSIONLESS = frozenset({
     "reused", "failed", "workers", "fit_points", "bistable_points", "reused_curves",
     # signs, ratios, shares and coefficients
     "crossing", "precision_arclength", "stable_fraction", "damping_ratio", "participation",
-    "outcome_shares", "share", "r_squared", "r_squared_min", "elasticity", "condition", "residual", "damage",
+    "outcome_shares", "share", "r_squared", "r_squared_min", "elasticity", "condition",
+    "residual", "damage",
     "envelope_change", "l1", "l2", "l1_on_Hopf_curve", "l1_sides", "rotation_number",
     "MS_yield", "MS_ultimate", "smallest_MS_yield", "multipliers", "scatter",
     "regions",
