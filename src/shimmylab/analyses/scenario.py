@@ -576,7 +576,7 @@ def parse_kick(text: str, model: Model | None = None) -> Kick:
     ``model`` (default the 2009 model) gives the keys and units."""
     from shimmylab.units import parse_assignments
 
-    return _kick_from_mapping(parse_assignments(text, "--kick"), "--kick", model)
+    return _kick_from_mapping(parse_assignments(text, "kick"), "kick", model)
 
 
 def runway_kicks(t_start: float, t_end: float, rate: float = 2.0, lam_std: float = 2e-3,

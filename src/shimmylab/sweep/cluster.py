@@ -70,14 +70,14 @@ def scheduler_address(given: str | None, environ: dict[str, str] | None = None
     -------
     tuple
         ``(address, parameter)``: ``scheme://host:port`` (a missing scheme is ``tcp``) or
-        None for the local cluster, and ``"--scheduler"`` or ``"DASK_SCHEDULER_ADDRESS"``.
+        None for the local cluster, and ``"scheduler"`` or ``"DASK_SCHEDULER_ADDRESS"``.
 
     Raises
     ------
     InputError
         At once, for anything but ``[tcp|tls://]HOST:PORT``.
     """
-    name = "--scheduler"
+    name = "scheduler"
     if given is None:
         env = os.environ if environ is None else environ
         given, name = env.get("DASK_SCHEDULER_ADDRESS") or None, "DASK_SCHEDULER_ADDRESS"
@@ -160,7 +160,7 @@ def _why(err: BaseException) -> str:
     return f"{type(err).__name__}: {text}" if text else type(err).__name__
 
 
-def connect(address: str, *, timeout: float | None = None, parameter: str = "--scheduler"
+def connect(address: str, *, timeout: float | None = None, parameter: str = "scheduler"
             ) -> Any:
     """A ``dask.distributed`` client of the scheduler at ``address``, within ``timeout`` s.
 

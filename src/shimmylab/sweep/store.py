@@ -123,13 +123,13 @@ class OutputLock:
             self.out.parent.mkdir(parents=True, exist_ok=True)
             self._made = missing
         except OSError as err:
-            raise InputError("--out", str(self.out), "a file in a folder that can be created "
+            raise InputError("out", str(self.out), "a file in a folder that can be created "
                              f"({err.strerror or err})") from None
         for _ in range(10):
             try:
                 fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
             except OSError as err:
-                raise InputError("--out", str(self.out), "a file in a writable folder (cannot "
+                raise InputError("out", str(self.out), "a file in a writable folder (cannot "
                                  f"create {self.path.name}: {err.strerror or err})") from None
             if fcntl is None:
                 self._fd = fd
@@ -138,7 +138,7 @@ class OutputLock:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
                 os.close(fd)
-                raise InputError("--out", str(self.out), "an output no other run is writing: "
+                raise InputError("out", str(self.out), "an output no other run is writing: "
                                  "another shimmylab sweep on it is running (wait for it to "
                                  "end, or write to another --out)") from None
             try:  # the run that held the lock may have removed the file meanwhile
@@ -151,7 +151,7 @@ class OutputLock:
                 self._fd = fd
                 return self
             os.close(fd)
-        raise InputError("--out", str(self.out), "an output no other run is writing: its lock "
+        raise InputError("out", str(self.out), "an output no other run is writing: its lock "
                          "file keeps changing")
 
     def __exit__(self, kind: type[BaseException] | None, err: BaseException | None,
@@ -204,19 +204,19 @@ class Checkpoint:
         """
         if not self.folder.is_dir():
             if self.folder.exists() or self.folder.is_symlink():
-                raise InputError("--out", str(self.folder), "a checkpoint folder; this is a "
+                raise InputError("out", str(self.folder), "a checkpoint folder; this is a "
                                  "file that shimmylab did not write (move it away)")
             return set()
         done = self.finished()
         if not done:  # an earlier run that stored nothing: start afresh
             if any(name != "sweep.json" and not _PART_TMP.fullmatch(name)
                    for name in os.listdir(self.folder)):
-                raise InputError("--out", str(self.folder), "a checkpoint folder; it holds "
+                raise InputError("out", str(self.folder), "a checkpoint folder; it holds "
                                  "files that shimmylab did not write (move them away)")
             shutil.rmtree(self.folder)
             return set()
         if not resume:
-            raise InputError("--resume", "not given", f"{self.folder.name} holds {len(done)} "
+            raise InputError("resume", "not given", f"{self.folder.name} holds {len(done)} "
                              "finished chunks of an earlier run; pass --resume to continue "
                              "it, or delete that folder to start again")
         try:
@@ -224,7 +224,7 @@ class Checkpoint:
         except (OSError, ValueError, KeyError, TypeError):
             stored = None
         if stored != self.spec.fingerprint:
-            raise InputError("--resume", self.folder.name, "a checkpoint of this sweep; it "
+            raise InputError("resume", self.folder.name, "a checkpoint of this sweep; it "
                              "belongs to a different sweep definition (delete it, or write "
                              "to another --out)")
         for name in os.listdir(self.folder):
