@@ -14,10 +14,9 @@ ignored, and the results are returned by the function, never passed to the callb
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Protocol
 
-__all__ = ["Progress", "quiet", "resolve"]
+__all__ = ["Progress", "quiet"]
 
 
 class Progress(Protocol):
@@ -29,15 +28,3 @@ class Progress(Protocol):
 
 def quiet(done: int, total: int | None, what: str) -> None:
     """A :class:`Progress` that shows nothing."""
-
-
-def resolve(on_progress: Progress | None, legacy: Callable[..., Any] | None = None,
-            adapt: Callable[[Callable[..., Any]], Progress] | None = None) -> Progress:
-    """The callback a function calls: ``on_progress``, else the ``legacy`` callback of the
-    function's older keyword made into a :class:`Progress` by ``adapt``, else :func:`quiet`.
-    """
-    if on_progress is not None:
-        return on_progress
-    if legacy is not None and adapt is not None:
-        return adapt(legacy)
-    return quiet

@@ -254,7 +254,7 @@ def test_a_step_over_a_narrow_window_is_not_lost(thota, gear, d500):
     lo, hi = v[i] + 0.3 * (v[i + 1] - v[i]), v[i] + 0.7 * (v[i + 1] - v[i])
     assert not np.any((v >= lo) & (v <= hi))
     parts = _window_parts(thota, gear, full, lo, hi, [], {},
-                          {"V": 40.0, "Fz": 500e3, "ntst": 40, "ncol": 4, "progress": None,
+                          {"V": 40.0, "Fz": 500e3, "ntst": 40, "ncol": 4, "on_progress": None,
                            "fixed": None})
     assert len(parts) == 1  # (the unstable stretch of the branch lies above 53 m/s)
     (p,) = parts

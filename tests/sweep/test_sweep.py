@@ -446,13 +446,13 @@ def test_interrupted_run_resumes_to_the_identical_result(tmp_path, local_address
     reference = run_sweep(spec, tmp_path / "ref.nc", **at).dataset
     calls = []
 
-    def stop_after_first(done, total):
+    def stop_after_first(done, total, what):
         calls.append(done)
         if done > 0:
             raise KeyboardInterrupt
 
     with pytest.raises(SweepInterrupted) as err:
-        run_sweep(spec, tmp_path / "s.nc", progress=stop_after_first, **at)
+        run_sweep(spec, tmp_path / "s.nc", on_progress=stop_after_first, **at)
     assert 1 <= err.value.stored < err.value.total == 3
     folder = parts_folder(tmp_path / "s.nc")
     assert folder.exists() and not (tmp_path / "s.nc").exists()

@@ -35,6 +35,7 @@ from shimmylab._json import dumps
 from shimmylab.analyses import two_param
 from shimmylab.model import ModelSpec, model_spec
 from shimmylab.model.params import OPERATING_SPECS, Gear, check_window, default_gear
+from shimmylab.progress import Progress, quiet
 from shimmylab.results import Branch, SpecialPoint, load_branches, save_branches
 
 if TYPE_CHECKING:
@@ -178,7 +179,7 @@ def bifurcation_set(
     reuse: bool = True,
     store: str | Path | None = None,
     criticality: bool = True,
-    report: Callable[[str], None] | None = None,
+    on_progress: Progress | None = None,
 ) -> BifurcationSet:
     """Hopf, SL and torus curves of the window and their codimension-two points.
 
@@ -204,8 +205,9 @@ def bifurcation_set(
     criticality
         Also the criticality of the torus bifurcations along each torus curve
         (:func:`~shimmylab.analyses.two_param.torus_criticality`; about 0.15 s a point).
-    report
-        Called with a short line as each stage finishes (for progress display).
+    on_progress
+        A :class:`~shimmylab.progress.Progress`: ``on_progress(k, 2, line)`` as stage k of
+        two (the Hopf curves; the fold-of-cycles and torus curves) finishes.
     """
     from shimmylab.analyses.two_param import _default_model
 
@@ -228,7 +230,7 @@ def bifurcation_set(
     from shimmylab.limits import MAX_WORKERS, check_count
 
     workers = check_count("workers", workers, 1, MAX_WORKERS, "processes")
-    say = report or (lambda line: None)
+    say = on_progress or quiet
     path = Path(store) if store is not None else store_path(model, gear, params, operating)
     stored = load_branches(path) if reuse and path.exists() else []
     keep = [c for c in stored if _inside(c, window)]
@@ -236,7 +238,7 @@ def bifurcation_set(
     kept = [c for c in keep if c.kind == "hopf"]
     hopf = two_param.hopf_curves(model, gear, params, bounds=window,
                                  fixed=operating or None, known=kept)
-    say(f"{len(hopf)} Hopf curves")
+    say(1, 2, f"{len(hopf)} Hopf curves")
     points = two_param.codim2_points(hopf)
     reused = len(kept)
 
@@ -283,7 +285,7 @@ def bifurcation_set(
             failures.append(out)
         else:
             torus[k] = out[0]
-    say(f"{len(sl)} fold-of-cycles and {len(torus)} torus curves")
+    say(2, 2, f"{len(sl)} fold-of-cycles and {len(torus)} torus curves")
     result = BifurcationSet(params, window, hopf, sl, torus, points, reused, failures)
     computed_in = dumps({q: [float(v) for v in window[q]] for q in params}, indent=None)
     for curve in result.curves:

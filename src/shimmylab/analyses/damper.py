@@ -29,7 +29,6 @@ a grid in c is involved.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -42,6 +41,7 @@ from shimmylab.numerics.continuation.follow import follow
 from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem
 from shimmylab.numerics.continuation.hopf_extremum import HopfExtremumProblem
 from shimmylab.numerics.continuation.problem import named_part
+from shimmylab.progress import Progress
 
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
@@ -49,7 +49,6 @@ if TYPE_CHECKING:
 __all__ = ["Candidate", "DamperStudy", "HopfBoundary", "StableInterval", "UnstableRegion",
            "damper_study", "envelope_max_real"]
 
-Progress = Callable[[str], None]
 
 
 # --------------------------------------------------------------------------- results
@@ -400,6 +399,10 @@ def _polyline_distance(points: np.ndarray, q: np.ndarray) -> float:
 
 
 # --------------------------------------------------------------------------- the study
+STAGES = ("corners", "edges", "interior", "interval tests")
+"""The stages of :func:`damper_study`, in order (its progress texts)."""
+
+
 @dataclass
 class _Work:
     model: Model
@@ -408,7 +411,7 @@ class _Work:
     Fz: tuple[float, float]
     c: tuple[float, float]
     scale: _Scaled
-    progress: Progress | None
+    on_progress: Progress | None
     n_seed: tuple[int, int] = (61, 121)
     param: str = ""
     """The damper parameter varied (:func:`damper_parameter`)."""
@@ -417,9 +420,9 @@ class _Work:
     extremum_seeds: list[tuple[np.ndarray, float, float, float, float]] = field(
         default_factory=list)
 
-    def say(self, text: str) -> None:
-        if self.progress is not None:
-            self.progress(text)
+    def say(self, stage: int, text: str) -> None:
+        if self.on_progress is not None:
+            self.on_progress(stage, len(STAGES), text)
 
     def base(self, V: float, Fz: float, c: float) -> np.ndarray:
         return self.model.param_vector(self.gear, V, Fz, **{self.param: c})
@@ -441,7 +444,7 @@ def damper_study(
     n_seed: tuple[int, int] = (61, 121),
     levels: int = 3,
     n_test: int = 61,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
     parameter: str | None = None,
 ) -> DamperStudy:
     """The range of torsional damping cψ that keeps straight rolling stable over an envelope.
@@ -464,8 +467,9 @@ def damper_study(
         computed to seed the curves of interior extrema.
     n_test
         Envelope grid (n_test × n_test) of the stability test of each interval.
-    progress
-        Called with a short text before each stage.
+    on_progress
+        A :class:`~shimmylab.progress.Progress`, called as ``on_progress(k, 4, stage)``
+        before each of the four stages (:data:`STAGES`).
     parameter
         The gear parameter varied; default the linear coefficient of the model's damper
         law (:func:`damper_parameter`: cψ of the 2009 model).  The ``c_psi`` names of the
@@ -504,17 +508,17 @@ def damper_study(
     if c_psi is None:
         c_psi = (0.0, max(20.0 * float(gear.as_dict()[name]), 1000.0))
     c_psi = _check_c_range(c_psi, name, model)
-    w = _Work(model, gear, V, Fz, c_psi, _Scaled(c_psi, V, Fz), progress, n_seed, name)
+    w = _Work(model, gear, V, Fz, c_psi, _Scaled(c_psi, V, Fz), on_progress, n_seed, name)
 
-    w.say("corners")
+    w.say(0, STAGES[0])
     for v in V:
         for f in Fz:
             _corner_candidates(w, v, f)
-    w.say("edges")
+    w.say(1, STAGES[1])
     for name, values in (("V", V), ("Fz", Fz)):
         for value in values:
             _edge_candidates(w, name, value, "edge")
-    w.say("interior")
+    w.say(2, STAGES[2])
     for level in np.linspace(Fz[0], Fz[1], levels + 2)[1:-1]:
         _edge_candidates(w, "Fz", float(level), "level")
     _interior_candidates(w)
@@ -522,7 +526,7 @@ def damper_study(
     cands = sorted((c for c in w.candidates if c_psi[0] < c.c_psi < c_psi[1]),
                    key=lambda c: c.c_psi)
     cands = _unique(cands)
-    w.say("interval tests")
+    w.say(3, STAGES[3])
     intervals, tests = _classify(w, cands, n_test)
     unstable = [] if intervals else _unstable_regions(w, tests)
     scan = _scan(w, intervals[0].lower if intervals else unstable[0].c_psi if unstable

@@ -9,7 +9,6 @@ point, or through any given orbit, by orthogonal collocation, and labels folds o
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
@@ -22,12 +21,12 @@ from shimmylab.numerics.continuation.core import Point, Settings, Stop
 from shimmylab.numerics.continuation.equilibria import EquilibriumProblem, equilibrium_tests
 from shimmylab.numerics.continuation.follow import Followed, Half, StartFailure, follow
 from shimmylab.numerics.continuation.problem import named_part
+from shimmylab.progress import Progress
 from shimmylab.results import Branch, SpecialPoint, mark_located
 
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
 
-Progress = Callable[[Point], None]
 
 
 def _spec(name: str) -> Any:
@@ -152,7 +151,7 @@ def equilibrium_branch(
     Fz: float = 150e3,
     x0: np.ndarray | None = None,
     settings: Settings | None = None,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
     counts: dict[str, int] | None = None,
     fixed: dict[str, float] | None = None,
 ) -> Branch:
@@ -207,7 +206,8 @@ def equilibrium_branch(
                 "stable": bool(np.all(lam.real < 0)), "n_unstable": int(np.sum(lam.real > 0))}
 
     run = _followed(problem, u0, _default_settings(parameter, start, stop, settings), observe,
-                    name="x0", direction=direction, both_sides=False, progress=progress).forward
+                    name="x0", direction=direction, both_sides=False, on_progress=on_progress,
+                    what=parameter).forward
     points = run.points
 
     specials: list[SpecialPoint] = []
@@ -375,7 +375,7 @@ def orbit_branch(
     amplitude: float = 1e-3,
     direction: int = 1,
     settings: Settings | None = None,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
     counts: dict[str, int] | None = None,
     fixed: dict[str, float] | None = None,
     through: tuple[float, float] | None = None,
@@ -520,7 +520,7 @@ def orbit_branch(
         return None
 
     run = _followed(prob, u0, run_settings, observe, until=until, direction=heading,
-                    both_sides=False, progress=progress).forward
+                    both_sides=False, on_progress=on_progress, what=parameter).forward
     points = run.points
     return _orbit_branch_result(model, gear, parameter, p, idx, points, run, mode,
                                 {} if counts is None else counts)
@@ -743,7 +743,7 @@ def diagram(
     Fz: float = 150e3,
     ntst: int = 40,
     ncol: int = 4,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
     isolated: bool = True,
     fixed: dict[str, float] | None = None,
     beyond: bool = True,
@@ -780,7 +780,7 @@ def diagram(
     _check_mesh(ntst, ncol)
     counts: dict[str, int] = {}
     eq = equilibrium_branch(model, gear, parameter, start, stop, V=V, Fz=Fz,
-                            progress=progress, counts=counts, fixed=fixed)
+                            on_progress=on_progress, counts=counts, fixed=fixed)
     branches = [eq]
     done: set[str] = set()
     lo, hi = min(start, stop), max(start, stop)
@@ -790,7 +790,7 @@ def diagram(
             continue
         done.add(h.label)
         ob = orbit_branch(model, gear, h, parameter, lower=lo, upper=hi, V=V, Fz=Fz,
-                          ntst=ntst, ncol=ncol, progress=progress, counts=counts,
+                          ntst=ntst, ncol=ncol, on_progress=on_progress, counts=counts,
                           fixed=fixed)
         branches.append(ob)
         if ob.stop == "end condition" and "equilibrium" in ob.message:
@@ -801,7 +801,7 @@ def diagram(
                 done.add(near.label)
                 ob.attrs["joins"] = [h.label, near.label]
     notes: list[str] = []
-    kw: dict[str, Any] = {"V": V, "Fz": Fz, "ntst": ntst, "ncol": ncol, "progress": progress,
+    kw: dict[str, Any] = {"V": V, "Fz": Fz, "ntst": ntst, "ncol": ncol, "on_progress": on_progress,
                           "fixed": fixed}
     whole = list(branches[1:])  # complete branches, to recognise a branch met again
     scan = (lo, hi)
@@ -825,7 +825,7 @@ def diagram(
         wide = scan != (lo, hi)
         for group in missing:
             found = isolated_branches(model, gear, Fz, group, lower=scan[0], upper=scan[1],
-                                      known=whole, ntst=ntst, ncol=ncol, progress=progress,
+                                      known=whole, ntst=ntst, ncol=ncol, on_progress=on_progress,
                                       counts={} if wide else counts, fixed=fixed)
             if not found:
                 notes.append(f"no {group} orbit branch: straight rolling has no {group} Hopf "
@@ -1070,7 +1070,7 @@ def window_orbits(
     mode: str | None = None,
     ntst: int = 40,
     ncol: int = 4,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
     counts: dict[str, int] | None = None,
     fixed: dict[str, float] | None = None,
 ) -> tuple[list[Branch], list[str]]:
@@ -1094,7 +1094,7 @@ def window_orbits(
     gear = gear or default_gear(model)
     lo, hi = _check_range(parameter, lower, upper)
     lo, hi = min(lo, hi), max(lo, hi)
-    kw: dict[str, Any] = {"V": V, "Fz": Fz, "ntst": ntst, "ncol": ncol, "progress": progress,
+    kw: dict[str, Any] = {"V": V, "Fz": Fz, "ntst": ntst, "ncol": ncol, "on_progress": on_progress,
                           "fixed": fixed}
     counts = {} if counts is None else counts
     here = _start_value(start, model, parameter, V, Fz, dict(fixed or {}))
@@ -1169,7 +1169,7 @@ def attractor_branches(
     Fz: float = 150e3,
     ntst: int = 40,
     ncol: int = 4,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
     counts: dict[str, int] | None = None,
     fixed: dict[str, float] | None = None,
 ) -> tuple[list[Branch], list[str]]:
@@ -1233,7 +1233,8 @@ def attractor_branches(
                     f"branch was continued from it"]
     try:
         found = _both_ways(model, gear, traj, parameter, lo, hi, counts=counts, ntst=ntst,
-                           ncol=ncol, progress=progress, fixed=fixed, V=ops["V"], Fz=ops["Fz"])
+                           ncol=ncol, on_progress=on_progress, fixed=fixed, V=ops["V"],
+                           Fz=ops["Fz"])
     except InputError as err:
         return [], [f"a simulation at {where} settles on {motion}, but no periodic orbit "
                     f"could be started from its last period: {err}"]
@@ -1269,7 +1270,7 @@ def isolated_branches(
     step: float = 50e3,
     ntst: int = 40,
     ncol: int = 4,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
     counts: dict[str, int] | None = None,
     fixed: dict[str, float] | None = None,
 ) -> list[Branch]:
@@ -1317,12 +1318,12 @@ def isolated_branches(
             if path.stop != "boundary" or abs(path["Fz"][-1] - Fz) > 1e-6 * max(Fz, 1.0):
                 continue  # lost on the way: try a force further away
             found = orbit_branch(model, gear, (path, len(path) - 1), "V", lower=lower,
-                                 upper=upper, Fz=Fz, ntst=ntst, ncol=ncol, progress=progress,
+                                 upper=upper, Fz=Fz, ntst=ntst, ncol=ncol, on_progress=on_progress,
                                  counts=counts, mode=mode, fixed=fixed)
             if found.stop != "closed loop" and "closed" not in found.message:
                 back = orbit_branch(model, gear, (path, len(path) - 1), "V", lower=lower,
                                     upper=upper, Fz=Fz, ntst=ntst, ncol=ncol,
-                                    progress=progress, counts=counts, mode=mode,
+                                    on_progress=on_progress, counts=counts, mode=mode,
                                     direction=-1, fixed=fixed)
                 found = join_branches(back, found)
             found.attrs["reached_from"] = {"Fz_N": ref, "V_m_s": v0, "mode": mode}

@@ -19,7 +19,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.analyses.one_param import (
-    Progress,
     _check_parameter,
     _check_range,
     _label,
@@ -32,6 +31,7 @@ from shimmylab.numerics.continuation.core import Point, Settings, Stop
 from shimmylab.numerics.continuation.follow import Half, follow
 from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem, remaining_tests
 from shimmylab.numerics.continuation.problem import named_part
+from shimmylab.progress import Progress
 from shimmylab.results import Branch, SpecialPoint, mark_located
 
 if TYPE_CHECKING:
@@ -48,7 +48,7 @@ def hopf_curve(
     *,
     bounds: dict[str, tuple[float, float]] | None = None,
     settings: Settings | None = None,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
     counts: dict[str, int] | None = None,
     fixed: dict[str, float] | None = None,
 ) -> Branch:
@@ -145,7 +145,7 @@ def hopf_curve(
 
     counts = {} if counts is None else counts
     done = follow(prob, u0, run_settings, observe, until=until, closed_in_parameters=True,
-                  progress=progress)
+                  on_progress=on_progress, what=p2)
     runs = [(half, half.points) for half in done.halves]
     name, certain = _curve_name([pt for _, pts in runs for pt in pts])
     for _, pts in runs:
@@ -257,7 +257,7 @@ def hopf_curves(
     *,
     bounds: dict[str, tuple[float, float]] | None = None,
     levels: int = 8,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
     fixed: dict[str, float] | None = None,
     known: list[Branch] | None = None,
 ) -> list[Branch]:
@@ -302,7 +302,7 @@ def hopf_curves(
             if on_curve:
                 continue
             curves.append(hopf_curve(model, gear, h, params, bounds=window, counts=counts,
-                                     progress=progress, fixed=fixed))
+                                     on_progress=on_progress, fixed=fixed))
     return curves
 
 
@@ -330,7 +330,7 @@ def hopf_extremum_curve(
     start: float | None = None,
     stop: float | None = None,
     *,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
     stop_at_turn: bool = False,
 ) -> Branch:
     """Continue an extremal point of a Hopf curve (e.g. ``Vmin1``/``Vmax1`` of Ht, the
@@ -418,7 +418,8 @@ def hopf_extremum_curve(
         toward[-1] = np.sign(near - here)
         approach = follow(prob, u0, replace(settings, mu_min=min(here, near),
                                             mu_max=max(here, near)), observe,
-                          direction=toward, both_sides=False, halt=turned, progress=progress)
+                          direction=toward, both_sides=False, halt=turned,
+                          on_progress=on_progress, what=parameter)
         got = approach.points
         last = got[-1] if got else None
         if last is None or approach.forward.stop is not Stop.BOUNDARY or last.data["mu"] != near:
@@ -446,7 +447,8 @@ def hopf_extremum_curve(
     direction = np.zeros(u0.size)
     direction[-1] = sides[0] if sides else 1.0
     done = follow(prob, u0, settings, observe, direction=direction,
-                  both_sides=len(sides) == 2, halt=halt, progress=progress)
+                  both_sides=len(sides) == 2, halt=halt, on_progress=on_progress,
+                  what=parameter)
     if len(sides) == 2:
         back, fwd = done.backward.points, done.forward.points  # type: ignore[union-attr]
         runs = [done.forward.ended, done.backward.ended]  # type: ignore[union-attr]
@@ -556,7 +558,7 @@ def fold_of_cycles_curve(
     *,
     bounds: dict[str, tuple[float, float]] | None = None,
     ntst: int = 40,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
 ) -> Branch:
     """Continue a fold of cycles (an SL point of an orbit branch in ``params[0]``) in the
     two parameters, both ways, within ``bounds``.
@@ -604,7 +606,7 @@ def fold_of_cycles_curve(
         return None if lo <= point.data["a"] <= hi else f"{p1} left its window"
 
     done = _followed(prob, u0, settings, observe, name="label", until=until,
-                     progress=progress)
+                     on_progress=on_progress, what=p2)
     pts = done.points
     cols: dict[str, np.ndarray] = {
         p1: np.array([q.data["a"] for q in pts]),
@@ -635,7 +637,7 @@ def torus_curve(
     *,
     bounds: dict[str, tuple[float, float]] | None = None,
     ends: list[SpecialPoint] | None = None,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
 ) -> Branch:
     """Continue a torus bifurcation (a TR point of an orbit branch in ``params[0]``) in two
     parameters, both ways, by shooting (:mod:`~shimmylab.numerics.continuation.cycle_curve`).
@@ -656,7 +658,7 @@ def torus_curve(
         the same orbits, a fold–Neimark–Sacker point).
     """
     return cycle_curve(model, gear, branch, label, params, condition="torus", bounds=bounds,
-                       ends=ends, progress=progress)
+                       ends=ends, on_progress=on_progress)
 
 
 def cycle_curve(
@@ -669,7 +671,7 @@ def cycle_curve(
     condition: str = "torus",
     bounds: dict[str, tuple[float, float]] | None = None,
     ends: list[SpecialPoint] | None = None,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
 ) -> Branch:
     """A torus (``condition="torus"``, kind ``"torus"``), fold-of-cycles (``"fold"``, kind
     ``"sl"``) or grazing (``"grazing"``, kind ``"grazing"``) curve by shooting from the
@@ -750,7 +752,7 @@ def cycle_curve(
     settings = replace(Settings(ds=span / 400, ds_max=span / 60, ds_min=span * 1e-9,
                                 max_points=600, newton_tol=1e-9, newton_max_iter=8),
                        mu_min=window[p2][0], mu_max=window[p2][1], mu_scale=mu_scale(p2))
-    done = follow(prob, u0, settings, observe, until=until, progress=progress)
+    done = follow(prob, u0, settings, observe, until=until, on_progress=on_progress, what=p2)
     closed, pts = done.closed, done.points
     counts: dict[str, int] = {}
     specials = []
@@ -942,7 +944,7 @@ def fold_curve_from_dh(
     *,
     bounds: dict[str, tuple[float, float]] | None = None,
     offset: float = 20.0,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
 ) -> Branch:
     """The fold-of-cycles curve born at a degenerate Hopf point ``label`` of a Hopf curve.
 
@@ -975,7 +977,7 @@ def fold_curve_from_dh(
     # a grazing curve does not end at DH: its orbits keep the size of the surface's offset
     out = cycle_curve(model, gear, branch, sl.label, (p1, p2), condition=condition,
                       bounds=bounds, ends=[dh] if condition == "fold" else None,
-                      progress=progress)
+                      on_progress=on_progress)
     out.attrs["from"] = label
     return out
 
@@ -1041,7 +1043,7 @@ def torus_curves_from_hh(
     bounds: dict[str, tuple[float, float]] | None = None,
     offset: float = 3.0,
     known: list[Branch] | None = None,
-    progress: Progress | None = None,
+    on_progress: Progress | None = None,
 ) -> list[Branch]:
     """The torus curves born at a double-Hopf point ``hh`` (Kuznetsov, Sect. 8.6).
 
@@ -1084,7 +1086,7 @@ def torus_curves_from_hh(
             tr = min(trs, key=lambda t: abs(t.values[free] - hopf.values[free]))
             pair = (p1, p2) if free == p1 else (p2, p1)
             torus = torus_curve(model, gear, branch, tr.label, pair, bounds=bounds,
-                                ends=all_hh, progress=progress)
+                                ends=all_hh, on_progress=on_progress)
             torus.attrs["from"] = hh.label
             found.append(torus)
             new.append(torus)

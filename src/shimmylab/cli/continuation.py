@@ -105,19 +105,18 @@ def command(
                   transient=True, disable=as_json) as bar:
         task = bar.add_task(f"continuing in {param}", total=None, n=0, where="")
 
-        def progress(point: Any) -> None:
-            bar.update(task, n=bar.tasks[0].fields["n"] + 1,
-                       where=f"{param} = {point.u[-1]:.6g}")
+        def progress(done: int, total: int | None, what: str) -> None:
+            bar.update(task, n=bar.tasks[0].fields["n"] + 1, where=what)
 
         if stored is not None:  # the branch through it, within the window
             branch, sp = stored
             origin: Any = sp if sp.kind == "H" else (branch, sp.label)
             branches, notes = one_param.window_orbits(m, g, origin, param, lo, hi, V=fixed_v,
                                                       Fz=fixed_fz, ntst=ntst,
-                                                      progress=progress)
+                                                      on_progress=progress)
         else:
             branches = one_param.diagram(m, g, param, lo, hi, V=fixed_v, Fz=fixed_fz,
-                                         ntst=ntst, progress=progress, isolated=search,
+                                         ntst=ntst, on_progress=progress, isolated=search,
                                          beyond=search, attractor=search)
             notes = list(branches[0].attrs.get("notes", []))  # type: ignore[call-overload]
     specials = [sp.as_dict() | {"branch": i} for i, b in enumerate(branches)

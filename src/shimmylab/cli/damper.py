@@ -73,11 +73,11 @@ def command(
     out_file(plot, "plot", PLOT_SUFFIXES)
     status = console(stderr=True)
     with status.status("damper study", spinner="dots") as spin:
-        def progress(stage: str) -> None:
+        def progress(done: int, total: int | None, what: str) -> None:
             if not as_json:
-                spin.update(f"damper study: {stage}")
+                spin.update(f"damper study: {what}")
 
-        result = damper_study(m, g, v, fz, rng, progress=progress)
+        result = damper_study(m, g, v, fz, rng, on_progress=progress)
     if plot is not None:
         from shimmylab import plot as plots
         from shimmylab.plot.damper import damper_study as figure

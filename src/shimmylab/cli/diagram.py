@@ -148,12 +148,12 @@ def command(
                   console=console(stderr=True), transient=True, disable=as_json) as bar:
         task = bar.add_task("Hopf curves")
 
-        def report(line: str) -> None:
-            bar.update(task, description=f"{line}; next: fold-of-cycles and torus curves")
+        def report(done: int, total: int | None, what: str) -> None:
+            bar.update(task, description=f"{what}; next: fold-of-cycles and torus curves")
 
         result = bifurcation_set(m, g, (names[0], names[1]), bounds=window,
                                  fixed=operating, workers=workers, reuse=reuse,
-                                 report=report)
+                                 on_progress=report)
     curves, points = result.curves, result.points
     for failure in result.failures:
         from shimmylab.errors import printable

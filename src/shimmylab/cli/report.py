@@ -61,14 +61,17 @@ def command(
                   TimeElapsedColumn(), console=console(stderr=True)) as bar:
         tasks = {title: bar.add_task(title, total=1, start=False) for _, title, _ in SECTIONS}
 
-        def progress(event: str, title: str) -> None:
-            if event == "start":
-                bar.start_task(tasks[title])
-            else:
-                bar.update(tasks[title], completed=1)
-                bar.stop_task(tasks[title])
+        started: set[str] = set()
 
-        folder = build_report(gear, out, options, progress=progress)
+        def progress(done: int, total: int | None, what: str) -> None:
+            if what not in started:  # a section starts, then ends
+                started.add(what)
+                bar.start_task(tasks[what])
+            else:
+                bar.update(tasks[what], completed=1)
+                bar.stop_task(tasks[what])
+
+        folder = build_report(gear, out, options, on_progress=progress)
     index = folder / "index.html"
     emit({"report": index, "folder": folder, "sections": [title for _, title, _ in SECTIONS]},
          as_json, lambda _: console().print(f"report written: {index}"))

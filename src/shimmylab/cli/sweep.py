@@ -34,7 +34,7 @@ def run_spec(spec: Any, out: Path, scheduler: str | None, workers: int | None, r
                    disable=quiet)
     task = bar.add_task(f"{spec.analysis} sweep", total=spec.n_points)
 
-    def progress(done: int, total: int) -> None:
+    def progress(done: int, total: int | None, what: str) -> None:
         bar.update(task, completed=done, total=total)
 
     def started(n: int, address: str | None, dashboard: str | None) -> None:
@@ -48,7 +48,7 @@ def run_spec(spec: Any, out: Path, scheduler: str | None, workers: int | None, r
     try:
         with terminate_as_interrupt(), bar:
             return run_sweep(spec, out, scheduler=scheduler, workers=workers, resume=resume,
-                             progress=progress, on_start=started)
+                             on_progress=progress, on_start=started)
     except SweepInterrupted as err:
         typer.echo(str(err), err=True)
         raise typer.Exit(130) from None

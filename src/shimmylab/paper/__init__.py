@@ -62,7 +62,8 @@ def run_stage(name: str, spec: ModelSpec, gear: Gear, out: Path, workers: int,
     func = STAGES[name][1]
     try:
         if name in ("fig3", "fig6a"):
-            result = func(ctx, report=lambda line: _send(("info", name, line)))
+            result = func(ctx, on_progress=lambda done, total, line: _send(
+                ("info", name, line)))
         else:
             result = func(ctx)
         error = ""

@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shimmylab.progress import Progress
+
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
     from shimmylab.model.params import Gear
@@ -216,7 +218,7 @@ def _set_summary(bs: Any) -> dict[str, Any]:
             "points": [_point(sp) for sp in bs.points], "reused": int(bs.reused)}
 
 
-def fig3(ctx: Context, report: Callable[[str], None] | None = None) -> dict[str, Any]:
+def fig3(ctx: Context, on_progress: Progress | None = None) -> dict[str, Any]:
     """Fig. 3: the (V, Fz) bifurcation set (Hopf, SL and torus curves, HH and DH points)
     and the regions of stable straight rolling, torsional, lateral shimmy and bistability."""
     from shimmylab import plot
@@ -225,7 +227,7 @@ def fig3(ctx: Context, report: Callable[[str], None] | None = None) -> dict[str,
     from shimmylab.results import atomic_write
 
     bs = bifurcation_set(ctx.model, ctx.gear, ("V", "Fz"), bounds=dict(WINDOW_FIG3),
-                         workers=ctx.workers, reuse=ctx.reuse, report=report)
+                         workers=ctx.workers, reuse=ctx.reuse, on_progress=on_progress)
     if bs.failures:  # the stage fails and says why
         raise RuntimeError("; ".join(bs.failures))
     _write_branches(ctx, "fig3", bs.curves)
@@ -429,14 +431,14 @@ def fig5c(ctx: Context) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- Fig. 6
-def fig6a(ctx: Context, report: Callable[[str], None] | None = None) -> dict[str, Any]:
+def fig6a(ctx: Context, on_progress: Progress | None = None) -> dict[str, Any]:
     """Fig. 6(a): the bifurcation set at rake angle φ = 0 over the larger window."""
     from shimmylab import plot
     from shimmylab.analyses.bifurcation_set import bifurcation_set
 
     bs = bifurcation_set(ctx.model, ctx.gear, ("V", "Fz"), bounds=dict(WINDOW_FIG6A),
                          fixed={"phi": 0.0}, workers=ctx.workers, reuse=ctx.reuse,
-                         criticality=False, report=report)
+                         criticality=False, on_progress=on_progress)
     if bs.failures:  # the stage fails and says why
         raise RuntimeError("; ".join(bs.failures))
     _write_branches(ctx, "fig6a", bs.curves)

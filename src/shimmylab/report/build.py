@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.errors import InputError
-from shimmylab.progress import Progress, resolve
+from shimmylab.progress import Progress, quiet
 from shimmylab.units import display_scale, pretty_unit
 
 if TYPE_CHECKING:
@@ -124,23 +124,6 @@ class _Context:
         self.figure_count += 1
         plots.save(fig, self.img / f"{name}.png", dpi=100)
         return Figure(f"img/{name}.png", f"Figure {self.figure_count}. {caption}", alt)
-
-
-SectionProgress = Callable[[str, str], None]
-"""The older progress callback of :func:`build_report`: ``progress(event, title)`` with
-event ``"start"`` or ``"done"``."""
-
-
-def _sections(legacy: SectionProgress) -> Progress:
-    """The older ``progress(event, title)`` callback as a Progress: the first call for a
-    section is its start, the second its end."""
-    running: list[str | None] = [None]
-
-    def say(done: int, total: int | None, what: str) -> None:
-        event = "done" if running[0] == what else "start"
-        running[0] = what if event == "start" else None
-        legacy(event, what)
-    return say
 
 
 # --------------------------------------------------------------------------- inputs
@@ -923,8 +906,7 @@ def check_inputs(gear: str | os.PathLike[str] | None, out: str | os.PathLike[str
 
 def build_report(gear: str | os.PathLike[str] | None, out: str | os.PathLike[str],
                  options: ReportOptions | None = None, *,
-                 on_progress: Progress | None = None,
-                 progress: SectionProgress | None = None) -> Path:
+                 on_progress: Progress | None = None) -> Path:
     """Build the HTML report of a gear into the folder ``out``.
 
     Parameters
@@ -942,9 +924,6 @@ def build_report(gear: str | os.PathLike[str] | None, out: str | os.PathLike[str
         A :class:`~shimmylab.progress.Progress`: called as ``on_progress(k, n, title)``
         when section ``k + 1`` of ``n`` starts and as ``on_progress(k + 1, n, title)`` when
         it is done.
-    progress
-        The older form: called with ``("start", title)`` and ``("done", title)`` around
-        each section.
 
     Returns
     -------
@@ -966,7 +945,7 @@ def build_report(gear: str | os.PathLike[str] | None, out: str | os.PathLike[str
     g, stations, materials, source, from_file = check_inputs(gear, out, options)
     model = _resolved(gear, options)[1]
     target = Path(out).absolute()
-    say = resolve(on_progress, progress, _sections)
+    say = on_progress or quiet
     started = time.perf_counter()
     with atomic_folder(target, "out") as tmp:
         (tmp / "img").mkdir()

@@ -37,7 +37,7 @@ import xarray as xr
 from shimmylab._files import atomic_folder, atomic_write, check_folder_target
 from shimmylab._json import dumps
 from shimmylab.errors import InputError, OutputError
-from shimmylab.progress import Progress, resolve
+from shimmylab.progress import Progress, quiet
 from shimmylab.sweep.analyses import ANALYSES, Output, evaluate_point
 from shimmylab.sweep.cluster import (
     connect,
@@ -179,7 +179,6 @@ def run_sweep(
     workers: int | None = None,
     resume: bool = False,
     on_progress: Progress | None = None,
-    progress: Callable[[int, int], None] | None = None,
     on_start: Callable[[int, str | None, str | None], None] | None = None,
     connect_timeout: float | None = None,
 ) -> SweepOutcome:
@@ -203,8 +202,6 @@ def run_sweep(
     on_progress
         A :class:`~shimmylab.progress.Progress`, called as ``on_progress(points finished,
         points in all, "points")`` at the start and as chunks finish.
-    progress
-        The older form of ``on_progress``: called with (points finished, points in all).
     on_start
         Called once with (workers, scheduler address, dashboard link) when connected.
     connect_timeout
@@ -224,7 +221,7 @@ def run_sweep(
     """
     out = Path(out)
     _check_out(out)
-    say = resolve(on_progress, progress, _points)
+    say = on_progress or quiet
     if workers is not None:
         from shimmylab.limits import MAX_WORKERS, check_count
 
@@ -269,13 +266,6 @@ def run_sweep(
         store.remove()
     return SweepOutcome(ds, out, spec.n_points, spec.n_points - reused, reused, _failed(ds),
                         time.perf_counter() - started, n_workers, address, dashboard)
-
-
-def _points(legacy: Callable[[int, int], None]) -> Progress:
-    """The older ``progress(done, total)`` callback of :func:`run_sweep` as a Progress."""
-    def say(done: int, total: int | None, what: str) -> None:
-        legacy(done, total if total is not None else done)
-    return say
 
 
 def _run_chunks(spec: SweepSpec, chunks: list[np.ndarray], todo: list[int], store: Checkpoint,

@@ -28,6 +28,7 @@ from shimmylab.numerics.continuation.core import (
     weights,
 )
 from shimmylab.numerics.continuation.problem import Problem
+from shimmylab.progress import Progress
 
 Until = Callable[[Point], "str | tuple[Stop, str] | None"]
 """Asked of each new regular point: a reason ends the half there (see :class:`Continuation`)."""
@@ -126,15 +127,15 @@ def _loop_check(problem: Problem, settings: Settings, until: Until | None) -> Un
 
 def _half(problem: Problem, u0: np.ndarray, direction: np.ndarray, settings: Settings,
           observe: Observer | None, until: Until | None, halt: Until | None,
-          progress: Callable[[Point], object] | None, locate_tol: float) -> Half:
+          on_progress: Progress | None, what: str, done: int, locate_tol: float) -> Half:
     run = Continuation(problem, u0.copy(), direction, settings, observe, locate_tol,
                        until=until)
     points: list[Point] = []
     try:
         for point in run:
             points.append(point)
-            if progress is not None:
-                progress(point)
+            if on_progress is not None:
+                on_progress(done + len(points), None, f"{what} = {point.u[-1]:.6g}")
             why = halt(point) if halt is not None else None
             if why:
                 stop, text = why if isinstance(why, tuple) else (Stop.CONDITION, why)
@@ -154,7 +155,7 @@ def follow(problem: Problem, u0: np.ndarray, settings: Settings,
            observe: Observer | None = None, *, until: Until | None = None,
            direction: np.ndarray | None = None, both_sides: bool = True,
            closed_in_parameters: bool = False, halt: Until | None = None,
-           progress: Callable[[Point], object] | None = None,
+           on_progress: Progress | None = None, what: str = "μ",
            locate_tol: float = 1e-9) -> Followed:
     """Follow the branch of ``problem`` through ``u0``.
 
@@ -178,8 +179,10 @@ def follow(problem: Problem, u0: np.ndarray, settings: Settings,
     halt
         Asked of every point (special points included) after it is recorded; a reason ends
         that half with it (e.g. stop at the first located turning point).
-    progress
-        Called with each point as it is accepted.
+    on_progress, what
+        Called as ``on_progress(points so far, None, "<what> = <value of μ>")`` with each
+        point as it is accepted (:class:`~shimmylab.progress.Progress`); ``what`` names the
+        continued parameter.
 
     Raises
     ------
@@ -195,12 +198,12 @@ def follow(problem: Problem, u0: np.ndarray, settings: Settings,
     def checked() -> Until | None:  # a fresh loop test per half
         return _loop_check(problem, settings, until) if closed_in_parameters else until
 
-    forward = _half(problem, u0, direction, settings, observe, checked(), halt, progress,
-                    locate_tol)
+    forward = _half(problem, u0, direction, settings, observe, checked(), halt, on_progress,
+                    what, 0, locate_tol)
     if not both_sides or forward.stop is Stop.CLOSED_LOOP:
         return Followed(list(forward.points), forward, None, 0)
     problem.reset()
-    backward = _half(problem, u0, -direction, settings, observe, checked(), halt, progress,
-                     locate_tol)
+    backward = _half(problem, u0, -direction, settings, observe, checked(), halt, on_progress,
+                     what, len(forward.points), locate_tol)
     points = backward.points[::-1] + forward.points[1:]
     return Followed(points, forward, backward, len(backward.points) - 1)
