@@ -169,7 +169,7 @@ def test_cli_summary_json_and_out_folder(tmp_path, capsys):
     assert main(["scenario", "takeoff", "--t-end", "8", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["events"][0]["kind"] == "onset"
-    assert math.isclose(data["thresholds_rad"]["torsional"], math.radians(0.1))
+    assert data["thresholds"]["torsional"] == {"value_SI": math.radians(0.1), "unit": "rad"}
     assert 0.0 <= data["damage_plane_rad"] < math.pi and data["damage"] >= 0.0
 
 

@@ -634,9 +634,11 @@ class ShimmyEvent:
     amplitude: float
     linearly_unstable: bool
 
-    def as_dict(self) -> dict[str, object]:
+    def as_dict(self, unit: str = "rad") -> dict[str, object]:
+        """JSON-ready; ``unit`` is the SI unit of the amplitude (of the mode's leading
+        coordinate: rad for an angle, m for a deflection)."""
         return {"kind": self.kind, "mode": self.mode, "t_s": self.t, "V_m_s": self.V,
-                "Fz_N": self.Fz, "amplitude_rad": self.amplitude,
+                "Fz_N": self.Fz, "amplitude": {"value_SI": self.amplitude, "unit": unit},
                 "linearly_unstable": self.linearly_unstable}
 
 
@@ -708,6 +710,14 @@ class ScenarioResult(StateHistory):
         """Parameter vector at each output time, shape (N, n_params)."""
         return self.model.param_vector(self.gear, self.V, self.Fz)
 
+    def _lead_unit(self, mode: str) -> str:
+        """The SI unit of the leading coordinate of a mode's group (rad for an angle, m for
+        a deflection): amplitudes and thresholds are in it, so it differs between modes."""
+        return str(self.model.states[self.model.groups[mode][0]].unit)
+
+    def _in_lead_unit(self, mode: str, value: float) -> dict[str, Any]:
+        return {"value_SI": float(value), "unit": self._lead_unit(mode)}
+
     def summary(self) -> dict[str, Any]:
         """Events, peaks, damage and integrator statistics (JSON-ready, SI)."""
         return {"profile": self.profile.name, "profile_settings": self.profile.settings,
@@ -716,9 +726,10 @@ class ScenarioResult(StateHistory):
                 "status": self.status, "message": self.message, "nfev": self.nfev,
                 "runtime_s": self.runtime_s,
                 "kicks": [kk.as_dict() for kk in self.kicks],
-                "thresholds_rad": self.thresholds,
-                "events": [e.as_dict() for e in self.events],
-                "max_amplitude_rad": {m: float(a.max()) for m, a in self.amplitude.items()},
+                "thresholds": {m: self._in_lead_unit(m, v) for m, v in self.thresholds.items()},
+                "events": [e.as_dict(self._lead_unit(e.mode)) for e in self.events],
+                "max_amplitude": {m: self._in_lead_unit(m, float(a.max()))
+                                  for m, a in self.amplitude.items()},
                 "peak_loads_SI": self.peak_loads,
                 "section": self.section, "material": self.material,
                 "von_mises_max_Pa": self.von_mises_max_Pa,

@@ -166,7 +166,7 @@ def _check_out(out: Path) -> None:
                 (out / marker).exists() for marker in (".zgroup", "zarr.json"))):
             raise InputError("out", str(out), "a new .zarr name, or a Zarr store to "
                              "replace; this is something else (move it away)")
-        check_folder_target(out, "--out")  # replaced only if shimmylab wrote it
+        check_folder_target(out, "out")  # replaced only if shimmylab wrote it
     elif out.is_dir():
         raise InputError("out", str(out), "a file name; this is a folder")
 
@@ -460,10 +460,10 @@ def _write(ds: xr.Dataset, out: Path) -> None:
     """Write ``ds`` to ``out`` in one rename: :func:`~shimmylab._files.atomic_write`, or
     :func:`~shimmylab._files.atomic_folder` for a .zarr folder."""
     if out.suffix.lower() == ".zarr":
-        with atomic_folder(out, "--out") as tmp:
+        with atomic_folder(out, "out") as tmp:
             ds.to_zarr(tmp, mode="w")
     else:
-        atomic_write(out, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"), "--out")
+        atomic_write(out, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"), "out")
 
 
 def _open(out: Path) -> xr.Dataset:

@@ -322,4 +322,4 @@ class Checkpoint:
             with open(tmp, "wb") as f:
                 write(f)
 
-        atomic_write(target, into, "--out", parents=False, tidy=False)
+        atomic_write(target, into, "out", parents=False, tidy=False)
