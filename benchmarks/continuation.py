@@ -76,10 +76,11 @@ def main() -> None:
 def kink_comparison(fz: float) -> None:
     """Special points and the trivial multiplier with and without switching-aware meshes."""
     import shimmylab.analyses.one_param as op
+    from shimmylab.analyses.one_param import starts
     from shimmylab.numerics.periodic.collocation import PeriodicProblem
 
     eq = op.equilibrium_branch(Fz=fz)
-    aware = op._periodic_problem
+    aware = starts.periodic_problem
 
     def plain(c, p, idx, n, ntst, ncol):  # adaptive mesh that ignores the kink
         return PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol)
@@ -87,7 +88,7 @@ def kink_comparison(fz: float) -> None:
     print("kink of the aligning moment: switching-aware mesh against a plain adaptive one")
     try:
         for label, fn in (("switching-aware", aware), ("plain", plain)):
-            op._periodic_problem = fn
+            starts.periodic_problem = fn
             for ntst in (40, 80):
                 ob = op.orbit_branch(start=eq.special("Ht1"), lower=0.5, upper=180.0,
                                      Fz=fz, ntst=ntst)
@@ -95,7 +96,7 @@ def kink_comparison(fz: float) -> None:
                 pts = " ".join(f"{sp.label}@{sp.values['V']:.5f}" for sp in ob.special_points)
                 print(f"  {label:16s} ntst {ntst:3d}: {pts}; max |trivial - 1| {err:.1e}")
     finally:
-        op._periodic_problem = aware
+        starts.periodic_problem = aware
 
 
 if __name__ == "__main__":

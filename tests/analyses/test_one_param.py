@@ -84,7 +84,7 @@ def test_branch_roundtrip(tmp_path, eq150):
 def test_duplicate_orbit_branches_are_recognised_between_their_points():
     """A branch sampled at other speeds than a known one is still recognised as the same
     (period and size interpolated along the known branch); another family is not."""
-    from shimmylab.analyses.one_param import _duplicate
+    from shimmylab.analyses.one_param import duplicate
     from shimmylab.results import Branch
 
     def branch(v, period, size):
@@ -96,9 +96,9 @@ def test_duplicate_orbit_branches_are_recognised_between_their_points():
     v = np.linspace(5.0, 100.0, 20)
     known = branch(v, 0.08 + 1e-4 * v, 0.1 + 1e-3 * v)
     w = np.linspace(7.3, 93.1, 13)
-    assert _duplicate(branch(w, 0.08 + 1e-4 * w, 0.1 + 1e-3 * w), [known])
-    assert not _duplicate(branch(w, 0.062 + 1e-4 * w, 0.1 + 1e-3 * w), [known])  # other period
-    assert not _duplicate(branch(w, 0.08 + 1e-4 * w, 0.3 + 1e-3 * w), [known])  # other size
+    assert duplicate(branch(w, 0.08 + 1e-4 * w, 0.1 + 1e-3 * w), [known])
+    assert not duplicate(branch(w, 0.062 + 1e-4 * w, 0.1 + 1e-3 * w), [known])  # other period
+    assert not duplicate(branch(w, 0.08 + 1e-4 * w, 0.3 + 1e-3 * w), [known])  # other size
 
 
 def _points(mus, events=()):
@@ -115,16 +115,16 @@ def test_a_located_fold_must_turn_the_branch_back():
     branch of the guide's user model from its Hopf point near DH2 was labelled SL there,
     which started the fold-of-cycles curve on the Hopf point itself); a fold located a
     little off the extremum (as on the freeplay gear's branch) is still a fold."""
-    from shimmylab.analyses.one_param import _turns_back
+    from shimmylab.analyses.one_param import turns_back
 
     # V of the first points of that branch (m/s - 173.9), the located event third
     spurious = _points([8.9157194e-3, 8.9157206e-3, 8.9157287e-3, 8.9157287e-3,
                         8.9157677e-3, 8.9158732e-3, 8.9161210e-3], events=(3,))
-    assert not _turns_back(spurious, 3)
+    assert not turns_back(spurious, 3)
     # the freeplay branch from Ht1: μ falls by 3e-7 m/s, turns, and the fold is located
     # one step after the turn
     shifted = _points([1.06659221, 1.0665919101, 1.0665918538, 1.0665918537,
                        1.0665935178, 1.0665935177, 1.0665935227, 1.066593529], events=(5,))
-    assert _turns_back(shifted, 5)
+    assert turns_back(shifted, 5)
     plain = _points([1.0, 1.5, 1.8, 1.9, 1.8, 1.5], events=(3,))
-    assert _turns_back(plain, 3)
+    assert turns_back(plain, 3)

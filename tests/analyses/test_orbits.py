@@ -245,7 +245,7 @@ def test_restart_from_a_stored_point_outside_the_window_spans_it(thota, gear, d5
 def test_a_step_over_a_narrow_window_is_not_lost(thota, gear, d500):
     """A window narrower than the full branch's steps (no point of it inside): approached in
     short steps, then continued within it."""
-    from shimmylab.analyses.one_param import _on_known, _window_parts
+    from shimmylab.analyses.one_param import on_known, window_parts
 
     full = d500[1]
     v = full["V"]
@@ -253,14 +253,14 @@ def test_a_step_over_a_narrow_window_is_not_lost(thota, gear, d500):
     i = int(gaps[-1])
     lo, hi = v[i] + 0.3 * (v[i + 1] - v[i]), v[i] + 0.7 * (v[i + 1] - v[i])
     assert not np.any((v >= lo) & (v <= hi))
-    parts = _window_parts(thota, gear, full, lo, hi, [], {},
-                          {"V": 40.0, "Fz": 500e3, "ntst": 40, "ncol": 4, "on_progress": None,
-                           "fixed": None})
+    parts = window_parts(thota, gear, full, lo, hi, [], {},
+                         {"V": 40.0, "Fz": 500e3, "ntst": 40, "ncol": 4, "on_progress": None,
+                          "fixed": None})
     assert len(parts) == 1  # (the unstable stretch of the branch lies above 53 m/s)
     (p,) = parts
     assert p["V"].min() == pytest.approx(lo, abs=1e-6) and len(p) >= 5
     assert p["V"].max() == pytest.approx(hi, abs=1e-6)
-    assert _on_known(p, list(range(len(p))), [full])
+    assert on_known(p, list(range(len(p))), [full])
 
 
 def test_attractor_of_a_simulation_is_continued_when_no_branch_is_known(thota, gear, w500):

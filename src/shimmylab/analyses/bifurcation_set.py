@@ -105,8 +105,8 @@ def _numerics_key() -> str:
     """Hash of the sources of the numerics and of the two-parameter analyses."""
     here = Path(__file__).resolve().parent
     files = sorted((here.parent / "numerics").rglob("*.py")) + [
-        here / "two_param.py", here / "one_param.py", *sorted((here / "stability").glob("*.py")),
-        Path(__file__)]
+        here / "two_param.py", *sorted((here / "one_param").glob("*.py")),
+        *sorted((here / "stability").glob("*.py")), Path(__file__)]
     h = hashlib.sha256()
     for f in files:
         h.update(f.read_bytes())

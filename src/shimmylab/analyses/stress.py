@@ -156,7 +156,7 @@ def shimmy_stress(
         oscillatory group displaced by 1e-3 (δ of the 2009 model, whose lateral
         disturbance excites both of its modes through the tyre; ψ of a torsion-only model).
     """
-    from shimmylab.analyses.one_param import _last_period
+    from shimmylab.analyses.one_param import last_period
     from shimmylab.analyses.simulation import (
         default_model,
         equilibrium,
@@ -214,7 +214,7 @@ def shimmy_stress(
         freq = float("nan")
         route = "rainflow over the simulated history"
     else:
-        tp, xp = _last_period(traj.t, traj.x, model)
+        tp, xp = last_period(traj.t, traj.x, model)
         try:
             x_orbit, T, _ = periodic_orbit_by_shooting(model, traj.p, xp[0], tp[-1] - tp[0])
         except ShootingError as err:

@@ -19,11 +19,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab.analyses.one_param import (
-    _check_parameter,
-    _check_range,
-    _label,
+    check_parameter,
+    check_range,
     join_branches,
     mu_scale,
+    next_label,
 )
 from shimmylab.kinds import BranchKind, PointKind, point_label
 from shimmylab.model.params import Gear, default_gear
@@ -87,12 +87,12 @@ def hopf_curve(
     gear = gear or default_gear(model)
     p1, p2 = params
     for name in params:
-        _check_parameter(model, name)
+        check_parameter(model, name)
     window = {**DEFAULT_WINDOW, **(bounds or {})}
     for name in params:
         window.setdefault(name, (-np.inf, np.inf))
         if np.all(np.isfinite(window[name])):
-            _check_range(name, *window[name])
+            check_range(name, *window[name])
     if isinstance(start, LinearHopf):
         values = {"V": start.V, "Fz": start.Fz}
         omega0 = start.omega
@@ -202,7 +202,7 @@ def _curve_result(model: Model, gear: Gear, params: tuple[str, str], pts: list[P
             k = int(np.argmin(np.abs(rest.real) + np.where(rest.imag > 0, 0.0, np.inf)))
             if not (rest[k].imag > 0 and abs(rest[k].real) < 1e-6 * abs(rest[k])):
                 continue  # a real pair ±λ: a neutral saddle, not a double Hopf
-            specials.append(SpecialPoint(PointKind.HH, _label("HH", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.HH, next_label("HH", None, counts), i, values,
                                          2 * np.pi / om, data={**common,
                                          "omega2_rad_s": float(rest[k].imag),
                                          "frequencies_Hz": [om / (2 * np.pi),
@@ -212,20 +212,20 @@ def _curve_result(model: Model, gear: Gear, params: tuple[str, str], pts: list[P
 
             nf2 = second_lyapunov_at(model, pp, pt.data["x"], om)
             sides = [float(pts[j].data["l1"]) for j in (i - 1, i + 1) if 0 <= j < len(pts)]
-            specials.append(SpecialPoint(PointKind.DH, _label("DH", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.DH, next_label("DH", None, counts), i, values,
                                          2 * np.pi / om, data={**common, "l2": nf2.l2,
                                                                "l1_sides": sides}))
         elif event == "zh":
-            specials.append(SpecialPoint(PointKind.ZH, _label("ZH", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.ZH, next_label("ZH", None, counts), i, values,
                                          2 * np.pi / om, data=common))
         elif event == "bt":
-            specials.append(SpecialPoint(PointKind.BT, _label("BT", None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.BT, next_label("BT", None, counts), i, values,
                                          data=common))
         elif event == "extreme":
             m1 = pt.data["mu"][0]
             nb = [pts[j].data["mu"][0] for j in (i - 1, i + 1) if 0 <= j < len(pts)]
             kind = f"{p1}max" if all(m1 >= x for x in nb) else f"{p1}min"
-            specials.append(SpecialPoint(PointKind.EX, _label(kind, None, counts), i, values,
+            specials.append(SpecialPoint(PointKind.EX, next_label(kind, None, counts), i, values,
                                          2 * np.pi / om, data=common))
     cols = {
         p1: np.array([pt.data["mu"][0] for pt in pts]),
@@ -370,7 +370,7 @@ def hopf_extremum_curve(
         if parameter is None:
             raise InputError("parameter", None, f"model {model.label} declares no rake "
                              "angle (roles['rake']): name the parameter to continue in")
-    _check_parameter(model, parameter)
+    check_parameter(model, parameter)
     sp = curve.special(label)
     p1, p2 = (str(x) for x in curve.attrs["params"])  # type: ignore[attr-defined]
     if start is None or stop is None:
@@ -380,7 +380,7 @@ def hopf_extremum_curve(
         lo, hi = 0.0, float(np.radians(10.0))
     else:
         lo, hi = start, stop
-    _check_range(parameter, lo, hi)
+    check_range(parameter, lo, hi)
     lo, hi = min(lo, hi), max(lo, hi)
     p = model.param_vector(gear, sp.values["V"], sp.values["Fz"])
     here = float(p[model.param_index(parameter)])
@@ -423,17 +423,17 @@ def hopf_extremum_curve(
         got = approach.points
         last = got[-1] if got else None
         if last is None or approach.forward.stop is not Stop.BOUNDARY or last.data["mu"] != near:
-            from shimmylab.analyses.one_param import _describe
+            from shimmylab.analyses.one_param import describe
             from shimmylab.errors import InputError
 
             end = "it turns back at" if last is not None and last.data.get(
                 "event") == "turn" else f"its continuation ({approach.forward.stop}) ended at"
             reached = float(last.data["mu"]) if last is not None else here
-            ends = [_describe(parameter, x).split(" = ", 1)[1] for x in (lo, hi)]
+            ends = [describe(parameter, x).split(" = ", 1)[1] for x in (lo, hi)]
             raise InputError(parameter, ":".join(ends),
                              f"a range that the extremum {label} reaches from the gear's "
-                             f"own {_describe(parameter, here)}: {end} "
-                             f"{_describe(parameter, reached)}")
+                             f"own {describe(parameter, here)}: {end} "
+                             f"{describe(parameter, reached)}")
         # go on with the step the approach had reached (its last full step before landing)
         step = next((q.ds for q in reversed(got[:-1]) if q.ds > 0), settings.ds)
         u0, here = last.u.copy(), near
@@ -472,7 +472,7 @@ def hopf_extremum_curve(
             continue
         nb = [pts[j].data["mu"] for j in (i - 1, i + 1) if 0 <= j < len(pts)]
         values = {"V": q.data["V"], "Fz": q.data["Fz"], parameter: q.data["mu"]}
-        turns.append(SpecialPoint(PointKind.LP, _label("LP", None, counts), i, values,
+        turns.append(SpecialPoint(PointKind.LP, next_label("LP", None, counts), i, values,
                                   2 * np.pi / q.data["omega"],
                                   data={"omega_rad_s": q.data["omega"],
                                         "turn": "max" if all(q.data["mu"] >= x for x in nb)
@@ -512,26 +512,26 @@ def extremum_fit(curve: Branch, name: str | None = None, r2_min: float = R2_MIN
         and ``warnings``: one sentence for each turning point (where the curve turns back,
         and that the fit stops there) and for a poor fit (R² below ``r_squared_min``).
     """
-    from shimmylab.analyses.one_param import _describe, _si_key, _spec
+    from shimmylab.analyses.one_param import describe, parameter_spec, si_key
 
     par = curve.parameter
     graph: Any = curve.attrs.get("graph", [0, len(curve) - 1])
     a, b = int(graph[0]), int(graph[1])
     x = np.asarray(curve[par][a:b + 1], dtype=float) / mu_scale(par)
     y = np.asarray(curve["V"][a:b + 1], dtype=float)
-    unit = getattr(_spec(par), "display_unit", None) or "SI"
+    unit = getattr(parameter_spec(par), "display_unit", None) or "SI"
     who = name or f"the {curve.attrs.get('extremum', 'extremum')} curve"
     lo, hi = float(x.min() * mu_scale(par)), float(x.max() * mu_scale(par))
-    span = f"{_describe(par, lo)} to {_describe(par, hi)}"
+    span = f"{describe(par, lo)} to {describe(par, hi)}"
     warnings: list[str] = []
     turns = []
     for sp in curve.of_kind("LP"):
-        turns.append({"label": sp.label, _si_key(par): sp.values[par],
+        turns.append({"label": sp.label, si_key(par): sp.values[par],
                       "V_m_s": sp.values["V"], "Fz_N": sp.values["Fz"]})
-        warnings.append(f"{who} turns back at {_describe(par, sp.values[par])} (V = "
+        warnings.append(f"{who} turns back at {describe(par, sp.values[par])} (V = "
                         f"{sp.values['V']:.4f} m/s, Fz = {sp.values['Fz'] / 1e3:.4g} kN): "
                         f"the fit uses only {span}, where it is a graph over {par}")
-    out: dict[str, Any] = {f"fit_{par}_range_{_si_key(par).split('_', 1)[1]}": [lo, hi],
+    out: dict[str, Any] = {f"fit_{par}_range_{si_key(par).split('_', 1)[1]}": [lo, hi],
                            "fit_points": int(x.size), "turning_points": turns,
                            "r_squared_min": r2_min}
     if x.size < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
@@ -571,7 +571,7 @@ def fold_of_cycles_curve(
     """
     from dataclasses import replace
 
-    from shimmylab.analyses.one_param import _followed, _orbit_start
+    from shimmylab.analyses.one_param import followed, orbit_start
     from shimmylab.numerics.periodic.fold_curve import FoldOfCyclesProblem
 
     model = model or _default_model()
@@ -586,7 +586,7 @@ def fold_of_cycles_curve(
     # an orbit a few points before the fold: at (and very near) the fold the orbit problem
     # at fixed a is singular; the augmented system's first correction reaches the fold
     near = max(sp.index - 3, 0)
-    p, u_per, _, per, mode = _orbit_start(model, gear, c, (branch, near), i1, n, p1, 40.0,
+    p, u_per, _, per, mode = orbit_start(model, gear, c, (branch, near), i1, n, p1, 40.0,
                                           150e3, {}, None, ntst, 4, 1e-3)
     prob = FoldOfCyclesProblem(per, i2, c.d2, c.jac_xp)
     u0 = prob.start(u_per, float(p[i2]))
@@ -605,7 +605,7 @@ def fold_of_cycles_curve(
         lo, hi = window[p1]
         return None if lo <= point.data["a"] <= hi else f"{p1} left its window"
 
-    done = _followed(prob, u0, settings, observe, name="label", until=until,
+    done = followed(prob, u0, settings, observe, name="label", until=until,
                      on_progress=on_progress, what=p2)
     pts = done.points
     cols: dict[str, np.ndarray] = {
@@ -860,7 +860,7 @@ def _window(params: tuple[str, str], bounds: dict[str, tuple[float, float]] | No
 
             raise InputError("bounds", sorted(bounds or {}), f"a window (start, stop) for "
                              f"{name}")
-        _check_range(name, *window[name])
+        check_range(name, *window[name])
     return window
 
 
