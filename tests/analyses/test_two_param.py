@@ -271,7 +271,7 @@ def test_a_turning_point_needs_a_multiplier_one_or_a_grazing():
     without it, on a model with no switching surface to graze, is neither a fold nor a
     grazing and is refused in words instead of a Newton failure.  (The freeplay gear's
     grazing turns: tests/model/test_freeplay.py.)"""
-    from shimmylab.analyses.two_param import _grazing_turn
+    from shimmylab.analyses.two_param import grazing_turn
     from shimmylab.model import get_model
     from shimmylab.numerics.continuation.core import NewtonFailure
     from shimmylab.results import Branch, SpecialPoint
@@ -280,9 +280,9 @@ def test_a_turning_point_needs_a_multiplier_one_or_a_grazing():
     branch = Branch("periodic", "thota2009", "t1", "V", {"V": np.array([20.0])}, [])
     smooth = SpecialPoint("SL", "SL1", 0, {"V": 20.0, "Fz": 500e3}, data={
         "multipliers": np.array([*pair, 0.2, 0.99995, 1.0])})
-    assert not _grazing_turn(get_model("thota2009"), branch, smooth, "V")
+    assert not grazing_turn(get_model("thota2009"), branch, smooth, "V")
     jump = SpecialPoint("SL", "SL1", 0, {"V": 20.0, "Fz": 500e3}, data={
         "multipliers": np.array([*pair, 0.03896353, 0.95443018, 1.0])})
     with pytest.raises(NewtonFailure, match="nearest is 0.046.*neither a fold of cycles "
                                             "nor a grazing"):
-        _grazing_turn(get_model("torsion_only"), branch, jump, "V")
+        grazing_turn(get_model("torsion_only"), branch, jump, "V")

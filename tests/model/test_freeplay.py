@@ -358,10 +358,10 @@ def test_the_freeplay_dh_point_gives_a_grazing_curve(freeplay) -> None:
     (curve,) = [c for c in two_param.hopf_curves(model, gear, ("V", "Fz"), bounds=window)
                 if c.of_kind("DH")]
     dh = curve.of_kind("DH")[0]
-    seed = two_param._hopf_seed(curve, dh.index, 20.0)
-    branch = two_param._local_orbit_branch(model, gear, curve, seed,
-                                           two_param._window(("V", "Fz"), window),
-                                           stop_at_fold=True)
+    seed = two_param.hopf_seed(curve, dh.index, 20.0)
+    branch = two_param.local_orbit_branch(model, gear, curve, seed,
+                                          two_param.curve_window(("V", "Fz"), window),
+                                          stop_at_fold=True)
     (turn,) = branch.of_kind("SL")
     graze = two_param.fold_curve_from_dh(model, gear, curve, dh.label, bounds=window)
     assert graze.kind == "grazing" and graze.attrs["from"] == dh.label

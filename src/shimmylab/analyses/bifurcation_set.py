@@ -105,7 +105,7 @@ def _numerics_key() -> str:
     """Hash of the sources of the numerics and of the two-parameter analyses."""
     here = Path(__file__).resolve().parent
     files = sorted((here.parent / "numerics").rglob("*.py")) + [
-        here / "two_param.py", *sorted((here / "one_param").glob("*.py")),
+        *sorted((here / "two_param").glob("*.py")), *sorted((here / "one_param").glob("*.py")),
         *sorted((here / "stability").glob("*.py")), Path(__file__)]
     h = hashlib.sha256()
     for f in files:
@@ -209,9 +209,9 @@ def bifurcation_set(
         A :class:`~shimmylab.progress.Progress`: ``on_progress(k, 2, line)`` as stage k of
         two (the Hopf curves; the fold-of-cycles and torus curves) finishes.
     """
-    from shimmylab.analyses.two_param import _default_model
+    from shimmylab.analyses.simulation import default_model
 
-    model = model or _default_model()
+    model = model or default_model()
     gear = gear or default_gear(model)
     fixed = dict(fixed or {})
     operating: dict[str, float] = {k: float(fixed.pop(k)) for k in ("V", "Fz")
@@ -409,7 +409,7 @@ def curves_from_rows(model: Model, gear: Gear, rows: list[list[Branch]],
                         curve = two_param.torus_curve(model, gear, branch, sp.label, params,
                                                       bounds=window, ends=ends)
                     else:
-                        grazing = two_param._grazing_turn(model, branch, sp, params[0])
+                        grazing = two_param.grazing_turn(model, branch, sp, params[0])
                         curve = two_param.cycle_curve(
                             model, gear, branch, sp.label, params,
                             condition="grazing" if grazing else "fold", bounds=window,

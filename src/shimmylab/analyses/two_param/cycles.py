@@ -1,0 +1,307 @@
+"""Curves of bifurcations of periodic orbits in two parameters.
+
+A fold of cycles continued by collocation (:func:`fold_of_cycles_curve`), and torus, fold
+and grazing curves continued by shooting (:func:`cycle_curve`, :func:`torus_curve`), with
+the strong resonances and fold–Neimark–Sacker points of a torus curve and its ends at
+codimension-two points of the Hopf curves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from shimmylab.analyses.one_param import amplitude_columns, followed, mu_scale, orbit_start
+from shimmylab.analyses.simulation import default_model
+from shimmylab.analyses.two_param.grazing import grazed_surface
+from shimmylab.analyses.two_param.plane import DEFAULT_WINDOW, END_RADIUS, curve_window
+from shimmylab.errors import InputError
+from shimmylab.kinds import BranchKind, PointKind, point_label
+from shimmylab.model.params import Gear, default_gear
+from shimmylab.numerics.continuation.core import Point, Settings
+from shimmylab.numerics.continuation.follow import follow
+from shimmylab.numerics.continuation.problem import named_part
+from shimmylab.progress import Progress
+from shimmylab.results import Branch, SpecialPoint, mark_located
+
+if TYPE_CHECKING:
+    from shimmylab.model.base import Model
+
+
+def fold_of_cycles_curve(
+    model: Model | None = None,
+    gear: Gear | None = None,
+    branch: Branch | None = None,
+    label: str = "SL1",
+    params: tuple[str, str] = ("V", "Fz"),
+    *,
+    bounds: dict[str, tuple[float, float]] | None = None,
+    ntst: int = 40,
+    on_progress: Progress | None = None,
+) -> Branch:
+    """Continue a fold of cycles (an SL point of an orbit branch in ``params[0]``) in the
+    two parameters, both ways, within ``bounds``.
+
+    Returns
+    -------
+    Branch
+        ``kind="sl"``, columns of both parameters, ``period_s``, ``max_abs`` and (where the
+        model has them) ``max_psi_deg``, ``max_delta_star_mm``.
+    """
+    from shimmylab.numerics.periodic.fold_curve import FoldOfCyclesProblem
+
+    model = model or default_model()
+    gear = gear or default_gear(model)
+    branch = _orbit_branch_of(branch, params, "SL points")
+    p1, p2 = params
+    window = {**DEFAULT_WINDOW, **(bounds or {})}
+    sp = branch.special(label)
+    c = model.compiled()
+    n = model.n_states
+    i1, i2 = model.param_index(p1), model.param_index(p2)
+    # an orbit a few points before the fold: at (and very near) the fold the orbit problem
+    # at fixed a is singular; the augmented system's first correction reaches the fold
+    near = max(sp.index - 3, 0)
+    p, u_per, _, per, mode = orbit_start(model, gear, c, (branch, near), i1, n, p1, 40.0,
+                                         150e3, {}, None, ntst, 4, 1e-3)
+    prob = FoldOfCyclesProblem(per, i2, c.d2, c.jac_xp)
+    u0 = prob.start(u_per, float(p[i2]))
+    span = (window[p2][1] - window[p2][0]) / mu_scale(p2)
+    settings = replace(Settings(ds=span / 100, ds_max=span / 20, ds_min=span * 1e-9,
+                                max_points=400, newton_tol=1e-8),
+                       mu_min=window[p2][0], mu_max=window[p2][1], mu_scale=mu_scale(p2))
+
+    def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
+        inner = named_part(prob, u, "orbit")
+        _, _, T, a = per.orbit(inner)
+        return {"a": a, "b": float(named_part(prob, u, "parameters")[1]), "T": T,
+                "max_abs": per.norm_max(inner)}
+
+    def until(point: Point) -> str | None:
+        lo, hi = window[p1]
+        return None if lo <= point.data["a"] <= hi else f"{p1} left its window"
+
+    done = followed(prob, u0, settings, observe, name="label", until=until,
+                    on_progress=on_progress, what=p2)
+    pts = done.points
+    cols: dict[str, np.ndarray] = {
+        p1: np.array([q.data["a"] for q in pts]),
+        p2: np.array([q.data["b"] for q in pts]),
+        "period_s": np.array([q.data["T"] for q in pts]),
+        "max_abs": np.array([q.data["max_abs"] for q in pts]),
+    }
+    for name in ("V", "Fz"):
+        if name not in cols:
+            cols[name] = np.full(len(pts), p[model.param_index(name)])
+    _amplitude_columns(model, p, cols)
+    return Branch(BranchKind.SL, model.name, gear.name, p2, cols, [], done.forward.ended,
+                  done.message,
+                  {"params": [p1, p2], "from": label, "mode": mode or "",
+                   "start": {"V_m_s": sp.values["V"], "Fz_N": sp.values["Fz"]}})
+
+
+_RESONANCES = {"r1": ("R1", 1.0), "r2": ("R2", -1.0), "r3": ("R3", -0.5), "r4": ("R4", 0.0)}
+"""Test functions κ − κ_r of the strong resonances 1:1 … 1:4 on a torus curve (κ = cos θ)."""
+
+
+def torus_curve(
+    model: Model | None = None,
+    gear: Gear | None = None,
+    branch: Branch | None = None,
+    label: str = "Tt1",
+    params: tuple[str, str] = ("V", "Fz"),
+    *,
+    bounds: dict[str, tuple[float, float]] | None = None,
+    ends: list[SpecialPoint] | None = None,
+    on_progress: Progress | None = None,
+) -> Branch:
+    """Continue a torus bifurcation (a TR point of an orbit branch in ``params[0]``) in two
+    parameters, both ways, by shooting (:mod:`~shimmylab.numerics.continuation.cycle_curve`).
+
+    A direction ends when the orbit shrinks onto the equilibrium (at a double-Hopf point;
+    the nearest of ``ends`` is then recorded in ``attrs["ends_at"]``), leaves the window, or
+    fails to continue.
+
+    Returns
+    -------
+    Branch
+        ``kind="torus"``, columns of both parameters, ``period_s``, ``theta_rad`` (argument of
+        the critical multiplier pair, 0 … π), ``kappa`` (cos θ, outside [−1, 1] on neutral
+        saddle parts), ``max_abs`` and (where the model has them) ``max_psi_deg``,
+        ``max_delta_star_mm``, ``fold_multiplier_minus_1`` (the real multiplier nearest 1
+        besides the trivial one, minus 1); special points R1–R4 (strong resonances 1:1 …
+        1:4) and LPNS (where that multiplier passes 1: the curve meets a fold of cycles of
+        the same orbits, a fold–Neimark–Sacker point).
+    """
+    return cycle_curve(model, gear, branch, label, params, condition="torus", bounds=bounds,
+                       ends=ends, on_progress=on_progress)
+
+
+def cycle_curve(
+    model: Model | None,
+    gear: Gear | None,
+    branch: Branch | None,
+    label: str | int,
+    params: tuple[str, str] = ("V", "Fz"),
+    *,
+    condition: str = "torus",
+    bounds: dict[str, tuple[float, float]] | None = None,
+    ends: list[SpecialPoint] | None = None,
+    on_progress: Progress | None = None,
+) -> Branch:
+    """A torus (``condition="torus"``, kind ``"torus"``), fold-of-cycles (``"fold"``, kind
+    ``"sl"``) or grazing (``"grazing"``, kind ``"grazing"``) curve by shooting from the
+    special point ``label`` (or the point of that index) of an orbit branch; see
+    :func:`torus_curve` for the columns (a fold or grazing curve has no
+    ``theta_rad``/``kappa`` and no resonances).  A grazing curve starts from the extremum of
+    the switching function that comes nearest to zero on the start's orbit (within 5 % of
+    its range) and records that function's index in ``attrs["switch"]``; ``x0`` is then the
+    point where the orbit touches the surface."""
+    from shimmylab.numerics.continuation.cycle_curve import CycleCurveProblem, nontrivial
+    from shimmylab.numerics.shooting import orbit_states
+
+    model = model or default_model()
+    gear = gear or default_gear(model)
+    branch = _orbit_branch_of(branch, params, "TR or SL points")
+    p1, p2 = params
+    window = curve_window(params, bounds)
+    i = branch.special(label).index if isinstance(label, str) else int(label)
+    p = np.array(branch.attrs["parameters"], dtype=float)
+    for name in ("V", "Fz", branch.parameter):
+        p[model.param_index(name)] = branch[name][i]
+    i1, i2 = model.param_index(p1), model.param_index(p2)
+    tau = branch["profile_tau"][i]
+    prof = branch["profile_x"][i][np.isfinite(tau)]
+    T0 = float(branch["period_s"][i])
+    x_scale = np.max(np.abs(prof), axis=0)
+    switch, node = 0, 0
+    if condition == "grazing":
+        touch = grazed_surface(model, p, prof, tol=0.05)
+        if touch is None:
+            raise InputError("label", label, "a point whose orbit nearly touches a "
+                             "switching surface of the model (for condition='grazing')")
+        switch, node = touch
+    prob = CycleCurveProblem(model, p, (i1, i2), x_scale, mu_scale(p1), condition,
+                             switch=switch)
+    u0 = prob.start(prof[node], T0, p[i1], p[i2])
+    grid = np.linspace(0.0, 1.0, 101)
+    amp0 = float(np.max(x_scale / prob.x_scale))  # = 1: sizes relative to the start
+
+    def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
+        pp = prob.params(u)
+        T = float(named_part(prob, u, "period")[0])
+        x0 = named_part(prob, u, "state").copy()
+        xs = orbit_states(model, pp, x0, grid * T, rtol=1e-9)
+        pair = prob.pair_of(u)
+        kappa = float((pair[0] + pair[1]).real / 2)
+        tests = ({key: kappa - value for key, (_, value) in _RESONANCES.items()}
+                 if condition == "torus" else {})
+        fold = np.nan
+        if condition == "torus":  # another multiplier through 1: the curve meets a fold
+            rest = [m for m in nontrivial(np.linalg.eigvals(prob.flow(u)[1]))
+                    if np.min(np.abs(m - pair)) > 1e-9]
+            if rest:
+                fold = float(min(rest, key=lambda m: abs(m - 1.0)).real - 1.0)
+                tests["lpns"] = fold
+        size = float(np.max(np.ptp(xs, axis=0) / 2 / prob.x_scale))
+        a, b = (float(v) for v in named_part(prob, u, "parameters"))
+        return {"tests": tests, "a": a, "b": b, "T": T, "x0": x0, "fold": fold,
+                "kappa": kappa, "theta": float(abs(np.angle(pair[0]))),
+                "max_abs": np.max(np.abs(xs), axis=0), "size": size}
+
+    def until(point: Point) -> str | None:
+        lo, hi = window[p1]
+        if not lo <= point.data["a"] <= hi:
+            return f"{p1} left its window"
+        for end in ends or []:
+            if point.ds > 0 and _distance(end, point, p1, p2) < END_RADIUS:
+                return f"the curve reached {end.label}"
+        if point.data["size"] < 2e-3 * amp0:
+            return "the orbit shrank onto the equilibrium (a codimension-two Hopf point)"
+        return None
+
+    span = max((window[q][1] - window[q][0]) / mu_scale(q) for q in params)
+    settings = replace(Settings(ds=span / 400, ds_max=span / 60, ds_min=span * 1e-9,
+                                max_points=600, newton_tol=1e-9, newton_max_iter=8),
+                       mu_min=window[p2][0], mu_max=window[p2][1], mu_scale=mu_scale(p2))
+    done = follow(prob, u0, settings, observe, until=until, on_progress=on_progress, what=p2)
+    closed, pts = done.closed, done.points
+    counts: dict[str, int] = {}
+    specials = []
+    for k, q in enumerate(pts):
+        event = q.data.get("event")
+        if event == "lpns":
+            specials.append(SpecialPoint(PointKind.LPNS, point_label("LPNS", counts), k,
+                                         {"V": _value(model, prob, q, "V"),
+                                          "Fz": _value(model, prob, q, "Fz"),
+                                          p1: q.data["a"], p2: q.data["b"]},
+                                         q.data["T"], data={"kappa": q.data["kappa"]}))
+        if event in _RESONANCES:
+            name = _RESONANCES[event][0]
+            specials.append(SpecialPoint(PointKind(name), point_label(name, counts), k,
+                                         {"V": _value(model, prob, q, "V"),
+                                          "Fz": _value(model, prob, q, "Fz"),
+                                          p1: q.data["a"], p2: q.data["b"]},
+                                         q.data["T"], data={"kappa": q.data["kappa"]}))
+    cols: dict[str, np.ndarray] = {
+        p1: np.array([q.data["a"] for q in pts]),
+        p2: np.array([q.data["b"] for q in pts]),
+        "period_s": np.array([q.data["T"] for q in pts]),
+        "max_abs": np.array([q.data["max_abs"] for q in pts]),
+        "x0": np.array([q.data["x0"] for q in pts]),
+    }
+    if condition == "torus":
+        cols["fold_multiplier_minus_1"] = np.array([q.data["fold"] for q in pts])
+        cols["theta_rad"] = np.array([q.data["theta"] for q in pts])
+        cols["kappa"] = np.array([q.data["kappa"] for q in pts])
+    for name in ("V", "Fz"):
+        if name not in cols:
+            cols[name] = np.full(len(pts), p[model.param_index(name)])
+    _amplitude_columns(model, p, cols)
+    ends_at = []
+    for end in (pts[0], pts[-1]):
+        if not ends:
+            continue
+        near = min(ends, key=lambda h, end=end: _distance(h, end, p1, p2))  # type: ignore[misc]
+        if _distance(near, end, p1, p2) < END_RADIUS:
+            ends_at.append({"label": near.label, p1: near.values[p1], p2: near.values[p2]})
+    message = done.message
+    mark_located(specials, pts)
+    mode = str(branch.attrs.get("mode", ""))
+    kind = {"torus": BranchKind.TORUS, "fold": BranchKind.SL,
+            "grazing": BranchKind.GRAZING}[condition]
+    extra = {"switch": switch} if condition == "grazing" else {}
+    return Branch(kind, model.name, gear.name, p2, cols, specials, done.forward.ended, message,
+                  {"params": [p1, p2], "from": label if isinstance(label, str) else "",
+                   "closed": closed,
+                   "mode": mode,
+                   "start": {"V_m_s": float(branch["V"][i]), "Fz_N": float(branch["Fz"][i])},
+                   "ends_at": ends_at, "method": "shooting", **extra})
+
+
+def _distance(end: SpecialPoint, point: Point, p1: str, p2: str) -> float:
+    return float(np.hypot((end.values[p1] - point.data["a"]) / mu_scale(p1),
+                          (end.values[p2] - point.data["b"]) / mu_scale(p2)))
+
+
+def _value(model: Model, prob: Any, q: Point, name: str) -> float:
+    return float(prob.params(q.u)[model.param_index(name)])
+
+
+def _orbit_branch_of(branch: Branch | None, params: tuple[str, str], points: str) -> Branch:
+    """``branch`` if it is an orbit branch in ``params[0]`` (the start of a curve of orbit
+    bifurcations with ``points``); the one-line error otherwise."""
+    if branch is None or branch.kind != BranchKind.PERIODIC:
+        raise InputError("branch", type(branch).__name__, f"an orbit branch with {points}")
+    if branch.parameter != params[0]:
+        raise InputError("params", params, f"({branch.parameter}, ...): the branch's own "
+                         "parameter first")
+    return branch
+
+
+def _amplitude_columns(model: Model, p: np.ndarray, cols: dict[str, np.ndarray]) -> None:
+    """The amplitude columns of :func:`~shimmylab.analyses.one_param.amplitude_columns`
+    (e.g. ``max_psi_deg``, ``max_delta_star_mm``) from ``max_abs``."""
+    cols.update(amplitude_columns(model, p, cols["max_abs"]))

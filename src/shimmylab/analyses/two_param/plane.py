@@ -1,0 +1,69 @@
+"""The plane of the two continued parameters: the window of a curve and distances in it.
+
+The default window of V and Fz and the check of a window of any pair
+(:func:`curve_window`); the ends of curves of orbit bifurcations at codimension-two points
+(:data:`END_RADIUS`, :func:`ends_of`) and the distance of a point from a curve in display
+units (:func:`curve_distance`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from shimmylab.analyses.one_param import check_range, mu_scale
+from shimmylab.errors import InputError
+from shimmylab.results import Branch
+
+DEFAULT_WINDOW = {"V": (0.5, 300.0), "Fz": (1e3, 1.2e6)}
+
+
+def curve_window(params: tuple[str, str], bounds: dict[str, tuple[float, float]] | None
+                 ) -> dict[str, tuple[float, float]]:
+    """The window of both parameters: V and Fz have defaults, others must be given."""
+    window = {**DEFAULT_WINDOW, **(bounds or {})}
+    for name in params:
+        if name not in window:
+            raise InputError("bounds", sorted(bounds or {}), f"a window (start, stop) for "
+                             f"{name}")
+        check_range(name, *window[name])
+    return window
+
+
+END_RADIUS = 1.0
+"""A curve of orbit bifurcations ends at a codimension-two point of the Hopf curves (where
+the orbit has shrunk to zero) once within this distance of it, in display units (m/s, kN);
+the rest of the way, where the orbits are tiny and the shooting system nearly singular,
+is a straight segment."""
+
+
+def ends_of(curve: Branch) -> list[dict[str, Any]]:
+    """The codimension-two points a curve ends at (``attrs["ends_at"]``: label and
+    coordinates)."""
+    ends = curve.attrs.get("ends_at", [])
+    return list(ends) if isinstance(ends, list) else []
+
+
+def curve_distance(curve: Branch, values: dict[str, float]) -> float:
+    """Distance of a point (``values`` of at least the curve's two parameters) from the
+    curve (its polyline, extended to the points of ``attrs["ends_at"]``), in display units."""
+    p1, p2 = (str(x) for x in curve.attrs["params"])  # type: ignore[attr-defined]
+    a, b = values[p1], values[p2]
+    xs, ys = curve[p1] / mu_scale(p1), curve[p2] / mu_scale(p2)
+    for end in ends_of(curve):
+        e = np.array([end[p1] / mu_scale(p1), end[p2] / mu_scale(p2)])
+        first = np.hypot(xs[0] - e[0], ys[0] - e[1])
+        last = np.hypot(xs[-1] - e[0], ys[-1] - e[1])
+        if first < last:
+            xs, ys = np.concatenate([[e[0]], xs]), np.concatenate([[e[1]], ys])
+        else:
+            xs, ys = np.concatenate([xs, [e[0]]]), np.concatenate([ys, [e[1]]])
+    pt = np.array([a / mu_scale(p1), b / mu_scale(p2)])
+    if xs.size == 1:
+        return float(np.hypot(*(pt - [xs[0], ys[0]])))
+    start = np.stack([xs[:-1], ys[:-1]], axis=1)
+    seg = np.stack([np.diff(xs), np.diff(ys)], axis=1)
+    length2 = np.maximum(np.sum(seg * seg, axis=1), 1e-300)
+    s = np.clip(np.sum((pt - start) * seg, axis=1) / length2, 0.0, 1.0)
+    return float(np.min(np.hypot(*(start + s[:, None] * seg - pt).T)))
