@@ -206,8 +206,11 @@ def _set_summary(bs: Any) -> dict[str, Any]:
                              "from": c.attrs.get("from")}
         if c.kind == "hopf":
             sub = np.asarray(c["l1"]) > 0
-            d["subcritical_Fz_min"] = (float(np.min(c["Fz"][sub])) if sub.any()
-                                       else float("nan"))
+            # where l1 becomes positive: its DH points (l1 = 0 there, located to round-off,
+            # so the sign at the located point itself says nothing) and the points above
+            starts = [*np.asarray(c["Fz"])[sub].tolist(),
+                      *(sp.values["Fz"] for sp in c.special_points if sp.kind == "DH")]
+            d["subcritical_Fz_min"] = float(min(starts)) if sub.any() else float("nan")
             d["l1_positive_share"] = float(np.mean(sub))
             ex = {sp.label: {"V": float(sp.values["V"]), "Fz": float(sp.values["Fz"])}
                   for sp in c.special_points if sp.kind == "EX"}
