@@ -75,7 +75,6 @@ def hopf_extremum_curve(
 
     model = model or default_model()
     gear = gear or default_gear(model)
-
     if curve is None or curve.kind != "hopf":
         raise InputError("curve", type(curve).__name__, "a Hopf curve from hopf_curve()")
     if parameter is None:
@@ -114,6 +113,7 @@ def hopf_extremum_curve(
     settings = replace(Settings(ds=span / 20, ds_max=span / 2, ds_min=span * 1e-9,
                                 max_points=500, newton_tol=1e-9),
                        mu_min=lo, mu_max=hi, mu_scale=mu_scale(parameter))
+
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
         # the tangent's component along the continued parameter vanishes where the curve
         # turns back in it

@@ -120,9 +120,9 @@ def hopf_curve(
     span = (window[p2][1] - window[p2][0]) / mu_scale(p2)
     base = settings or Settings(ds=span / 200, ds_max=span / 40, ds_min=span * 1e-10,
                                 max_points=3000, newton_tol=1e-9)
-
     run_settings = replace(base, mu_min=window[p2][0], mu_max=window[p2][1],
                            mu_scale=mu_scale(p2))
+
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
         from shimmylab.analyses.stability import point_name
         from shimmylab.numerics.normal_forms import lyapunov_at
