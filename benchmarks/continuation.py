@@ -82,8 +82,9 @@ def kink_comparison(fz: float) -> None:
     eq = op.equilibrium_branch(Fz=fz)
     aware = starts.periodic_problem
 
-    def plain(c, p, idx, n, ntst, ncol):  # adaptive mesh that ignores the kink
-        return PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol)
+    def plain(c, p, idx, n, ntst, ncol, weights=None):  # adaptive mesh ignoring the kink
+        return PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol,
+                               state_weights=weights)
 
     print("kink of the aligning moment: switching-aware mesh against a plain adaptive one")
     try:
