@@ -23,6 +23,10 @@ GENERIC = {"V", "Fz", "tyre"}  # operating parameters; the tyre is a component k
 # (file, name): a literal that is not the model's name, with the reason
 NOT_THE_MODEL = {
     ("structures/sections.py", "beta"): "the argument beta of critical-plane angles",
+    ("cli/damper.py", "c_psi"): "the Python name of the --c-psi option (the search range of "
+                                "whatever damper parameter the model declares)",
+    ("cli/rake.py", "phi"): "the Python name of the --phi option (the range of whatever rake "
+                            "parameter the model declares)",
 }
 
 
