@@ -423,3 +423,21 @@ def test_demo_cases_follow_the_model():
 
     assert [c[4] for c in cases(get_model("thota2009"))] == [{"psi": 1e-2}, {"delta": 1e-3}]
     assert [c[0] for c in cases(get_model("torsion_only"))] == ["fig5a"]
+
+
+def test_a_short_command_loads_neither_numba_nor_the_model_kernels(tmp_path):
+    """``shimmylab hopf`` works from the numpy functions of the generated model: numba and
+    the scalar kernels are loaded only by what integrates (simulation, shooting)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys; from shimmylab.cli import main; "
+            "main(['hopf', '--Fz', '150kN', '--json']); "
+            "print('numba' in sys.modules, any(m.startswith('_shimmylab_model_') and "
+            "'_k_' in m for m in sys.modules))")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "False False"

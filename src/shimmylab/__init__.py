@@ -11,16 +11,13 @@ when the functions that need them are called.
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING
 
 from shimmylab.errors import InputError
-from shimmylab.model import MODELS, get_model
-from shimmylab.model.params import PRESETS, Gear, preset
 
-try:
-    __version__ = version("shimmylab")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0+unknown"
+if TYPE_CHECKING:
+    from shimmylab.model import MODELS, get_model
+    from shimmylab.model.params import PRESETS, Gear, preset
 
 __all__ = [
     "MODELS",
@@ -39,7 +36,23 @@ __all__ = [
 
 
 def __getattr__(name: str) -> object:
-    """Lazy access to the analyses, so that ``import shimmylab`` stays fast."""
+    """Lazy access to the models, gears and analyses, so that ``import shimmylab`` (and the
+    command line's start-up) loads neither numpy nor pydantic."""
+    if name == "__version__":  # read from the package metadata only when asked
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            return version("shimmylab")
+        except PackageNotFoundError:  # pragma: no cover - running from a source tree
+            return "0+unknown"
+    if name in ("MODELS", "get_model"):
+        from shimmylab import model
+
+        return getattr(model, name)
+    if name in ("PRESETS", "Gear", "preset"):
+        from shimmylab.model import params
+
+        return getattr(params, name)
     if name == "simulate":
         from shimmylab.analyses.simulation import simulate
 

@@ -37,6 +37,7 @@ used: one warning line says why, and the process (with the processes it starts, 
 from __future__ import annotations
 
 import atexit
+import functools
 import hashlib
 import importlib.machinery
 import importlib.util
@@ -182,12 +183,19 @@ def _private_folder() -> Path:
     return folder
 
 
+@functools.cache
+def _numba_version() -> str:
+    """numba's version from its package metadata (importing numba costs 0.2 s, and a module
+    that does not use it should not pay that for a cache key)."""
+    from importlib.metadata import version
+
+    return version("numba")
+
+
 def source_key(source: str) -> str:
     """A short hash that changes when the source or the compiler stack changes."""
-    import numba
-
     h = hashlib.sha256()
-    for part in (_FORMAT, sys.version, numba.__version__, source):
+    for part in (_FORMAT, sys.version, _numba_version(), source):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()[:16]

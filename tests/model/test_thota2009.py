@@ -127,7 +127,7 @@ def test_scalar_kernels_equal_numpy_functions(thota, gear, fn):
     for x in (STATE_IN, STATE_OUT):
         ref = getattr(c, fn)(x, p)
         out = np.full(ref.shape, np.nan)
-        getattr(c.module, f"{fn}_k")(0.0, x, p, out)
+        getattr(c.kernels, f"{fn}_k")(0.0, x, p, out)
         np.testing.assert_allclose(out, ref, rtol=1e-13, atol=1e-13 * np.abs(ref).max())
 
 
@@ -164,5 +164,5 @@ def test_integrator_kernel_with_hoisted_parameters(thota, gear):
     np.testing.assert_array_equal(q[: p.size], p)
     for x in (STATE_IN, STATE_OUT):
         out = np.empty(5)
-        c.module.rhs_fast_k(0.0, x, q, out)
+        c.kernels.rhs_fast_k(0.0, x, q, out)
         np.testing.assert_allclose(out, c.rhs(x, p), rtol=1e-12, atol=1e-12)

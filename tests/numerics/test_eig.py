@@ -25,7 +25,7 @@ def test_charpoly_identities():
 def test_random_matrices_agree_with_lapack(n):
     rng = np.random.default_rng(n)
     a = rng.normal(size=(20, 30, n, n))
-    w, v = eig(a)
+    w, v = eig(a, compiled=True)
     assert _match(w, np.linalg.eigvals(a)) < 1e-9
     residual = np.abs(a @ v - v * w[..., None, :]).max()
     assert residual < 1e-9
@@ -35,7 +35,7 @@ def test_random_matrices_agree_with_lapack(n):
 def test_defective_and_repeated_cases_fall_back_to_lapack():
     jordan = np.array([[2.0, 1.0, 0.0], [0.0, 2.0, 1.0], [0.0, 0.0, 2.0]])
     diag = np.diag([1.0, 1.0, 3.0])
-    w, v = eig(np.stack([jordan, diag]))
+    w, v = eig(np.stack([jordan, diag]), compiled=True)
     ref = np.linalg.eigvals(np.stack([jordan, diag]))
     assert _match(w, ref) < 1e-4  # a Jordan block's eigenvalue is ill-conditioned (ε^(1/3))
     assert np.abs(np.stack([jordan, diag]) @ v - v * w[..., None, :]).max() < 1e-4
@@ -44,7 +44,7 @@ def test_defective_and_repeated_cases_fall_back_to_lapack():
 def test_jacobians_of_the_gear_over_a_grid(thota, gear):
     V, Fz = np.meshgrid(np.linspace(1, 250, 60), np.linspace(1e4, 7e5, 50))
     jac = thota.compiled().jac(np.zeros(5), thota.param_vector(gear, V, Fz))
-    w, _ = eig(jac)
+    w, _ = eig(jac, compiled=True)
     ref = np.linalg.eigvals(jac)
     assert _match(w, ref) < 1e-9 * np.abs(ref).max()
 
@@ -52,3 +52,20 @@ def test_jacobians_of_the_gear_over_a_grid(thota, gear):
 def test_rejects_non_finite():
     with pytest.raises(ValueError, match="finite"):
         eig(np.full((2, 2), np.nan))
+
+
+def test_small_batches_go_to_lapack_and_large_ones_agree(thota, gear):
+    """Below COMPILED_FROM matrices the result is LAPACK's; the compiled kernels give the
+    same eigenvalues on a large batch."""
+    from shimmylab.numerics.eig import COMPILED_FROM
+
+    rng = np.random.default_rng(3)
+    small = rng.normal(size=(40, 5, 5))
+    w, v = eig(small)
+    w_ref, v_ref = np.linalg.eig(small)
+    np.testing.assert_array_equal(w, w_ref)
+    np.testing.assert_array_equal(v, v_ref)
+    V, Fz = np.meshgrid(np.linspace(1, 250, 64), np.linspace(1e4, 7e5, COMPILED_FROM // 64))
+    jac = thota.compiled().jac(np.zeros(5), thota.param_vector(gear, V, Fz))
+    w_auto, _ = eig(jac)
+    assert _match(w_auto, np.linalg.eigvals(jac)) < 1e-9 * np.abs(w_auto).max()

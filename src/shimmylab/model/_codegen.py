@@ -22,6 +22,7 @@ function.  The module is written to the cache folder once per version of the mod
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 from types import ModuleType
@@ -46,16 +47,23 @@ class CompiledModel:
 
     The numpy functions broadcast: ``x`` has shape ``(..., n)`` and ``p`` shape ``(..., m)``;
     the result has the broadcast batch shape followed by the shapes in the module docstring.
-    ``kernels`` holds the scalar numba kernels (``rhs_k``, ``jac_k``, ...) and
-    ``kernel_module`` the name of the generated module, for compiled integrators.
+    :attr:`kernels` holds the scalar numba kernels (``rhs_k``, ``jac_k``, ...) and
+    ``kernel_module`` the name of their generated module, for compiled integrators.
     """
 
     model: Model
     module: ModuleType
+    load_kernels: Callable[[], ModuleType] | None = None
+
+    @property
+    def kernels(self) -> ModuleType:
+        """The module of the scalar numba kernels (loaded, and numba with it, on first use;
+        the numpy functions of :attr:`module` never need numba)."""
+        return self.load_kernels() if self.load_kernels is not None else self.module
 
     @property
     def kernel_module(self) -> str:
-        return self.module.__name__
+        return self.kernels.__name__
 
     def rhs(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
         """f(x, p), shape (..., n)."""
@@ -112,8 +120,28 @@ def model_key(model: Model) -> str:
 @cache
 def _compile_cached(cls: type, variant: tuple[tuple[str, str], ...] = ()) -> CompiledModel:
     model = cls(**dict(variant))
-    module = load_keyed(f"model_{model.ident}", model_key(model), lambda: generate_source(model))
-    return CompiledModel(model, module)
+    key = model_key(model)
+    source = cache(lambda: generate_source(model))  # generated at most once, if at all
+    module = load_keyed(f"model_{model.ident}", key, lambda: numpy_part(source()))
+    kernels = cache(lambda: load_keyed(f"model_{model.ident}_k", key, source))
+    return CompiledModel(model, module, kernels)
+
+
+def numpy_part(source: str) -> str:
+    """The generated source without its numba kernels (every ``@njit`` function and the
+    numba import): the broadcasting numpy functions, importable without numba."""
+    import ast
+
+    lines = source.splitlines(keepends=True)
+    drop: set[int] = set()
+    for node in ast.parse(source).body:
+        if isinstance(node, ast.FunctionDef) and any(
+                "njit" in ast.unparse(d) for d in node.decorator_list):
+            first = min(d.lineno for d in node.decorator_list)
+            drop.update(range(first - 1, node.end_lineno or first))
+        elif isinstance(node, ast.ImportFrom) and node.module == "numba":
+            drop.update(range(node.lineno - 1, node.end_lineno or node.lineno))
+    return "".join(line for i, line in enumerate(lines) if i not in drop)
 
 
 def compile_model(model: Model) -> CompiledModel:
