@@ -431,8 +431,8 @@ def _scenario_cached(cls: type, variant: tuple[tuple[str, str], ...] = ()) -> Mo
     compiled = _compile_cached(cls, variant)
     model = compiled.model
     h = hashlib.sha256(f"{_SCENARIO_VERSION}|{model_key(model)}".encode()).hexdigest()[:16]
-    return load_keyed(f"scenario_{model.ident}", h,
-                      lambda: scenario_source(model, compiled.kernel_module))
+    kernels = compiled.kernel_module  # loaded first: the scenario module imports from it
+    return load_keyed(f"scenario_{model.ident}", h, lambda: scenario_source(model, kernels))
 
 
 def scenario_module(model: Model) -> ModuleType:
