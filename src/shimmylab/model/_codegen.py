@@ -38,7 +38,7 @@ if TYPE_CHECKING:
     from shimmylab.model.base import Model
 
 FUNCTIONS = ("rhs", "jac", "jac_p", "d2", "d3", "jac_xp")
-_GENERATOR_VERSION = "3"
+_GENERATOR_VERSION = "4"
 
 
 @dataclass(frozen=True)
@@ -185,8 +185,8 @@ def switching_functions(exprs: list[sp.Expr]) -> list[sp.Expr]:
     import sympy as sp
 
     found: list[sp.Expr] = []
-    for e in exprs:
-        for pw in e.atoms(sp.Piecewise):
+    for e in exprs:  # atoms() is a set: sorted, so the order never depends on hashing
+        for pw in sorted(e.atoms(sp.Piecewise), key=sp.default_sort_key):
             for _, cond in pw.args:
                 if isinstance(cond, sp.core.relational.Relational):
                     g = (cond.rhs - cond.lhs) if isinstance(cond, sp.LessThan | sp.StrictLessThan) \
