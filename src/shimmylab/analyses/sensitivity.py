@@ -388,12 +388,14 @@ def _parameter_columns(sol: HopfSolution, n: int) -> np.ndarray:
 def _growth_slope(model: Model, sol: HopfSolution) -> tuple[float, list[float]]:
     """d Re λ/dV by first-order perturbation (wᴴ J_V q)/(wᴴ q), and |Re μ|/|μ| of the other
     complex eigenvalues."""
+    from shimmylab.numerics.continuation.problem import named_part
+
     c = model.compiled()
-    n = model.n_states
-    x = sol.u[:n]
+    x = named_part(sol.problem, sol.u, "state")
     j = c.jac(x, sol.p)
     jv = sol.problem.f_xp(x, sol.p)[:, :, model.param_index("V")]
-    q = sol.u[n:2 * n] + 1j * sol.u[2 * n:3 * n]
+    q = (named_part(sol.problem, sol.u, "eigenvector_re")
+         + 1j * named_part(sol.problem, sol.u, "eigenvector_im"))
     wl, vl = np.linalg.eig(j.T)
     k = int(np.argmin(np.abs(wl - 1j * sol.omega)))
     wv = vl[:, k]  # wᴴ = vl[:, k].T here (left eigenvector of J for λ = iω)
