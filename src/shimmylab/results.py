@@ -225,7 +225,9 @@ class SpecialPoint:
         return f"<{self.label} ({self.kind}) at {where}>"
 
     def _repr_html_(self) -> str:
-        return _html_table(f"{self.label} ({self.kind})", [
+        from shimmylab._display import table
+
+        return table(f"{self.label} ({self.kind})", [
             (k, _shown(k, v)) for k, v in self.values.items()] + [
             ("period", f"{self.period_s:.6g} s"), ("stability", self.stability),
             ("status", f"{self.status} ({self.precision:.1e})" if self.precision is not None
@@ -264,13 +266,10 @@ def unit_suffix(name: str) -> str:
     """The unit suffix of a parameter's JSON key, from its spec's SI unit: ``m_s`` for V,
     ``N_m_s_rad`` for a damping in N*m*s/rad, ``kg_m2`` for kg*m**2; ``SI`` if unknown."""
     from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS
+    from shimmylab.units import key_suffix
 
     spec = OPERATING_SPECS.get(name) or PARAM_SPECS.get(name)
-    if spec is None:
-        return "SI"
-    if spec.unit in ("", "1"):
-        return "1"
-    return spec.unit.replace("**", "").replace("*", "_").replace("/", "_")
+    return "SI" if spec is None else key_suffix(spec.unit)
 
 
 def _finite_or_none(x: float) -> float | None:
@@ -279,15 +278,9 @@ def _finite_or_none(x: float) -> float | None:
 
 def _shown(name: str, value: float) -> str:
     """A value for a summary: forces in kN, everything else in SI."""
-    if name == "Fz":
-        return f"{value / 1e3:.6g} kN"
-    return f"{value:.6g}"
+    from shimmylab._display import kn
 
-
-def _html_table(title: str, rows: list[tuple[str, str]]) -> str:
-    from shimmylab._display import table
-
-    return table(title, rows)
+    return kn(value) if name == "Fz" else f"{value:.6g}"
 
 
 @dataclass(eq=False)
@@ -350,7 +343,9 @@ class Branch:
         rows += [(sp.label, ", ".join(f"{k} = {_shown(k, v)}" for k, v in sp.values.items()
                                       if k in ("V", "Fz", self.parameter)))
                  for sp in self.special_points]
-        return _html_table(f"Branch ({self.kind})", rows)
+        from shimmylab._display import table
+
+        return table(f"Branch ({self.kind})", rows)
 
     def __len__(self) -> int:
         return int(self.columns[self.parameter].shape[0])

@@ -33,6 +33,7 @@ __all__ = [
     "display_scale",
     "format_number",
     "format_quantity",
+    "key_suffix",
     "parse_assignments",
     "parse_quantity",
     "parse_range",
@@ -108,6 +109,16 @@ def display_scale(display_unit: str | None) -> float:
     ``"deg"``); 1.0 for None, an SI unit or a unit not in :data:`DISPLAY_SCALES`.
     Divide an SI value by it to show it in ``display_unit``."""
     return DISPLAY_SCALES.get(display_unit or "", ("", 1.0))[1]
+
+
+def key_suffix(unit: str) -> str:
+    """The suffix of a JSON key for a value in the SI ``unit``: ``m/s`` → ``m_s``,
+    ``N*m*s/rad`` → ``N_m_s_rad``, ``kg*m**2`` → ``kg_m2``, ``1/s`` → ``1_s``; ``1`` for no
+    unit."""
+    text = str(unit).strip().replace(" ", "*")
+    if text in ("", "1", "-"):
+        return "1"
+    return text.replace("**", "").replace("*", "_").replace("/", "_")
 
 
 def state_scale(unit: str) -> tuple[float, str]:

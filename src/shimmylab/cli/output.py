@@ -23,6 +23,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from shimmylab.units import key_suffix as suffix
+
 __all__ = ["DIMENSIONLESS", "console", "emit", "parameter_key", "suffix", "unit_key",
            "with_units"]
 
@@ -39,15 +41,6 @@ DIMENSIONLESS = frozenset({
     "regions",
 })
 """Keys of dimensionless numbers in ``--json`` output (no unit suffix needed)."""
-
-
-def suffix(unit: str) -> str:
-    """The key suffix of an SI unit: ``m/s`` → ``m_s``, ``N*m*s/rad`` → ``N_m_s_rad``,
-    ``kg*m**2`` → ``kg_m2``, ``1/s`` → ``1_s``; ``1`` for no unit."""
-    text = str(unit).strip().replace(" ", "*")
-    if text in ("", "1", "-"):
-        return "1"
-    return text.replace("**", "").replace("*", "_").replace("/", "_")
 
 
 def unit_key(name: str, unit: str) -> str:

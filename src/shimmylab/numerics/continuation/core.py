@@ -112,6 +112,11 @@ class NewtonFailure(RuntimeError):
     """The corrector did not converge."""
 
 
+class _Abandoned(Exception):
+    """Locating a special point stops: its test function is not finite, or the corrector
+    fails at the trial point and a hair beside it (the nearest point so far is kept)."""
+
+
 # --------------------------------------------------------------------------- linear algebra
 Solver = Callable[[np.ndarray], np.ndarray]
 
@@ -348,9 +353,6 @@ class Continuation:
         ends = {0.0: prev.data["tests"][key], new.ds: new.data["tests"][key]}
         tried: dict[float, Point] = {}
 
-        class _Stop(Exception):
-            pass
-
         def test_at(s: float) -> float:
             if s in ends and s not in tried:
                 return float(ends[s])
@@ -360,17 +362,17 @@ class Continuation:
                 try:
                     pt = self._at(prev, s + 1e-6 * new.ds, exact=True)
                 except NewtonFailure:
-                    raise _Stop from None
+                    raise _Abandoned from None
             tried[s] = pt
             f = pt.data["tests"].get(key, np.nan)
             if not np.isfinite(f):
-                raise _Stop
+                raise _Abandoned
             return float(f)
 
         try:
             root = float(brentq(test_at, 0.0, new.ds, xtol=self.locate_tol,
                                 rtol=4 * np.finfo(float).eps, maxiter=60))
-        except (_Stop, RuntimeError, ValueError):
+        except (_Abandoned, RuntimeError, ValueError):
             root = None
         if root is not None and root not in tried:
             try:
