@@ -61,7 +61,6 @@ import scipy.linalg as sla
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 from scipy.interpolate import CubicSpline
-from scipy.optimize.elementwise import find_root
 
 from shimmylab.errors import InputError
 from shimmylab.numerics.periodic.tables import collocation_tables, lagrange_values
@@ -157,6 +156,16 @@ class PeriodicProblem:
             raise InputError("state_weights", sw.shape, f"{self.n} positive finite weights")
         self._state_weights = sw
         self.tables = collocation_tables(self.ncol)
+        # the basis at 4·ncol equally spaced samples of an interval (crossing brackets)
+        self._sub_values = lagrange_values(np.arange(4 * self.ncol) / (4 * self.ncol),
+                                           self.tables.nodes)
+        # monomial coefficients of an interval's polynomial from its node values, the
+        # derivative on those coefficients, and the monomials at 8·ncol + 1 samples (maxima)
+        m = self.ncol
+        self._power_basis = np.linalg.inv(np.vander(self.tables.nodes, m + 1, increasing=True))
+        self._derivative = np.diag(np.arange(1.0, m + 1), 1)
+        self._sample_s = np.linspace(0.0, 1.0, 8 * m + 1)
+        self._sample_powers = np.vander(self._sample_s, m + 1, increasing=True)
         self.accepted = 0
         self._set_mesh(self._uniform(self._check_ntst(ntst)))
         self._ref_value = np.zeros((self.n_nodes, self.n))
@@ -383,6 +392,13 @@ class PeriodicProblem:
 
     def _evaluate_nodes(self, x: np.ndarray, tau: np.ndarray | float,
                         mesh: np.ndarray | None = None) -> np.ndarray:
+        idx, vals = self._interpolation(tau, mesh)
+        return np.einsum("...i,...ia->...a", vals, x.reshape(-1, self.n)[idx])
+
+    def _interpolation(self, tau: np.ndarray | float, mesh: np.ndarray | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """The node indices (..., ncol+1) and Lagrange weights of the piecewise polynomial
+        on ``mesh`` (default: the current one) at times ``tau`` (taken modulo 1)."""
         mesh = self._mesh if mesh is None else mesh
         ntst = mesh.size - 1
         tau = np.asarray(tau, dtype=float)
@@ -390,8 +406,7 @@ class PeriodicProblem:
         j = np.clip(np.searchsorted(mesh, t, side="right") - 1, 0, ntst - 1)
         s = (t - mesh[j]) / (mesh[j + 1] - mesh[j])
         vals = lagrange_values(s, self.tables.nodes)
-        idx = j[..., None] * self.ncol + np.arange(self.ncol + 1)
-        return np.einsum("...i,...ia->...a", vals, x.reshape(-1, self.n)[idx])
+        return j[..., None] * self.ncol + np.arange(self.ncol + 1), vals
 
     def orbit(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
         """(τ of the nodes (nodes,), node values (nodes, n), T, μ)."""
@@ -417,21 +432,21 @@ class PeriodicProblem:
         m = self.ncol
         comps = np.arange(self.n) if index is None else np.array([int(index)])
         xi = x[self._int_idx][:, :, comps]  # (ntst, m+1, c)
-        nodes = self.tables.nodes
-        cols = xi.transpose(1, 0, 2).reshape(m + 1, -1)  # (m+1, ntst·c)
-        coef = np.linalg.solve(np.vander(nodes, m + 1, increasing=True), cols)
-        s = np.linspace(0.0, 1.0, 8 * m + 1)
-        samples = np.polynomial.polynomial.polyval(s, coef)  # (ntst·c, len(s))
-        best = np.abs(samples).max(axis=1)
-        sk = s[np.abs(samples).argmax(axis=1)]
-        d1 = np.polynomial.polynomial.polyder(coef, 1)
-        d2 = np.polynomial.polynomial.polyder(coef, 2)
+        coef = self._power_basis @ xi.transpose(1, 0, 2).reshape(m + 1, -1)  # (m+1, ntst·c)
+        samples = self._sample_powers @ coef  # (8m+1, ntst·c)
+        best = np.abs(samples).max(axis=0)
+        sk = self._sample_s[np.abs(samples).argmax(axis=0)]
+        d1 = self._derivative @ coef
+        d2 = self._derivative @ d1
+        powers = np.arange(m + 1)[:, None]
         for _ in range(8):
-            g1 = np.polynomial.polynomial.polyval(sk, d1, tensor=False)
-            g2 = np.polynomial.polynomial.polyval(sk, d2, tensor=False)
+            sp = sk[None, :] ** powers
+            g1, g2 = np.sum(d1 * sp, axis=0), np.sum(d2 * sp, axis=0)
             step = np.divide(g1, g2, out=np.zeros_like(g1), where=np.abs(g2) > 0)
-            sk = np.clip(sk - step, 0.0, 1.0)
-        refined = np.abs(np.polynomial.polynomial.polyval(sk, coef, tensor=False))
+            sk, before = np.clip(sk - step, 0.0, 1.0), sk
+            if np.max(np.abs(sk - before)) <= 1e-15:
+                break
+        refined = np.abs(np.sum(coef * sk[None, :] ** powers, axis=0))
         per = np.maximum(best, refined).reshape(self.ntst, comps.size)
         return per.max(axis=0)
 
@@ -532,32 +547,69 @@ class PeriodicProblem:
         return self._crossings(x, mu)
 
     def _crossings(self, x: np.ndarray, mu: float) -> np.ndarray:
-        switching = self.switching
-        if switching is None:
+        """The crossings of the orbit with node values ``x`` (memoised for the last orbit,
+        mesh and μ: a point is asked for them by its drift and then by its adaptation)."""
+        if self.switching is None:
             return np.empty(0)
-        p = self.params(mu)
+        key = (x.tobytes(), float(mu), self._mesh.tobytes(), self.p.tobytes())
+        cached = getattr(self, "_crossing_memo", None)
+        if cached is not None and cached[0] == key:
+            return cached[1].copy()
+        found = self._find_crossings(x, self.params(mu))
+        self._crossing_memo = (key, found)
+        return found.copy()
+
+    def _find_crossings(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Sign changes of the switching functions at 4·ncol samples per interval, each
+        refined to 1e-12 in τ inside its sample bracket (which lies in one interval, so the
+        orbit there is that interval's polynomial): all brackets at once by the secant
+        method (scipy's vectorised ``newton``), started at the regula falsi point; a root
+        that does not converge inside its bracket is found by ``brentq`` on the bracket."""
+        import warnings
+
+        from scipy.optimize import brentq, newton
+
+        assert self.switching is not None
+        switching = self.switching
+        m, n = self.ncol, self.n
+        xi = x[self._int_idx]  # (ntst, m+1, n)
+        sub = 4 * m
+        samples = np.concatenate([np.einsum("li,jia->jla", self._sub_values, xi)
+                                  .reshape(-1, n), x[-1:]])
+        val = np.asarray(switching(samples, p), dtype=float).reshape(samples.shape[0], -1)
+        idx, col = np.nonzero(np.sign(val[:-1]) * np.sign(val[1:]) < 0)
+        if idx.size == 0:
+            return np.empty(0)
+        j = idx // sub
+        start, width = self._mesh[j], self._h[j]
+        lo = start + width * (idx % sub) / sub
+        hi = start + width * (idx % sub + 1) / sub
+        g_lo, g_hi = val[idx, col], val[idx + 1, col]
+        nodes, local = self.tables.nodes, xi[j]
+        rows = np.arange(idx.size)
 
         def g(tau: np.ndarray) -> np.ndarray:
-            pts = self._evaluate_nodes(x, tau).reshape(-1, self.n)
-            val = np.asarray(switching(pts, p), dtype=float)
-            return val.reshape(pts.shape[0], -1)
+            basis = lagrange_values((tau - start) / width, nodes)
+            pts = np.einsum("ki,kia->ka", basis, local)
+            return np.asarray(switching(pts, p), dtype=float).reshape(idx.size, -1)[rows, col]
 
-        sub = 4 * self.ncol
-        tau = np.append((self._mesh[:-1, None] + self._h[:, None]
-                         * (np.arange(sub) / sub)[None, :]).ravel(), 1.0)
-        val = g(tau)
-        found: list[float] = []
-        for col in range(val.shape[1]):
-            v = val[:, col]
-            i = np.flatnonzero(np.sign(v[:-1]) * np.sign(v[1:]) < 0)
-            if i.size == 0:
-                continue
-            # all brackets at once (scipy's elementwise bracketing root finder)
-            roots = find_root(lambda t, col=col: g(t)[:, col], (tau[i], tau[i + 1]),
-                              tolerances={"xatol": 1e-12, "xrtol": 0.0})
-            lo, hi = roots.bracket
-            found.extend(np.where(roots.success, roots.x, 0.5 * (lo + hi)).tolist())
-        return np.sort(np.array(found, dtype=float))
+        guess = lo - g_lo * (hi - lo) / (g_hi - g_lo)
+        roots = np.full_like(guess, np.nan)
+        if idx.size > 1:  # (scipy's newton is vectorised for more than one start)
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore", RuntimeWarning)
+                try:
+                    roots = np.asarray(newton(g, guess, tol=1e-13, maxiter=20), dtype=float)
+                except (RuntimeError, ValueError):
+                    pass
+        bad = ~(np.isfinite(roots) & (roots >= lo) & (roots <= hi))
+        for k in np.flatnonzero(bad):
+            def one(t: float, k: int = k) -> float:
+                pt = lagrange_values(np.array((t - start[k]) / width[k]), nodes) @ local[k]
+                return float(np.asarray(switching(pt[None, :], p)).reshape(-1)[col[k]])
+
+            roots[k] = brentq(one, lo[k], hi[k], xtol=1e-12, rtol=4 * np.finfo(float).eps)
+        return np.sort(roots)
 
     def _adapted_mesh(self, x: np.ndarray, mu: float) -> np.ndarray:
         """Equidistribution of AUTO's error indicator (with the safeguards above), between
@@ -607,12 +659,15 @@ class PeriodicProblem:
         old = [np.asarray(v, dtype=float)[:-2].reshape(self.n_nodes, self.n) for v in vectors]
         ref_value, ref_shape = self._ref_value, self._ref_shape
         self._set_mesh(mesh)
-        tau = self.node_times()
-        out = [np.concatenate([self._evaluate_nodes(xv, tau, old_mesh).ravel(),
-                               np.asarray(v, dtype=float)[-2:]]) for xv, v in zip(old, vectors,
-                                                                                  strict=True)]
-        self._ref_value = self._evaluate_nodes(ref_value, tau, old_mesh)
-        self._ref_shape = self._evaluate_nodes(ref_shape, tau, old_mesh)
+        idx, vals = self._interpolation(self.node_times(), old_mesh)
+
+        def moved(xv: np.ndarray) -> np.ndarray:
+            return np.einsum("ti,tia->ta", vals, xv[idx])
+
+        out = [np.concatenate([moved(xv).ravel(), np.asarray(v, dtype=float)[-2:]])
+               for xv, v in zip(old, vectors, strict=True)]
+        self._ref_value = moved(ref_value)
+        self._ref_shape = moved(ref_shape)
         self._update_phase()
         return out
 
