@@ -6,17 +6,23 @@ problem in between (:meth:`Problem.reset`), the join of the two halves into one 
 in arclength order, the detection of a closed loop (by the core in the whole unknown vector,
 or here in the plane of the problem's ``"parameters"`` part when asked), a singular linear
 system as a stop reason instead of an exception, and the stop messages of both halves.
-The split follows BifurcationKit.jl: a problem (what is solved), settings (how), and one
-result (:class:`Followed`).
+A half that leaves the window of the continued parameter lands on its edge in the core
+(:func:`~shimmylab.numerics.continuation.core.correct` with ``fix_mu``); :func:`follow`
+extends that to a window on any single component the problem's layout names (e.g. the
+first of two free parameters) with the same corrector, applied to the problem with that
+component and the continued parameter swapped (:func:`land`).  The split follows
+BifurcationKit.jl: a problem (what is solved), settings (how), and one result
+(:class:`Followed`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sps
 
 from shimmylab.numerics.continuation.core import (
     Continuation,
@@ -25,6 +31,8 @@ from shimmylab.numerics.continuation.core import (
     Point,
     Settings,
     Stop,
+    correct,
+    tangent,
     weights,
 )
 from shimmylab.numerics.continuation.problem import Problem
@@ -32,6 +40,14 @@ from shimmylab.progress import Progress
 
 Until = Callable[[Point], "str | tuple[Stop, str] | None"]
 """Asked of each new regular point: a reason ends the half there (see :class:`Continuation`)."""
+
+Window = dict[str, tuple[float, float]]
+"""Ranges (low, high) of single components of ``u``, keyed by the names of the problem's
+layout (each a slice of one component)."""
+
+Finish = Callable[["Half"], list[Point]]
+"""Called with each half as it ends, the problem still in the state of the half's last
+point; the points it returns are appended to the half."""
 
 
 class StartFailure(NewtonFailure):
@@ -125,11 +141,120 @@ def _loop_check(problem: Problem, settings: Settings, until: Until | None) -> Un
     return check
 
 
+class _Swapped:
+    """``problem`` with the components ``index`` and the last of ``u`` swapped, and the
+    weights of the arclength fixed to ``w`` (swapped too): the core's corrector with
+    ``fix_mu`` then holds component ``index`` fixed instead of the continued parameter."""
+
+    def __init__(self, problem: Problem, index: int, w: np.ndarray) -> None:
+        self.problem = problem
+        self.perm = np.arange(w.size)
+        self.perm[[index, -1]] = self.perm[[-1, index]]
+        self.w = w[self.perm]
+
+    def residual(self, u: np.ndarray) -> np.ndarray:
+        return self.problem.residual(u[self.perm])
+
+    def jacobian(self, u: np.ndarray) -> np.ndarray | sps.spmatrix:
+        jac = self.problem.jacobian(u[self.perm])
+        return sps.csr_matrix(jac)[:, self.perm] if sps.issparse(jac) else jac[:, self.perm]
+
+    def weights(self) -> np.ndarray:
+        return self.w
+
+
+def land(problem: Problem, inside: Point, outside: Point | None, settings: Settings,
+         index: int, value: float, observe: Observer | None = None) -> Point | None:
+    """The point of the branch where component ``index`` of ``u`` equals ``value`` (an edge
+    of its window), between the accepted points ``inside`` and ``outside`` (``outside``
+    None: ahead of ``inside`` along its tangent), or None if the corrector fails there.
+
+    The predictor is the linear interpolation to the edge, the corrector Newton's method on
+    F(u) = 0 and u[index] = value: the core's landing on the continued parameter
+    (:func:`~shimmylab.numerics.continuation.core.correct` with ``fix_mu``), run on the
+    problem with component ``index`` and the continued parameter swapped."""
+    a = inside.u[index]
+    if outside is not None and outside.u[index] != a:
+        guess = inside.u + (value - a) / (outside.u[index] - a) * (outside.u - inside.u)
+    elif inside.tangent[index] != 0:
+        guess = inside.u + (value - a) / inside.tangent[index] * inside.tangent
+    else:
+        return None
+    w = weights(problem, settings)
+    view = _Swapped(problem, index, w)
+    try:
+        u, its, _ = correct(view, guess[view.perm], inside.tangent[view.perm],  # type: ignore[arg-type]
+                            replace(settings, mu_scale=1.0), fix_mu=value)
+        u = u[view.perm]
+        t = tangent(problem, u, inside.tangent, settings)
+    except (NewtonFailure, np.linalg.LinAlgError):
+        return None
+    data = observe(u, t) if observe is not None else {}
+    return Point(u, t, float(np.sqrt(np.sum(w * (u - inside.u) ** 2))), its, data)
+
+
+def _edges(problem: Problem, window: Window | None) -> list[tuple[str, int, float, float]]:
+    """(name, index, low, high) of each windowed component of the problem's layout."""
+    out = []
+    layout = problem.layout()
+    size = max(part.stop for part in layout.values())
+    for name, (lo, hi) in (window or {}).items():
+        part = layout.get(name)
+        if part is None or len(range(*part.indices(size))) != 1:
+            raise ValueError(f"the window names {name!r}, which is no single component of "
+                             f"the problem's layout {sorted(layout)}")
+        out.append((name, part.indices(size)[0], float(lo), float(hi)))
+    return out
+
+
+def _in_window(until: Until | None, edges: list[tuple[str, int, float, float]]) -> Until | None:
+    """``until`` preceded by the window's test: a point off an edge ends the half with
+    :attr:`Stop.BOUNDARY` (it is landed on the edge afterwards, :func:`_landed`)."""
+    if not edges:
+        return until
+
+    def check(point: Point) -> str | tuple[Stop, str] | None:
+        if any(not lo <= point.u[k] <= hi for _, k, lo, hi in edges):
+            return Stop.BOUNDARY, ""
+        return until(point) if until is not None else None
+
+    return check
+
+
+def _landed(problem: Problem, half: Half, settings: Settings, observe: Observer | None,
+            edges: list[tuple[str, int, float, float]]) -> Half:
+    """A half that ended at the boundary, with its last point on the edge it crossed: a
+    windowed component beyond its edge, or the continued parameter short of its bound (the
+    core's landing failed) — both by :func:`land`."""
+    if half.stop is not Stop.BOUNDARY or len(half.points) < 2:
+        return half
+    last, points = half.points[-1], half.points[:-1]
+    for name, k, lo, hi in edges:
+        if not lo <= last.u[k] <= hi:
+            edge = hi if last.u[k] > hi else lo
+            landed = land(problem, points[-1], last, settings, k, edge, observe)
+            if landed is None:
+                return Half(points, Stop.BOUNDARY, f"{name} left its window (the landing on "
+                            f"its edge {edge:g} failed)")
+            landed.u, landed.tangent = problem.accept(landed.u, landed.tangent)
+            return Half(points + [landed], Stop.BOUNDARY, half.reason)
+    mu = last.u[-1]
+    bounds = [b for b in (settings.mu_min, settings.mu_max) if np.isfinite(b)]
+    if bounds and min(abs(mu - b) for b in bounds) > 1e-12 * max(1.0, abs(mu)):
+        bound = min(bounds, key=lambda b: abs(mu - b))
+        landed = land(problem, last, None, settings, last.u.size - 1, bound, observe)
+        if landed is not None:
+            landed.u, landed.tangent = problem.accept(landed.u, landed.tangent)
+            return Half(half.points + [landed], Stop.BOUNDARY, half.reason)
+    return half
+
+
 def _half(problem: Problem, u0: np.ndarray, direction: np.ndarray, settings: Settings,
           observe: Observer | None, until: Until | None, halt: Until | None,
-          on_progress: Progress | None, what: str, done: int, locate_tol: float) -> Half:
+          on_progress: Progress | None, what: str, done: int, locate_tol: float,
+          edges: list[tuple[str, int, float, float]], finish: Finish | None) -> Half:
     run = Continuation(problem, u0.copy(), direction, settings, observe, locate_tol,
-                       until=until)
+                       until=_in_window(until, edges))
     points: list[Point] = []
     try:
         for point in run:
@@ -139,7 +264,7 @@ def _half(problem: Problem, u0: np.ndarray, direction: np.ndarray, settings: Set
             why = halt(point) if halt is not None else None
             if why:
                 stop, text = why if isinstance(why, tuple) else (Stop.CONDITION, why)
-                return Half(points, stop, text)
+                return _finished(Half(points, stop, text), finish)
     except NewtonFailure as err:
         if not points:
             raise StartFailure(str(err)) from err
@@ -147,8 +272,16 @@ def _half(problem: Problem, u0: np.ndarray, direction: np.ndarray, settings: Set
     except np.linalg.LinAlgError as err:
         if not points:
             raise
-        return Half(points, Stop.SINGULAR, f"{Stop.SINGULAR.message} ({err})")
-    return Half(points, run.stop, run.reason)
+        return _finished(Half(points, Stop.SINGULAR, f"{Stop.SINGULAR.message} ({err})"),
+                         finish)
+    half = _landed(problem, Half(points, run.stop, run.reason), settings, observe, edges)
+    return _finished(half, finish)
+
+
+def _finished(half: Half, finish: Finish | None) -> Half:
+    if finish is not None:
+        half.points.extend(finish(half))
+    return half
 
 
 def follow(problem: Problem, u0: np.ndarray, settings: Settings,
@@ -156,7 +289,8 @@ def follow(problem: Problem, u0: np.ndarray, settings: Settings,
            direction: np.ndarray | None = None, both_sides: bool = True,
            closed_in_parameters: bool = False, halt: Until | None = None,
            on_progress: Progress | None = None, what: str = "μ",
-           locate_tol: float = 1e-9) -> Followed:
+           locate_tol: float = 1e-9, window: Window | None = None,
+           finish: Finish | None = None) -> Followed:
     """Follow the branch of ``problem`` through ``u0``.
 
     Parameters
@@ -183,6 +317,16 @@ def follow(problem: Problem, u0: np.ndarray, settings: Settings,
         Called as ``on_progress(points so far, None, "<what> = <value of μ>")`` with each
         point as it is accepted (:class:`~shimmylab.progress.Progress`); ``what`` names the
         continued parameter.
+    window
+        Ranges of further single components of ``u``, by the names of the problem's layout
+        (e.g. ``{"a": (lo, hi)}`` for the first of two free parameters; the continued one
+        has ``settings.mu_min``/``mu_max``): a half that leaves one ends with
+        :attr:`Stop.BOUNDARY` at a point landed exactly on the edge (:func:`land`), like the
+        core's landing on the bounds of the continued parameter.
+    finish
+        Called with each half as it ends (:data:`Finish`), before the problem is reset; the
+        points it returns are appended to that half (e.g. the way to a point where a curve
+        ends that the continuation cannot reach).
 
     Raises
     ------
@@ -195,15 +339,17 @@ def follow(problem: Problem, u0: np.ndarray, settings: Settings,
     direction = np.asarray(direction, dtype=float)
     u0 = np.asarray(u0, dtype=float)
 
+    edges = _edges(problem, window)
+
     def checked() -> Until | None:  # a fresh loop test per half
         return _loop_check(problem, settings, until) if closed_in_parameters else until
 
     forward = _half(problem, u0, direction, settings, observe, checked(), halt, on_progress,
-                    what, 0, locate_tol)
+                    what, 0, locate_tol, edges, finish)
     if not both_sides or forward.stop is Stop.CLOSED_LOOP:
         return Followed(list(forward.points), forward, None, 0)
     problem.reset()
     backward = _half(problem, u0, -direction, settings, observe, checked(), halt, on_progress,
-                     what, len(forward.points), locate_tol)
+                     what, len(forward.points), locate_tol, edges, finish)
     points = backward.points[::-1] + forward.points[1:]
     return Followed(points, forward, backward, len(backward.points) - 1)

@@ -84,7 +84,8 @@ class FoldOfCyclesProblem:
         inner = self.per.layout()
         nx = inner["state"].stop
         return {"state": inner["state"], "period": inner["period"],
-                "orbit": slice(0, nx + 2), "parameters": slice(nx + 1, nx + 3)}
+                "orbit": slice(0, nx + 2), "a": slice(nx + 1, nx + 2),
+                "parameters": slice(nx + 1, nx + 3)}
 
     def _renew(self, u: np.ndarray) -> None:
         _, w, v = self._null(self._set_b(u))
