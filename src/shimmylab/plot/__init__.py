@@ -364,7 +364,9 @@ def two_parameter_diagram(curves: list[Any], points: list[Any] | None = None,
             for end in c.attrs.get("ends_at", []):
                 k = 0 if np.hypot(x[0] - end["V"], y[0] - end["Fz"] * 1e-3) < np.hypot(
                     x[-1] - end["V"], y[-1] - end["Fz"] * 1e-3) else -1
-                ax.plot([x[k], end["V"]], [y[k], end["Fz"] * 1e-3], color=colour, lw=1.2)
+                if (x[k], y[k]) != (end["V"], end["Fz"] * 1e-3):  # not computed to it
+                    ax.plot([x[k], end["V"]], [y[k], end["Fz"] * 1e-3], color=colour,
+                            lw=1.2)
             ax.plot(x, y, color=colour, lw=1.2)
         k = int(np.argmax(y))
         ax.annotate(name, (x[k], y[k]), textcoords="offset points", xytext=(4, 4),

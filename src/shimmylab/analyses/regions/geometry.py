@@ -135,8 +135,8 @@ def curve_polylines(curves: Iterable[Any]) -> list[np.ndarray]:
     with keys ``V`` and ``Fz`` such as ``{"label": "HH1", "V": ..., "Fz": ...}``, e.g. the
     double-Hopf points where a torus curve is born) is extended by a straight segment from
     the nearer of its two ends to each point (two points: one to each end, whichever
-    pairing is shorter in the units of :data:`DISTANCE_SCALE`).  Non-finite points split a
-    curve.
+    pairing is shorter in the units of :data:`DISTANCE_SCALE`) that it does not already
+    end on.  Non-finite points split a curve.
     """
     out: list[np.ndarray] = []
     for curve in curves:
@@ -158,6 +158,9 @@ def curve_polylines(curves: Iterable[Any]) -> list[np.ndarray]:
             for e in ends:
                 near_first = _scaled_gap(first, e) <= _scaled_gap(last, e)
                 (head if near_first else tail).append(np.array(e))
+        # a curve computed to its end point needs no segment to it
+        head = [e for e in head if _scaled_gap(first, (e[0], e[1])) > 0.0]
+        tail = [e for e in tail if _scaled_gap(last, (e[0], e[1])) > 0.0]
         if attrs.get("closed"):
             tail.append(first)
         full = np.vstack(head[::-1] + [pts] + tail) if head or tail else pts

@@ -13,15 +13,22 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from shimmylab.analyses.one_param import amplitude_columns, followed, mu_scale, orbit_start
+from shimmylab.analyses.one_param import amplitude_columns, followed, mu_scale
 from shimmylab.analyses.simulation import default_model
 from shimmylab.analyses.two_param.grazing import grazed_surface
 from shimmylab.analyses.two_param.plane import DEFAULT_WINDOW, END_RADIUS, curve_window
 from shimmylab.errors import InputError
 from shimmylab.kinds import BranchKind, PointKind, point_label
 from shimmylab.model.params import Gear, default_gear
-from shimmylab.numerics.continuation.core import Point, Settings
-from shimmylab.numerics.continuation.follow import follow
+from shimmylab.numerics.continuation.core import (
+    NewtonFailure,
+    Point,
+    Settings,
+    correct,
+    tangent,
+    weights,
+)
+from shimmylab.numerics.continuation.follow import Half, follow
 from shimmylab.numerics.continuation.problem import named_part
 from shimmylab.progress import Progress
 from shimmylab.results import Branch, SpecialPoint, mark_located
@@ -39,10 +46,15 @@ def fold_of_cycles_curve(
     *,
     bounds: dict[str, tuple[float, float]] | None = None,
     ntst: int = 40,
+    ends: list[SpecialPoint] | None = None,
     on_progress: Progress | None = None,
 ) -> Branch:
     """Continue a fold of cycles (an SL point of an orbit branch in ``params[0]``) in the
-    two parameters, both ways, within ``bounds``.
+    two parameters, both ways, within ``bounds`` (a parameter leaving its window lands on
+    the edge).  A direction that ends within :data:`END_RADIUS` of one of ``ends`` (DH
+    points, where the orbits vanish and the collocation system turns singular) gets that
+    point as its last (the vanishing orbit, of period 2π/ω), recorded with its row in
+    ``attrs["ends_at"]``.
 
     Returns
     -------
@@ -59,13 +71,13 @@ def fold_of_cycles_curve(
     window = {**DEFAULT_WINDOW, **(bounds or {})}
     sp = branch.special(label)
     c = model.compiled()
-    n = model.n_states
     i1, i2 = model.param_index(p1), model.param_index(p2)
-    # an orbit a few points before the fold: at (and very near) the fold the orbit problem
-    # at fixed a is singular; the augmented system's first correction reaches the fold
-    near = max(sp.index - 3, 0)
-    p, u_per, _, per, mode = orbit_start(model, gear, c, (branch, near), i1, n, p1, 40.0,
-                                         150e3, {}, None, ntst, 4, 1e-3)
+    # the fold's own orbit, as stored: the orbit problem at fixed a is singular there, the
+    # augmented system is not (its corrector converges in one or two iterations); a start
+    # some rows away may lie where the fold system has a second, spurious zero — the
+    # vanishing orbit at a nearby Hopf point, whose collocation Jacobian is singular too
+    p, per, u_per = _stored_orbit(model, c, branch, sp.index, i1, ntst)
+    mode = str(branch.attrs.get("mode", "")) or None
     prob = FoldOfCyclesProblem(per, i2, c.d2, c.jac_xp)
     u0 = prob.start(u_per, float(p[i2]))
     span = (window[p2][1] - window[p2][0]) / mu_scale(p2)
@@ -79,12 +91,22 @@ def fold_of_cycles_curve(
         return {"a": a, "b": float(named_part(prob, u, "parameters")[1]), "T": T,
                 "max_abs": per.norm_max(inner)}
 
-    def until(point: Point) -> str | None:
-        lo, hi = window[p1]
-        return None if lo <= point.data["a"] <= hi else f"{p1} left its window"
+    def finish(half: Half) -> list[Point]:
+        if not ends or not half.points:
+            return []
+        q = half.points[-1]
+        end = min(ends, key=lambda e: _distance(e, q, p1, p2))
+        if q.ds == 0 or _distance(end, q, p1, p2) >= END_RADIUS:
+            return []
+        pe = p.copy()
+        pe[i1], pe[i2] = end.values[p1], end.values[p2]
+        omega = float(end.data["omega_rad_s"])
+        return [Point(q.u, q.tangent, 0.0, 0, {
+            "a": end.values[p1], "b": end.values[p2], "T": 2 * np.pi / omega,
+            "max_abs": np.abs(model.straight_rolling(pe)), "end": end.label})]
 
-    done = followed(prob, u0, settings, observe, name="label", until=until,
-                    on_progress=on_progress, what=p2)
+    done = followed(prob, u0, settings, observe, name="label", window={"a": window[p1]},
+                    finish=finish, on_progress=on_progress, what=p2)
     pts = done.points
     cols: dict[str, np.ndarray] = {
         p1: np.array([q.data["a"] for q in pts]),
@@ -96,10 +118,13 @@ def fold_of_cycles_curve(
         if name not in cols:
             cols[name] = np.full(len(pts), p[model.param_index(name)])
     _amplitude_columns(model, p, cols)
+    ends_at = [{"label": pts[k].data["end"], p1: pts[k].data["a"], p2: pts[k].data["b"],
+                "index": k} for k in (0, len(pts) - 1) if "end" in pts[k].data]
     return Branch(BranchKind.SL, model.name, gear.name, p2, cols, [], done.forward.ended,
                   done.message,
                   {"params": [p1, p2], "from": label, "mode": mode or "",
-                   "start": {"V_m_s": sp.values["V"], "Fz_N": sp.values["Fz"]}})
+                   "start": {"V_m_s": sp.values["V"], "Fz_N": sp.values["Fz"]},
+                   "ends_at": ends_at})
 
 
 _RESONANCES = {"r1": ("R1", 1.0), "r2": ("R2", -1.0), "r3": ("R3", -0.5), "r4": ("R4", 0.0)}
@@ -212,13 +237,10 @@ def cycle_curve(
                 "max_abs": np.max(np.abs(xs), axis=0), "size": size}
 
     def until(point: Point) -> str | None:
-        lo, hi = window[p1]
-        if not lo <= point.data["a"] <= hi:
-            return f"{p1} left its window"
         for end in ends or []:
             if point.ds > 0 and _distance(end, point, p1, p2) < END_RADIUS:
-                return f"the curve reached {end.label}"
-        if point.data["size"] < 2e-3 * amp0:
+                return f"{_REACHED} {end.label}"
+        if point.data["size"] < _SHRUNK * amp0:
             return "the orbit shrank onto the equilibrium (a codimension-two Hopf point)"
         return None
 
@@ -226,7 +248,16 @@ def cycle_curve(
     settings = replace(Settings(ds=span / 400, ds_max=span / 60, ds_min=span * 1e-9,
                                 max_points=600, newton_tol=1e-9, newton_max_iter=8),
                        mu_min=window[p2][0], mu_max=window[p2][1], mu_scale=mu_scale(p2))
-    done = follow(prob, u0, settings, observe, until=until, on_progress=on_progress, what=p2)
+
+    def finish(half: Half) -> list[Point]:
+        end = next((e for e in ends or [] if half.reason == f"{_REACHED} {e.label}"), None)
+        if end is None:
+            return []
+        return _to_the_end(prob, half.points[-1], end, params, settings, observe,
+                           _SHRUNK * amp0)
+
+    done = follow(prob, u0, settings, observe, until=until, on_progress=on_progress, what=p2,
+                  window={"a": window[p1]}, finish=finish)
     closed, pts = done.closed, done.points
     counts: dict[str, int] = {}
     specials = []
@@ -260,13 +291,15 @@ def cycle_curve(
         if name not in cols:
             cols[name] = np.full(len(pts), p[model.param_index(name)])
     _amplitude_columns(model, p, cols)
-    ends_at = []
-    for end in (pts[0], pts[-1]):
+    ends_at: list[dict[str, Any]] = []
+    for k in (0, len(pts) - 1):
         if not ends:
             continue
-        near = min(ends, key=lambda h, end=end: _distance(h, end, p1, p2))  # type: ignore[misc]
-        if _distance(near, end, p1, p2) < END_RADIUS:
-            ends_at.append({"label": near.label, p1: near.values[p1], p2: near.values[p2]})
+        near = min(ends, key=lambda h, k=k: _distance(h, pts[k], p1, p2))  # type: ignore[misc]
+        if _distance(near, pts[k], p1, p2) < END_RADIUS:
+            at = {"index": k} if pts[k].data.get("end") == near.label else {}
+            ends_at.append({"label": near.label, p1: near.values[p1], p2: near.values[p2],
+                            **at})
     message = done.message
     mark_located(specials, pts)
     mode = str(branch.attrs.get("mode", ""))
@@ -281,6 +314,64 @@ def cycle_curve(
                    "ends_at": ends_at, "method": "shooting", **extra})
 
 
+_REACHED = "the curve reached"
+_SHRUNK = 2e-3
+"""A curve of orbit bifurcations ends where its orbit's size (half the range of each state,
+relative to the start's) falls below this: the shooting system is singular at zero
+amplitude."""
+
+
+def _to_the_end(prob: Any, last: Point, end: SpecialPoint, params: tuple[str, str],
+                settings: Settings, observe: Any, smallest: float) -> list[Point]:
+    """The way from ``last`` (within :data:`END_RADIUS` of the codimension-two point
+    ``end``) to ``end``: steps of up to half the remaining distance in the parameter plane
+    (halved after a failure of the corrector, doubled again after a fast convergence), each
+    corrected onto the curve, while the corrector converges from steps above 1 % of the
+    distance, the distance and the orbit's size fall and the size stays above ``smallest``;
+    then ``end`` itself, the vanishing orbit
+    (the equilibrium, with the period 2π/ω of the Hopf pair of the curve's orbits;
+    ``data["end"]`` is its label).  Near ``end`` the orbits' size goes as the square root of
+    the distance, so the distance of the last computed orbit is of the order
+    ``smallest²`` (Kuznetsov 2004, Sects. 8.3 and 8.6)."""
+    from shimmylab.numerics.shooting import ShootingError
+
+    p1, p2 = params
+    w = weights(prob, settings)
+    part = prob.layout()["parameters"]
+    out: list[Point] = []
+    q, share = last, 0.5
+    while len(out) < 80 and q.data["size"] > smallest and share > 0.01:
+        d = _distance(end, q, p1, p2)
+        speed = float(np.sqrt(np.sum(w[part] * q.tangent[part] ** 2)))  # per arclength
+        ds = share * d / max(speed, 1e-6)
+        try:
+            u, its, solve = correct(prob, q.u + ds * q.tangent, q.tangent, settings)
+            t = tangent(prob, u, q.tangent, settings, solve)
+            new = Point(u, t, ds, its, observe(u, t))
+        except (NewtonFailure, np.linalg.LinAlgError, ShootingError, ValueError):
+            share /= 2  # a shorter step, nearer the last orbit
+            continue
+        if _distance(end, new, p1, p2) >= d or new.data["size"] >= q.data["size"]:
+            break  # past the point or turned away, or the orbit no longer shrinks with it
+        new.u, new.tangent = prob.accept(new.u, new.tangent)
+        out.append(new)
+        q = new
+        if its <= settings.fast_iter:
+            share = min(2 * share, 0.5)
+    u = q.u.copy()
+    u[part] = [end.values[p1], end.values[p2]]
+    x_eq = prob.model.straight_rolling(prob.params(u))
+    omegas = [float(end.data[k]) for k in ("omega_rad_s", "omega2_rad_s") if k in end.data]
+    T = float(named_part(prob, q.u, "period")[0])
+    omega = min(omegas, key=lambda om: abs(2 * np.pi / om - T))
+    u[prob.layout()["state"]] = x_eq
+    u[prob.layout()["period"]] = 2 * np.pi / omega
+    at = Point(u, q.tangent, float(np.sqrt(np.sum(w * (u - q.u) ** 2))), 0,
+               {**observe(u, q.tangent), "end": end.label})
+    at.data.pop("tests", None)  # no special points are sought on the way to it
+    return [*out, at]
+
+
 def _distance(end: SpecialPoint, point: Point, p1: str, p2: str) -> float:
     return float(np.hypot((end.values[p1] - point.data["a"]) / mu_scale(p1),
                           (end.values[p2] - point.data["b"]) / mu_scale(p2)))
@@ -288,6 +379,23 @@ def _distance(end: SpecialPoint, point: Point, p1: str, p2: str) -> float:
 
 def _value(model: Model, prob: Any, q: Point, name: str) -> float:
     return float(prob.params(q.u)[model.param_index(name)])
+
+
+def _stored_orbit(model: Model, c: Any, branch: Branch, row: int, index: int, ntst: int
+                  ) -> tuple[np.ndarray, Any, np.ndarray]:
+    """The parameters, the collocation problem (continued in the parameter of ``index``, on
+    ``ntst`` intervals) and its unknowns for the orbit stored at ``row`` of an orbit branch,
+    interpolated onto the mesh and not corrected."""
+    from shimmylab.analyses.one_param import periodic_problem
+
+    p = np.array(branch.attrs["parameters"], dtype=float)
+    for name in ("V", "Fz", branch.parameter):
+        p[model.param_index(name)] = branch[name][row]
+    tau = branch["profile_tau"][row]
+    ok = np.isfinite(tau)
+    T = float(branch["period_s"][row])
+    per = periodic_problem(c, p, index, model.n_states, ntst, 4, model.norm_weights())
+    return p, per, per.from_orbit(tau[ok] * T, branch["profile_x"][row][ok], T, p[index])
 
 
 def _orbit_branch_of(branch: Branch | None, params: tuple[str, str], points: str) -> Branch:

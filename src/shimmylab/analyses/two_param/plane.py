@@ -32,10 +32,12 @@ def curve_window(params: tuple[str, str], bounds: dict[str, tuple[float, float]]
 
 
 END_RADIUS = 1.0
-"""A curve of orbit bifurcations ends at a codimension-two point of the Hopf curves (where
-the orbit has shrunk to zero) once within this distance of it, in display units (m/s, kN);
-the rest of the way, where the orbits are tiny and the shooting system nearly singular,
-is a straight segment."""
+"""A curve of orbit bifurcations that comes within this distance (display units: m/s, kN)
+of a codimension-two point of the Hopf curves, where its orbit shrinks to zero, ends
+there: it is continued towards the point with steps that shrink with the remaining
+distance, as far as the corrector converges (the shooting system is singular at zero
+amplitude), and the point itself is its last point (``attrs["ends_at"]`` gives its row as
+``index``)."""
 
 
 def ends_of(curve: Branch) -> list[dict[str, Any]]:
@@ -47,7 +49,8 @@ def ends_of(curve: Branch) -> list[dict[str, Any]]:
 
 def curve_distance(curve: Branch, values: dict[str, float]) -> float:
     """Distance of a point (``values`` of at least the curve's two parameters) from the
-    curve (its polyline, extended to the points of ``attrs["ends_at"]``), in display units."""
+    curve (its polyline, extended to the points of ``attrs["ends_at"]`` it does not already
+    end on), in display units."""
     p1, p2 = (str(x) for x in curve.attrs["params"])  # type: ignore[attr-defined]
     a, b = values[p1], values[p2]
     xs, ys = curve[p1] / mu_scale(p1), curve[p2] / mu_scale(p2)
@@ -55,6 +58,8 @@ def curve_distance(curve: Branch, values: dict[str, float]) -> float:
         e = np.array([end[p1] / mu_scale(p1), end[p2] / mu_scale(p2)])
         first = np.hypot(xs[0] - e[0], ys[0] - e[1])
         last = np.hypot(xs[-1] - e[0], ys[-1] - e[1])
+        if min(first, last) == 0.0:  # the curve ends on the point
+            continue
         if first < last:
             xs, ys = np.concatenate([[e[0]], xs]), np.concatenate([[e[1]], ys])
         else:
