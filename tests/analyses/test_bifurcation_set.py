@@ -35,10 +35,16 @@ def test_torus_curves_tt_and_tl_each_join_the_two_double_hopf_points(fig3):
     for curve in result.torus:
         ends = curve.attrs["ends_at"]
         assert sorted(e["label"] for e in ends) == sorted(hh)
+        assert sorted(e["index"] for e in ends) == [0, len(curve) - 1]
         for (v, fz) in _end_points(curve):
             d = min(np.hypot(v - h.values["V"], (fz - h.values["Fz"]) / 1e3)
                     for h in hh.values())
-            assert d < END_RADIUS
+            assert d <= 1e-3  # display units: each end is an HH point
+        # the orbits computed next to the ends are well inside END_RADIUS of them
+        for k in (1, -2):
+            d = min(np.hypot(curve["V"][k] - h.values["V"],
+                             (curve["Fz"][k] - h.values["Fz"]) / 1e3) for h in hh.values())
+            assert d < 1e-2 * END_RADIUS
     tt = next(c for c in result.torus if c.attrs["mode"] == "torsional")
     tl = next(c for c in result.torus if c.attrs["mode"] == "lateral")
     assert tt["Fz"].max() > tl["Fz"].max() + 100e3  # Tl lower, Tt higher (paper, Fig. 3)
@@ -52,8 +58,14 @@ def test_fold_curves_start_at_the_degenerate_hopf_points(fig3):
     for curve in result.sl:
         (end,) = curve.attrs["ends_at"]
         p = dh[end["label"]]
-        v, fz = min(_end_points(curve), key=lambda e: abs(e[1] - p.values["Fz"]))
-        assert np.hypot(v - p.values["V"], (fz - p.values["Fz"]) / 1e3) < END_RADIUS
+        k = end["index"]
+        assert k in (0, len(curve) - 1)
+        v, fz = curve["V"][k], curve["Fz"][k]
+        assert np.hypot(v - p.values["V"], (fz - p.values["Fz"]) / 1e3) <= 1e-3
+        assert curve["max_psi_deg"][k] == 0.0  # the vanishing orbit at DH
+        k1 = 1 if k == 0 else k - 1  # the last orbit computed: within 1e-2 units
+        assert np.hypot(curve["V"][k1] - p.values["V"],
+                        (curve["Fz"][k1] - p.values["Fz"]) / 1e3) < 1e-2
         # it leaves DH on the subcritical side of the Hopf curve (higher Fz)
         assert curve["Fz"].max() > p.values["Fz"] + 100e3
 

@@ -81,6 +81,17 @@ def test_two_ends_at_points_go_one_to_each_end():
     assert R.faces([c]).count == 2  # a U standing on the bottom edge
 
 
+def test_a_curve_computed_to_its_end_point_gets_no_segment_to_it():
+    from shimmylab.analyses.two_param import curve_distance
+
+    ends = [{"label": "DH1", "V": 60.0, "Fz": 350e3, "index": 2}]
+    c = curve([60.0, 60.0, 60.0], [10e3, 300e3, 350e3], kind="sl", ends_at=ends,
+              params=["V", "Fz"])
+    (line,) = R.curve_polylines([c])
+    assert line.shape == (3, 2) and tuple(line[-1]) == (60.0, 350e3)
+    assert curve_distance(c, {"V": 60.0, "Fz": 360e3}) == pytest.approx(10.0)
+
+
 @pytest.mark.parametrize("angle", np.linspace(0.02, np.pi - 0.02, 13))
 def test_straight_curves_at_any_angle_are_4_connected_and_split_the_window(angle):
     V = 100.0 + 400.0 * np.cos(angle) * np.array([-1.0, 1.0])

@@ -286,3 +286,57 @@ def test_a_turning_point_needs_a_multiplier_one_or_a_grazing():
     with pytest.raises(NewtonFailure, match="nearest is 0.046.*neither a fold of cycles "
                                             "nor a grazing"):
         grazing_turn(get_model("torsion_only"), branch, jump, "V")
+
+
+@pytest.fixture(scope="module")
+def orbits500(thota, gear):
+    """The torsional orbit branch at 500 kN: SL1 (4.111 m/s) next to the subcritical Hopf
+    point Ht1 (4.152 m/s), and SL2 (132.9 m/s)."""
+    from shimmylab.analyses.one_param import diagram
+
+    d = diagram(thota, gear, "V", 0.5, 180.0, Fz=500e3, ntst=40, isolated=False)
+    return next(b for b in d if b.kind == "periodic" and b.attrs["mode"] == "torsional")
+
+
+def test_fold_of_cycles_curve_from_the_fold_next_to_a_hopf_point_ends_at_dh1(
+        thota, gear, ht, orbits500):
+    """SL1 at 500 kN lies 0.04 m/s from Ht1, where the fold system has a spurious zero (the
+    vanishing orbit); started from the fold's own orbit, the curve runs down to DH1, which
+    is its last point, and up to the window's edge at 700 kN."""
+    from shimmylab.analyses.two_param import fold_of_cycles_curve
+
+    sl1 = orbits500.special("SL1")
+    dh = ht.of_kind("DH")
+    sl = fold_of_cycles_curve(thota, gear, orbits500, "SL1", bounds={"Fz": (10e3, 700e3)},
+                              ends=dh)
+    dh1 = min(dh, key=lambda p: p.values["V"])  # DH1 of Fig. 3, at 3.96 m/s, 479 kN
+    (end,) = sl.attrs["ends_at"]
+    assert end["label"] == dh1.label and end["index"] == 0
+    gap = np.hypot(sl["V"][0] - dh1.values["V"], (sl["Fz"][0] - dh1.values["Fz"]) / 1e3)
+    assert gap <= 1e-3  # display units (m/s, kN): the end is the DH point
+    assert sl["max_psi_deg"][0] == 0.0  # the vanishing orbit, of the Hopf period
+    assert sl["period_s"][0] == pytest.approx(2 * np.pi / dh1.data["omega_rad_s"], rel=1e-12)
+    # the last orbit computed is within 1e-3 units of DH1 and tiny beside SL1's
+    gap1 = np.hypot(sl["V"][1] - dh1.values["V"], (sl["Fz"][1] - dh1.values["Fz"]) / 1e3)
+    assert gap1 < 1e-3
+    assert sl["max_psi_deg"][1] < 0.01 * orbits500["max_psi_deg"][sl1.index]
+    at500 = np.flatnonzero(sl["Fz"] == 500e3)
+    assert at500.size == 1 and sl["V"][at500[0]] == pytest.approx(sl1.values["V"], abs=1e-6)
+    assert sl["Fz"][-1] == 700e3 and sl.stop == "boundary"
+
+
+def test_both_parameters_land_on_the_edges_of_the_window(thota, gear, orbits500):
+    """SL2 continued in (V, Fz) within V ≤ 140 m/s, Fz ≤ 700 kN: the curve leaves through
+    V = 140 m/s (the first parameter) and through 700 kN (the continued one), each end on
+    its edge, by collocation and by shooting alike."""
+    from shimmylab.analyses.two_param import cycle_curve, fold_of_cycles_curve
+
+    window = {"V": (0.5, 140.0), "Fz": (300e3, 700e3)}
+    coll = fold_of_cycles_curve(thota, gear, orbits500, "SL2", bounds=window)
+    shot = cycle_curve(thota, gear, orbits500, "SL2", condition="fold", bounds=window)
+    for sl in (coll, shot):
+        assert sl.message == "backward: boundary; forward: boundary"
+        assert sl["V"][0] == 140.0 and sl["Fz"][-1] == 700e3
+        assert window["Fz"][0] < sl["Fz"][0] < window["Fz"][1]
+    assert shot["Fz"][0] == pytest.approx(coll["Fz"][0], abs=1.0)  # N
+    assert shot["V"][-1] == pytest.approx(coll["V"][-1], abs=1e-6)
