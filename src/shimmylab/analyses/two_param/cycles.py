@@ -145,9 +145,12 @@ def torus_curve(
     """Continue a torus bifurcation (a TR point of an orbit branch in ``params[0]``) in two
     parameters, both ways, by shooting (:mod:`~shimmylab.numerics.continuation.cycle_curve`).
 
-    A direction ends when the orbit shrinks onto the equilibrium (at a double-Hopf point;
-    the nearest of ``ends`` is then recorded in ``attrs["ends_at"]``), leaves the window, or
-    fails to continue.
+    A direction ends at one of ``ends`` (double-Hopf points) that it comes within
+    :data:`~shimmylab.analyses.two_param.plane.END_RADIUS` of: it is continued towards
+    the point as far as the corrector converges and the point itself, the vanishing orbit,
+    is its last point (label and row in ``attrs["ends_at"]``).  It also ends when the orbit
+    shrinks onto the equilibrium elsewhere, on the window's edge (either parameter, landed
+    exactly), or where it fails to continue.
 
     Returns
     -------

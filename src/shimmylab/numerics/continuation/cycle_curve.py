@@ -38,8 +38,9 @@ the row of g are central differences of the compiled flow (step 1e-6 of each unk
 scale).
 
 Near a double-Hopf (torus) or degenerate-Hopf (fold) point the curve ends as the orbit
-shrinks onto the equilibrium; the caller stops there (the system is singular at zero
-amplitude).
+shrinks onto the equilibrium; the system is singular at zero amplitude, so the caller
+continues only as far as the corrector converges and takes the point itself, the vanishing
+orbit, as the curve's end (:func:`~shimmylab.analyses.two_param.cycle_curve`).
 """
 
 from __future__ import annotations
