@@ -167,6 +167,16 @@ def factorize(jac: np.ndarray | sps.spmatrix, row: np.ndarray) -> Solver:
     return lambda b: lu_solve(factors, b, check_finite=False)
 
 
+def bordered(problem: Problem, u: np.ndarray, row: np.ndarray) -> Solver:
+    """A solver for [F_u(u); rowᵀ] x = b: the problem's own ``bordered_solver`` if it has
+    one (a structured factorisation, e.g. condensation for collocation), else
+    :func:`factorize` of its Jacobian."""
+    own = getattr(problem, "bordered_solver", None)
+    if own is not None:
+        return own(u, row)  # type: ignore[no-any-return]
+    return factorize(problem.jacobian(u), row)
+
+
 def weights(problem: Problem, settings: Settings) -> np.ndarray:
     """The problem's weights with the parameter's scaled by ``settings.mu_scale``."""
     w = np.array(problem.weights(), dtype=float)
@@ -190,7 +200,7 @@ def tangent(problem: Problem, u: np.ndarray, previous: np.ndarray, settings: Set
     rhs = np.zeros(u.size)
     rhs[-1] = 1.0
     if solve is None:
-        t = factorize(problem.jacobian(u), row)(rhs)
+        t = bordered(problem, u, row)(rhs)
     elif not refine or (isinstance(solve, Solved) and solve.fresh):
         t = solve(rhs)
     else:
@@ -243,7 +253,7 @@ def correct(problem: Problem, u_pred: np.ndarray, direction: np.ndarray, setting
         try:
             fresh = solve is None
             if solve is None:
-                solve = factorize(problem.jacobian(u), row)
+                solve = bordered(problem, u, row)
             du = solve(-rhs)
         except (np.linalg.LinAlgError, RuntimeError) as err:
             raise NewtonFailure(str(err)) from err

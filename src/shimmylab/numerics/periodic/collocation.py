@@ -286,6 +286,31 @@ class PeriodicProblem:
 
     def jacobian(self, u: np.ndarray) -> sps.csr_matrix:
         """∂F/∂u, shape (N, N+1), CSR, with the ∂/∂T and ∂/∂μ columns."""
+        blocks, extra = self._linear_parts(u)
+        data = np.concatenate([
+            blocks.ravel(), extra[..., 0].ravel(), extra[..., 1].ravel(),
+            self._periodic_data,
+            self._phase_c,
+        ])
+        return sps.csr_matrix((data[self._perm], self._indices.copy(), self._indptr.copy()),
+                              shape=(self.n_equations, self.n_unknowns))
+
+    def bordered_solver(self, u: np.ndarray, row: np.ndarray) -> Callable[[np.ndarray],
+                                                                            np.ndarray]:
+        """A solver of [∂F/∂u(u); rowᵀ] x = b by condensation of parameters (compiled; see
+        :mod:`shimmylab.numerics.periodic._condensed`), for the continuation's corrector.
+        Raises ``numpy.linalg.LinAlgError`` if the matrix is exactly singular."""
+        from shimmylab.numerics.periodic._condensed import CondensedSolver
+
+        blocks, extra = self._linear_parts(u)
+        row = np.asarray(row, dtype=float)
+        if row.shape != (self.n_unknowns,):
+            raise InputError("row", row.shape, f"a bordering row of length {self.n_unknowns}")
+        return CondensedSolver(blocks, extra, self._phase_c, row, self.n, self.ncol)
+
+    def _linear_parts(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The collocation rows of ∂F/∂u: blocks (ntst, m n, (m+1) n) on the node values of
+        each interval, and their columns for T and μ, (ntst, m n, 2)."""
         x, period, mu = self._split(u)
         n, m = self.n, self.ncol
         xc, _ = self._at_gauss(x)
@@ -295,15 +320,10 @@ class PeriodicProblem:
         ac = np.asarray(self.f_x(pts, p)).reshape(self.ntst, m, n, n)
         fpc = np.asarray(self.f_p(pts, p))[..., self.param_index].reshape(self.ntst, m, n)
         hp = self._h * period
-        data = np.concatenate([
-            self._collocation_blocks(ac, hp).ravel(),
-            (-self._h[:, None, None] * fc).ravel(),
-            (-hp[:, None, None] * fpc).ravel(),
-            self._periodic_data,
-            self._phase_c,
-        ])
-        return sps.csr_matrix((data[self._perm], self._indices.copy(), self._indptr.copy()),
-                              shape=(self.n_equations, self.n_unknowns))
+        blocks = self._collocation_blocks(ac, hp).reshape(self.ntst, m * n, (m + 1) * n)
+        extra = np.stack([(-self._h[:, None, None] * fc).reshape(self.ntst, m * n),
+                          (-hp[:, None, None] * fpc).reshape(self.ntst, m * n)], axis=-1)
+        return blocks, extra
 
     def _collocation_blocks(self, ac: np.ndarray, hp: np.ndarray) -> np.ndarray:
         """∂(collocation)/∂(node values), shape (ntst, m, n, m+1, n) = (j, k, a, i, b)."""
@@ -603,7 +623,7 @@ class PeriodicProblem:
                 except (RuntimeError, ValueError):
                     pass
         bad = ~(np.isfinite(roots) & (roots >= lo) & (roots <= hi))
-        for k in np.flatnonzero(bad):
+        for k in np.flatnonzero(bad).tolist():
             def one(t: float, k: int = k) -> float:
                 pt = lagrange_values(np.array((t - start[k]) / width[k]), nodes) @ local[k]
                 return float(np.asarray(switching(pt[None, :], p)).reshape(-1)[col[k]])
