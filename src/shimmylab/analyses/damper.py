@@ -676,7 +676,9 @@ def _continue_edge(w: _Work, fixed: str, value: float, s_name: str, p: np.ndarra
     ic, i_s = model.param_index(w.param), model.param_index(s_name)
     s_lo, s_hi = w.Fz if s_name == "Fz" else w.V
     sc, ss = w.scale["c"], w.scale[s_name]
-    prob = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (ic, i_s), n, (sc, ss))
+    fast = c.fast  # the compiled kernels (single points)
+    prob = HopfCurveProblem(fast.rhs, fast.jac, fast.jac_p, fast.d2, fast.jac_xp, p, (ic, i_s),
+                            n, (sc, ss))
     x0 = model.straight_rolling(p)
     u0 = prob.start(x0, float(omega), q, float(p[ic]), float(p[i_s]))
     c_lo, c_hi = w.c_wide
@@ -802,8 +804,11 @@ def _interior_candidates(w: _Work) -> None:
             continue
         p = w.base(V0, Fz0, cc)
         x_eq = model.straight_rolling(p)
-        ab = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (ic, iv), n, (sc, sv))
-        ac = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (ic, iz), n, (sc, sz))
+        fast = c.fast  # the compiled kernels (single points)
+        ab = HopfCurveProblem(fast.rhs, fast.jac, fast.jac_p, fast.d2, fast.jac_xp, p, (ic, iv),
+                              n, (sc, sv))
+        ac = HopfCurveProblem(fast.rhs, fast.jac, fast.jac_p, fast.d2, fast.jac_xp, p, (ic, iz),
+                              n, (sc, sz))
         prob = _BatchedExtremum(ab, ac, iz, sv)
         settings = Settings(ds=1.0, ds_min=1e-9, ds_max=4.0, max_points=400, newton_tol=1e-10,
                             mu_min=w.Fz[0], mu_max=w.Fz[1], mu_scale=sz)

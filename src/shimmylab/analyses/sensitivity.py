@@ -142,7 +142,9 @@ def solve_hopf_point(model: Model, gear: Gear, Fz: float, V: float, omega: float
     x = model.straight_rolling(p)
     w, vecs = np.linalg.eig(c.jac(x, p))
     k = int(np.argmin(np.abs(w - 1j * abs(omega))))
-    prob = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (iF, iV), n)
+    fast = c.fast  # the compiled kernels (single points)
+    prob = HopfCurveProblem(fast.rhs, fast.jac, fast.jac_p, fast.d2, fast.jac_xp, p, (iF, iV),
+                            n)
     u = prob.start(x, abs(w[k].imag), vecs[:, k], Fz, V)
     converged = False
     steps = 0

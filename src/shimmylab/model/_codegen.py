@@ -24,7 +24,7 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 from types import ModuleType
 from typing import TYPE_CHECKING
 
@@ -38,7 +38,7 @@ if TYPE_CHECKING:
     from shimmylab.model.base import Model
 
 FUNCTIONS = ("rhs", "jac", "jac_p", "d2", "d3", "jac_xp")
-_GENERATOR_VERSION = "4"
+_GENERATOR_VERSION = "5"
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,13 @@ class CompiledModel:
         """The module of the scalar numba kernels (loaded, and numba with it, on first use;
         the numpy functions of :attr:`module` never need numba)."""
         return self.load_kernels() if self.load_kernels is not None else self.module
+
+    @cached_property
+    def fast(self) -> KernelFunctions:
+        """The same functions evaluated by the numba kernels (for x of shape (n,) or (k, n)
+        and one parameter vector): a single point costs about a microsecond instead of the
+        tens of microseconds of the numpy functions (loads numba on first use)."""
+        return KernelFunctions(self)
 
     @property
     def kernel_module(self) -> str:
@@ -103,6 +110,58 @@ class CompiledModel:
         """Derived outputs by name, each of the broadcast batch shape."""
         values = self.module.outputs(x, p)
         return {q.name: values[..., i] for i, q in enumerate(self.model.outputs)}
+
+
+class KernelFunctions:
+    """A compiled model's functions (``rhs``, ``jac``, ``jac_p``, ``d2``, ``d3``,
+    ``jac_xp``, ``switching``) evaluated by its numba kernels, with the
+    signatures of :class:`CompiledModel`'s: for ``x`` of shape (n,) or (k, n) and ``p`` of
+    shape (m,) they loop the scalar kernel over the rows of x; other shapes (a batch of
+    parameter vectors) go to the broadcasting numpy functions."""
+
+    def __init__(self, compiled: CompiledModel) -> None:
+        self._compiled = compiled
+        self._kernels = compiled.kernels
+        model = compiled.model
+        n, m = model.n_states, model.n_params
+        with np.errstate(all="ignore"):  # (only the number of functions is wanted)
+            r = int(np.asarray(compiled.switching(np.zeros(n), np.ones(m))).shape[-1])
+        self._shapes = {"rhs": (n,), "jac": (n, n), "jac_p": (n, m), "d2": (n, n, n),
+                        "d3": (n, n, n, n), "jac_xp": (n, n, m), "switching": (r,)}
+        self.model = model
+        self.smooth = compiled.smooth
+
+    def _call(self, name: str, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        p = np.asarray(p, dtype=float)
+        n = self.model.n_states
+        if p.ndim != 1 or x.ndim not in (1, 2) or x.shape[-1] != n:
+            return np.asarray(getattr(self._compiled, name)(x, p))
+        rows = np.ascontiguousarray(x.reshape(-1, n))
+        out = np.empty((rows.shape[0],) + self._shapes[name])
+        getattr(self._kernels, f"{name}_b")(rows, np.ascontiguousarray(p), out)
+        return out.reshape(x.shape[:-1] + self._shapes[name])
+
+    def rhs(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return self._call("rhs", x, p)
+
+    def jac(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return self._call("jac", x, p)
+
+    def jac_p(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return self._call("jac_p", x, p)
+
+    def d2(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return self._call("d2", x, p)
+
+    def d3(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return self._call("d3", x, p)
+
+    def jac_xp(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return self._call("jac_xp", x, p)
+
+    def switching(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return self._call("switching", x, p)
 
 
 def model_key(model: Model) -> str:
@@ -343,6 +402,10 @@ def generate_source(model: Model) -> str:
         out += [f"    {line}" for line in lines]
         out += [f"    out[{_unravel(i, shape)}] = {e}" for i, e in entries]
         out += ["", ""]
+        # the kernel over the rows of x (k, n) at one parameter vector
+        out += ["@njit(cache=True)", f"def {name}_b(x, p, out):",
+                "    for i in range(x.shape[0]):", f"        {name}_k(0.0, x[i], p, out[i])",
+                "", ""]
     out += _fast_rhs_source(model, py_printer, np_printer)
     return "\n".join(out) + "\n"
 

@@ -292,7 +292,7 @@ def lyapunov_at(
     HopfNormalForm
     """
     p_arr, x_arr = _model_point(model, p, x)
-    cm = model.compiled()
+    cm = model.compiled().fast  # (single points: the compiled kernels)
     l1, scale, om, q, pv = _lyapunov_terms(cm.jac(x_arr, p_arr), cm.d2(x_arr, p_arr),
                                            cm.d3(x_arr, p_arr), omega)
     crit: Criticality

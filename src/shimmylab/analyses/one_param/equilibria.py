@@ -89,7 +89,8 @@ def equilibrium_branch(
     c = model.compiled()
     idx = model.param_index(parameter)
     n = model.n_states
-    problem = EquilibriumProblem(c.rhs, c.jac, c.jac_p, p0, idx, n)
+    fast = c.fast  # the compiled kernels (single points)
+    problem = EquilibriumProblem(fast.rhs, fast.jac, fast.jac_p, p0, idx, n)
     x_start = model.straight_rolling(p0) if x0 is None else np.asarray(x0, float)
     u0 = np.concatenate([x_start, [start]])
     direction = np.zeros(n + 1)
@@ -97,7 +98,7 @@ def equilibrium_branch(
 
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
         p = problem.params(named_part(problem, u, "parameters")[0])
-        jx = c.jac(named_part(problem, u, "state"), p)
+        jx = fast.jac(named_part(problem, u, "state"), p)
         bordered = np.vstack([problem.jacobian(u), t[None, :]])
         lam = np.linalg.eigvals(jx)
         return {"tests": equilibrium_tests(jx, bordered), "eigenvalues": lam, "p": p,
@@ -129,7 +130,7 @@ def equilibrium_branch(
             if _on_straight_rolling(model, x_here, p):  # the name of the Hopf curve
                 mode = hopf_mode(model, p, omega)[0]
             else:
-                w_all, vecs = np.linalg.eig(c.jac(named_part(problem, pt.u, "state"), p))
+                w_all, vecs = np.linalg.eig(fast.jac(named_part(problem, pt.u, "state"), p))
                 named = order_modes(model, w_all, vecs, p)
                 j = int(np.argmin(np.abs(named.eigenvalues - lam[crit])))
                 mode = named.labels[named.codes[j]].rstrip("*")

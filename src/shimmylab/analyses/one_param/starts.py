@@ -116,12 +116,10 @@ def periodic_problem(c: Any, p: np.ndarray, idx: int, n: int, ntst: int, ncol: i
     ``weights`` are the model's :meth:`~shimmylab.model.base.Model.norm_weights`."""
     from shimmylab.numerics.periodic.collocation import PeriodicProblem
 
-    if c.smooth:
-        return PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol,
-                               state_weights=weights)
-    return PeriodicProblem(c.rhs, c.jac, c.jac_p, p, idx, n, ntst=ntst, ncol=ncol,
-                           state_weights=weights,
-                           adapt_every=1, switching=c.switching)
+    fast = c.fast  # the compiled kernels: far less overhead per call on small batches
+    kink = {} if c.smooth else {"adapt_every": 1, "switching": fast.switching}
+    return PeriodicProblem(fast.rhs, fast.jac, fast.jac_p, p, idx, n, ntst=ntst, ncol=ncol,
+                           state_weights=weights, **kink)
 
 
 def last_period(t: np.ndarray, x: np.ndarray, model: Model) -> tuple[np.ndarray, np.ndarray]:

@@ -99,9 +99,10 @@ def hopf_extremum_curve(
     c = model.compiled()
     n = model.n_states
     i1, i2, i3 = (model.param_index(x) for x in (p1, p2, parameter))
-    ab = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (i1, i2), n,
+    fast = c.fast  # the compiled kernels (single points)
+    ab = HopfCurveProblem(fast.rhs, fast.jac, fast.jac_p, fast.d2, fast.jac_xp, p, (i1, i2), n,
                           (mu_scale(p1), mu_scale(p2)))
-    ac = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (i1, i3), n,
+    ac = HopfCurveProblem(fast.rhs, fast.jac, fast.jac_p, fast.d2, fast.jac_xp, p, (i1, i3), n,
                           (mu_scale(p1), mu_scale(parameter)))
     x0 = model.straight_rolling(p)
     w, vecs = np.linalg.eig(c.jac(x0, p))

@@ -114,7 +114,8 @@ def hopf_curve(
     x0 = model.straight_rolling(p)  # the curve continues the equilibrium with (V, Fz)
     w, vecs = np.linalg.eig(c.jac(x0, p))
     k = int(np.argmin(np.abs(w - 1j * omega0)))
-    prob = HopfCurveProblem(c.rhs, c.jac, c.jac_p, c.d2, c.jac_xp, p, (i1, i2), n,
+    fast = c.fast  # the compiled kernels (single points)
+    prob = HopfCurveProblem(fast.rhs, fast.jac, fast.jac_p, fast.d2, fast.jac_xp, p, (i1, i2), n,
                             (mu_scale(p1), mu_scale(p2)))
     u0 = prob.start(x0, float(w[k].imag), vecs[:, k], p[i1], p[i2])
     span = (window[p2][1] - window[p2][0]) / mu_scale(p2)
@@ -129,7 +130,7 @@ def hopf_curve(
 
         x, _, _, om, m1, m2 = prob.split(u)
         pp = prob.params(m1, m2)
-        lam_all, v = np.linalg.eig(c.jac(x, pp))
+        lam_all, v = np.linalg.eig(fast.jac(x, pp))
         jc = int(np.argmin(np.abs(lam_all - 1j * om)))
         clear, local = point_name(model, lam_all, v, pp, jc)
         nf = lyapunov_at(model, pp, x, om)

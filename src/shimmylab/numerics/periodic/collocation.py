@@ -74,8 +74,10 @@ MIN_INTERVAL_FRACTION = 0.05
 """Every adapted interval is at least this fraction of the uniform length 1/ntst."""
 INDICATOR_FLOOR = 0.2
 """The adaptation density is floored at this fraction of its mean."""
-FLOQUET_BLOCKS = 16
-"""Largest number of interval groups in the cyclic pencil of the multipliers."""
+FLOQUET_BLOCKS = 8
+"""Largest number of interval groups in the cyclic pencil of the multipliers (8 and 16 groups
+give the same multipliers to their accuracy on the Thota orbits, ~2e-8 relative against 40
+groups for |μ| > 1e-3; the QZ step costs half as much with 8)."""
 SPLU_ORDERING = "MMD_AT_PLUS_A"
 """Column ordering for ``scipy.sparse.linalg.splu`` of the bordered Jacobian: minimum degree
 on AᵀA + A keeps the fill of the block structure with its dense phase and bordering rows
@@ -159,6 +161,7 @@ class PeriodicProblem:
         # the basis at 4·ncol equally spaced samples of an interval (crossing brackets)
         self._sub_values = lagrange_values(np.arange(4 * self.ncol) / (4 * self.ncol),
                                            self.tables.nodes)
+        self._gauss_tables = np.vstack([self.tables.values, self.tables.derivatives])
         # monomial coefficients of an interval's polynomial from its node values, the
         # derivative on those coefficients, and the monomials at 8·ncol + 1 samples (maxima)
         m = self.ncol
@@ -269,10 +272,8 @@ class PeriodicProblem:
 
     def _at_gauss(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Values and local s-derivatives at all Gauss points, each (ntst, ncol, n)."""
-        xi = x[self._int_idx]
-        tab = self.tables
-        return (np.einsum("ki,jia->jka", tab.values, xi),
-                np.einsum("ki,jia->jka", tab.derivatives, xi))
+        both = self._gauss_tables @ x[self._int_idx]  # (ntst, 2m, n)
+        return both[:, :self.ncol], both[:, self.ncol:]
 
     # ------------------------------------------------------------------ the Problem protocol
     def residual(self, u: np.ndarray) -> np.ndarray:
