@@ -166,3 +166,18 @@ def test_integrator_kernel_with_hoisted_parameters(thota, gear):
         out = np.empty(5)
         c.kernels.rhs_fast_k(0.0, x, q, out)
         np.testing.assert_allclose(out, c.rhs(x, p), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["rhs", "jac", "jac_p", "d2", "d3", "jac_xp", "switching"])
+def test_the_kernel_functions_equal_the_numpy_functions(thota, gear, name: str) -> None:
+    """CompiledModel.fast (numba kernels looped over rows) against the broadcasting numpy
+    functions, on single points and on a batch, inside and outside the sliding limit."""
+    c = thota.compiled()
+    p = thota.param_vector(gear, 35.0, 400e3)
+    x = np.random.default_rng(5).normal(scale=[0.05, 1.0, 0.01, 0.5, 0.2], size=(64, 5))
+    numpy_f, kernel_f = getattr(c, name), getattr(c.fast, name)
+    expected = numpy_f(x, p)
+    scale = np.abs(expected).max()
+    np.testing.assert_allclose(kernel_f(x, p), expected, rtol=1e-13, atol=1e-14 * scale)
+    np.testing.assert_allclose(kernel_f(x[7], p), expected[7], rtol=1e-13, atol=1e-14 * scale)
+    assert kernel_f(x[:0], p).shape == expected[:0].shape
