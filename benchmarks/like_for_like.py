@@ -13,7 +13,9 @@ Timed in this process, after a warm-up (compiled code loaded), the best and the 
 * ``unreachable 500 kN``: the search for orbit branches no Hopf point of 500 kN reaches
   (``diagram`` with the search, minus the above);
 * ``Hopf curves``: every Hopf curve of the default (V, Fz) window with its HH, DH and
-  extremal points (``hopf_curves``).
+  extremal points (``hopf_curves``, the seeding equilibrium branches included);
+* ``Ht isola``, ``Hl``: one Hopf curve each from its Hopf point at 500 and 300 kN, in the
+  window V 0.5–200 m/s, Fz 10–700 kN (``hopf_curve``).
 
 With ``--against REV`` the same script is run, in turn, ``--rounds`` times each, as a new
 process on this tree and on a temporary git worktree of REV (so the baseline is measured in
@@ -37,8 +39,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def measure(repeat: int) -> dict[str, dict[str, float]]:
-    from shimmylab.analyses.one_param import diagram
-    from shimmylab.analyses.two_param import hopf_curves
+    from shimmylab.analyses.one_param import diagram, equilibrium_branch
+    from shimmylab.analyses.two_param import hopf_curve, hopf_curves
     from shimmylab.model.params import preset
     from shimmylab.model.thota2009 import Thota2009
 
@@ -75,6 +77,13 @@ def measure(repeat: int) -> dict[str, dict[str, float]]:
                                   "median_s": search["median_s"] - base["median_s"]}
     timed("Hopf curves", lambda: hopf_curves(model, gear),
           lambda cs: {"curves": float(len(cs)), "points": float(sum(len(c) for c in cs))})
+    window = {"V": (0.5, 200.0), "Fz": (10e3, 700e3)}
+    for name, fz, mode in (("Ht isola", 500e3, "torsional"), ("Hl", 300e3, "lateral")):
+        eq = equilibrium_branch(model, gear, "V", 0.5, 200.0, Fz=fz)
+        seed = next(h for h in eq.of_kind("H") if h.data.get("mode") == mode)
+        timed(name, lambda seed=seed: hopf_curve(model, gear, seed, ("V", "Fz"),
+                                                 bounds=window),
+              lambda c: {"points": float(len(c))})
     return rows
 
 

@@ -59,7 +59,8 @@ class PointKind(enum.StrEnum):
     BT = "BT"
     """Bogdanov–Takens point: ω → 0 on a Hopf curve."""
     EX = "EX"
-    """Extremum of a Hopf curve in its first parameter (labels ``Vmin1``, ``Vmax1``)."""
+    """Extremum of a Hopf or torus curve in one of its parameters (labels ``Vmin1``,
+    ``Vmax1``, ``Fzmax1``, …; ``data["parameter"]`` names it)."""
     CH = "CH"
     """Change of criticality on a torus curve: the normal-form coefficient d of the torus
     bifurcation changes sign (sub- ↔ supercritical)."""

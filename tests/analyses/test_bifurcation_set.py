@@ -48,6 +48,13 @@ def test_torus_curves_tt_and_tl_each_join_the_two_double_hopf_points(fig3):
     tt = next(c for c in result.torus if c.attrs["mode"] == "torsional")
     tl = next(c for c in result.torus if c.attrs["mode"] == "lateral")
     assert tt["Fz"].max() > tl["Fz"].max() + 100e3  # Tl lower, Tt higher (paper, Fig. 3)
+    for curve in (tt, tl):  # their tops are located (dFz/ds = 0), each maximum a real one
+        tops = [sp for sp in curve.of_kind("EX") if sp.label.startswith("Fzmax")]
+        assert all(sp.data["parameter"] == "Fz" for sp in tops)
+        assert max(sp.values["Fz"] for sp in tops) >= curve["Fz"].max() - 1e-6
+        for sp in tops:  # above both neighbours, not a stray point or a wiggle
+            i = sp.index
+            assert curve["Fz"][i - 1] < sp.values["Fz"] > curve["Fz"][i + 1]
     assert tl["Fz"].min() > 270e3  # Tl stays close above the HH points
 
 

@@ -121,6 +121,22 @@ def test_extremes_of_the_isola_in_V(ht):
     assert vmax[0].values["V"] == pytest.approx(ht["V"].max(), abs=1e-3)
 
 
+def test_the_top_of_the_isola_is_located_as_an_extreme_in_fz(ht):
+    """The Fz extremum of Ht (dFz/ds = 0 on the curve, located like the V extremes): above
+    every point of the curve and at the vertex of the parabola through the three highest
+    points, and the only Fz extremum of the closed isola besides its bottom."""
+    top = [s for s in ht.of_kind("EX") if s.label.startswith("Fzmax")]
+    bottom = [s for s in ht.of_kind("EX") if s.label.startswith("Fzmin")]
+    assert len(top) == 1 and len(bottom) == 1 and top[0].data["parameter"] == "Fz"
+    fz_top = top[0].values["Fz"]
+    assert fz_top >= ht["Fz"].max() - 1e-6
+    others = np.delete(np.arange(len(ht)), top[0].index)
+    k = others[np.argsort(ht["Fz"][others])[-3:]]
+    a, b, c = np.polyfit(ht["V"][k], ht["Fz"][k], 2)
+    assert fz_top == pytest.approx(c - b * b / (4 * a), rel=1e-5)
+    assert bottom[0].values["Fz"] <= ht["Fz"].min() + 1e-6
+
+
 def test_hl_crosses_and_meets_ht_at_the_same_double_hopf_points(ht, hl):
     assert hl.attrs["mode"] == "lateral" and not hl.attrs["closed"]
     assert hl["V"].min() < 5.0 and hl["V"].max() > 200.0

@@ -16,6 +16,7 @@ import numpy as np
 from shimmylab.analyses.one_param import amplitude_columns, followed, mu_scale
 from shimmylab.analyses.simulation import default_model
 from shimmylab.analyses.two_param.grazing import grazed_surface
+from shimmylab.analyses.two_param.hopf import is_maximum
 from shimmylab.analyses.two_param.plane import DEFAULT_WINDOW, END_RADIUS, curve_window
 from shimmylab.errors import InputError
 from shimmylab.kinds import BranchKind, PointKind, point_label
@@ -226,6 +227,9 @@ def cycle_curve(
         kappa = float((pair[0] + pair[1]).real / 2)
         tests = ({key: kappa - value for key, (_, value) in _RESONANCES.items()}
                  if condition == "torus" else {})
+        if condition == "torus":  # d(p1, p2)/ds: zero at an extremum of a parameter
+            rates = named_part(prob, t, "parameters")
+            tests["extreme"], tests["extreme2"] = float(rates[0]), float(rates[1])
         fold = np.nan
         if condition == "torus":  # another multiplier through 1: the curve meets a fold
             rest = [m for m in nontrivial(np.linalg.eigvals(prob.flow(u)[1]))
@@ -264,6 +268,7 @@ def cycle_curve(
     closed, pts = done.closed, done.points
     counts: dict[str, int] = {}
     specials = []
+    extremes: list[tuple[int, str, str]] = []  # (row, kind, parameter)
     for k, q in enumerate(pts):
         event = q.data.get("event")
         if event == "lpns":
@@ -272,6 +277,10 @@ def cycle_curve(
                                           "Fz": _value(model, prob, q, "Fz"),
                                           p1: q.data["a"], p2: q.data["b"]},
                                          q.data["T"], data={"kappa": q.data["kappa"]}))
+        if event in ("extreme", "extreme2"):
+            name, key = (p1, "a") if event == "extreme" else (p2, "b")
+            along = [float(r.data[key]) for r in pts]
+            extremes.append((k, f"{name}{'max' if is_maximum(along, k) else 'min'}", name))
         if event in _RESONANCES:
             name = _RESONANCES[event][0]
             specials.append(SpecialPoint(PointKind(name), point_label(name, counts), k,
@@ -279,6 +288,14 @@ def cycle_curve(
                                           "Fz": _value(model, prob, q, "Fz"),
                                           p1: q.data["a"], p2: q.data["b"]},
                                          q.data["T"], data={"kappa": q.data["kappa"]}))
+    for k, kind, name in _real_extremes(extremes, pts, p1):
+        q = pts[k]
+        specials.append(SpecialPoint(PointKind.EX, point_label(kind, counts), k,
+                                     {"V": _value(model, prob, q, "V"),
+                                      "Fz": _value(model, prob, q, "Fz"),
+                                      p1: q.data["a"], p2: q.data["b"]},
+                                     q.data["T"], data={"parameter": name}))
+    specials.sort(key=lambda sp: sp.index)
     cols: dict[str, np.ndarray] = {
         p1: np.array([q.data["a"] for q in pts]),
         p2: np.array([q.data["b"] for q in pts]),
@@ -373,6 +390,30 @@ def _to_the_end(prob: Any, last: Point, end: SpecialPoint, params: tuple[str, st
                {**observe(u, q.tangent), "end": end.label})
     at.data.pop("tests", None)  # no special points are sought on the way to it
     return [*out, at]
+
+
+EXTREMUM_NOISE = 1e-3
+"""Display units (m/s, kN): a maximum and a minimum of one parameter next to each other on a
+curve of orbit bifurcations that differ by less than this are a wiggle of the shooting
+solutions at their accuracy (a flat top), not two extrema: both are dropped."""
+
+
+def _real_extremes(found: list[tuple[int, str, str]], pts: list[Point], p1: str
+                   ) -> list[tuple[int, str, str]]:
+    """The extremes (row, kind, parameter) without neighbouring max/min pairs of one
+    parameter closer than :data:`EXTREMUM_NOISE`."""
+    def value(k: int, name: str) -> float:
+        return float(pts[k].data["a" if name == p1 else "b"]) / mu_scale(name)
+
+    kept: list[tuple[int, str, str]] = []
+    for item in sorted(found):
+        same = [j for j, e in enumerate(kept) if e[2] == item[2]]
+        if same and kept[same[-1]][1] != item[1] and abs(
+                value(kept[same[-1]][0], item[2]) - value(item[0], item[2])) < EXTREMUM_NOISE:
+            kept.pop(same[-1])
+            continue
+        kept.append(item)
+    return kept
 
 
 def _distance(end: SpecialPoint, point: Point, p1: str, p2: str) -> float:

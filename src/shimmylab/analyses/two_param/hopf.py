@@ -83,7 +83,8 @@ def hopf_curve(
         ``frequency_Hz``, ``l1``, ``mode_code`` (index into ``attrs["modes"]``, one name for
         the whole curve: ``attrs["mode"]``, :func:`_curve_name`; ``attrs["mode_certain"]``
         False if no point of the curve names its mode unambiguously); special points HH,
-        DH, ZH, BT and the extremes ``<p1>min``, ``<p1>max``.
+        DH, ZH, BT and the extremes in either parameter, ``<p1>min``, ``<p1>max``,
+        ``<p2>min``, ``<p2>max`` (e.g. ``Vmin1``, ``Fzmax1``).
     """
     from shimmylab.analyses.stability import LinearHopf
 
@@ -136,7 +137,8 @@ def hopf_curve(
         nf = lyapunov_at(model, pp, x, om)
         tests = remaining_tests(lam_all, om)
         tests["gh"] = nf.l1
-        tests["extreme"] = float(named_part(prob, t, "parameters")[0])
+        rates = named_part(prob, t, "parameters")  # d(p1, p2)/ds: zero at an extremum
+        tests["extreme"], tests["extreme2"] = float(rates[0]), float(rates[1])
         return {"tests": tests, "p": pp, "omega": om, "mu": (m1, m2), "l1": nf.l1, "x": x.copy(),
                 "name_here": (clear, local), "eigenvalues": lam_all}
 
@@ -184,6 +186,14 @@ def _dominant(curve: Branch, modes: list[str]) -> str:
     return modes[int(np.bincount(codes, minlength=len(modes)).argmax())] if codes.size else ""
 
 
+def is_maximum(values: list[float], i: int) -> bool:
+    """Whether row ``i`` of a curve is a maximum of ``values`` (a parameter along the curve,
+    located where its rate is zero): above the mean of its two neighbours.  (Not "above
+    both": a regular point can lie within rounding of the located extremum.)"""
+    nb = [values[j] for j in (i - 1, i + 1) if 0 <= j < len(values)]
+    return not nb or values[i] >= sum(nb) / len(nb)
+
+
 def _curve_result(model: Model, gear: Gear, params: tuple[str, str], pts: list[Point],
                   run: Half, modes: list[str], counts: dict[str, int]) -> Branch:
     p1, p2 = params
@@ -223,12 +233,13 @@ def _curve_result(model: Model, gear: Gear, params: tuple[str, str], pts: list[P
         elif event == "bt":
             specials.append(SpecialPoint(PointKind.BT, next_label("BT", None, counts), i, values,
                                          data=common))
-        elif event == "extreme":
-            m1 = pt.data["mu"][0]
-            nb = [pts[j].data["mu"][0] for j in (i - 1, i + 1) if 0 <= j < len(pts)]
-            kind = f"{p1}max" if all(m1 >= x for x in nb) else f"{p1}min"
+        elif event in ("extreme", "extreme2"):
+            which = 0 if event == "extreme" else 1
+            along = [float(q.data["mu"][which]) for q in pts]
+            kind = f"{params[which]}{'max' if is_maximum(along, i) else 'min'}"
             specials.append(SpecialPoint(PointKind.EX, next_label(kind, None, counts), i, values,
-                                         2 * np.pi / om, data=common))
+                                         2 * np.pi / om,
+                                         data={**common, "parameter": params[which]}))
     cols = {
         p1: np.array([pt.data["mu"][0] for pt in pts]),
         p2: np.array([pt.data["mu"][1] for pt in pts]),
