@@ -20,9 +20,11 @@ import fcntl
 import os
 import pickle
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import pytest
@@ -52,6 +54,14 @@ LONGEST_FIRST = (
     "structures/test_shimmy_stress.py",  # 10
 )
 HERE = Path(__file__).parent
+
+# A shell starts a background job (`cmd &` without job control) with SIGINT ignored, and
+# every process started from it inherits that.  The tests of Ctrl-C (a run stops in one
+# line, its workers leave it to the parent) need the disposition a terminal gives, so
+# each test process starts from it whatever launched the suite.
+if (signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+        and threading.current_thread() is threading.main_thread()):
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def pytest_collection_modifyitems(config, items):
