@@ -146,15 +146,11 @@ def refuse_foreign(out: Path, names: list[str]) -> None:
 
 
 def write(out: Path, name: str, text: str) -> None:
-    """Write ``out/name`` atomically."""
-    import os
-    import tempfile
+    """Write ``out/name`` atomically (shimmylab's own writer: a temporary file beside it,
+    flushed and renamed)."""
+    from shimmylab._files import atomic_write
 
-    path = out / name
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    atomic_write(out / name, lambda tmp: tmp.write_text(text), "OUT_DIR")
 
 
 def main(argv: list[str] | None = None) -> None:

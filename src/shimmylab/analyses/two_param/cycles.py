@@ -16,8 +16,12 @@ import numpy as np
 from shimmylab.analyses.one_param import amplitude_columns, followed, mu_scale
 from shimmylab.analyses.simulation import default_model
 from shimmylab.analyses.two_param.grazing import grazed_surface
-from shimmylab.analyses.two_param.hopf import is_maximum
-from shimmylab.analyses.two_param.plane import DEFAULT_WINDOW, END_RADIUS, curve_window
+from shimmylab.analyses.two_param.plane import (
+    DEFAULT_WINDOW,
+    END_RADIUS,
+    curve_window,
+    is_maximum,
+)
 from shimmylab.errors import InputError
 from shimmylab.kinds import BranchKind, PointKind, point_label
 from shimmylab.model.params import Gear, default_gear

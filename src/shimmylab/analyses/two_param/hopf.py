@@ -29,7 +29,7 @@ from shimmylab.analyses.one_param import (
     next_label,
 )
 from shimmylab.analyses.simulation import default_model
-from shimmylab.analyses.two_param.plane import DEFAULT_WINDOW
+from shimmylab.analyses.two_param.plane import DEFAULT_WINDOW, is_maximum
 from shimmylab.errors import InputError
 from shimmylab.kinds import BranchKind, PointKind
 from shimmylab.model.params import Gear, default_gear
@@ -184,14 +184,6 @@ def _curve_name(points: list[Point]) -> tuple[str, bool]:
 def _dominant(curve: Branch, modes: list[str]) -> str:
     codes = np.asarray(curve["mode_code"], dtype=int)
     return modes[int(np.bincount(codes, minlength=len(modes)).argmax())] if codes.size else ""
-
-
-def is_maximum(values: list[float], i: int) -> bool:
-    """Whether row ``i`` of a curve is a maximum of ``values`` (a parameter along the curve,
-    located where its rate is zero): above the mean of its two neighbours.  (Not "above
-    both": a regular point can lie within rounding of the located extremum.)"""
-    nb = [values[j] for j in (i - 1, i + 1) if 0 <= j < len(values)]
-    return not nb or values[i] >= sum(nb) / len(nb)
 
 
 def _curve_result(model: Model, gear: Gear, params: tuple[str, str], pts: list[Point],

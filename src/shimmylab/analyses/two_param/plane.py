@@ -2,8 +2,9 @@
 
 The default window of V and Fz and the check of a window of any pair
 (:func:`curve_window`); the ends of curves of orbit bifurcations at codimension-two points
-(:data:`END_RADIUS`, :func:`ends_of`) and the distance of a point from a curve in display
-units (:func:`curve_distance`).
+(:data:`END_RADIUS`, :func:`ends_of`), the distance of a point from a curve in display
+units (:func:`curve_distance`), and whether a located extremum of a parameter along a curve
+is its maximum (:func:`is_maximum`).
 """
 
 from __future__ import annotations
@@ -72,3 +73,11 @@ def curve_distance(curve: Branch, values: dict[str, float]) -> float:
     length2 = np.maximum(np.sum(seg * seg, axis=1), 1e-300)
     s = np.clip(np.sum((pt - start) * seg, axis=1) / length2, 0.0, 1.0)
     return float(np.min(np.hypot(*(start + s[:, None] * seg - pt).T)))
+
+
+def is_maximum(values: list[float], i: int) -> bool:
+    """Whether row ``i`` of a curve is a maximum of ``values`` (a parameter along the curve,
+    located where its rate is zero): above the mean of its two neighbours.  (Not "above
+    both": a regular point can lie within rounding of the located extremum.)"""
+    nb = [values[j] for j in (i - 1, i + 1) if 0 <= j < len(values)]
+    return not nb or values[i] >= sum(nb) / len(nb)

@@ -118,6 +118,7 @@ def factor(blocks: np.ndarray, extra: np.ndarray, phase: np.ndarray, border: np.
     g[0, :nodes * n] = phase
     g[1, :] = border
     w0 = nodes * n
+    gi = np.empty((2, max(mi, n)))  # the dense rows' entries on the unknowns eliminated
     # 1. condensation: columns [interior | v_j | v_(j+1) | T, μ]
     for j in range(ntst):
         a = local[j]
@@ -133,12 +134,11 @@ def factor(blocks: np.ndarray, extra: np.ndarray, phase: np.ndarray, border: np.
         if not _lu_rows(a, mi, piv_local[j]):
             return False
         if mi > 0:
-            gi = np.empty((2, mi))
             for r in range(2):
                 for q in range(mi):
                     gi[r, q] = g[r, base + n + q]
             y = y_local[j]
-            _eliminate_dense(a, mi, gi, y)
+            _eliminate_dense(a, mi, gi[:, :mi], y)
             for r in range(2):
                 for q in range(mi):
                     g[r, base + n + q] = 0.0
@@ -176,12 +176,11 @@ def factor(blocks: np.ndarray, extra: np.ndarray, phase: np.ndarray, border: np.
             for q in range(2):
                 cur[r, 2 * n + q] = s[n + r, 3 * n + q]
         vj = j * m * n
-        gi = np.empty((2, n))
         for r in range(2):
             for q in range(n):
                 gi[r, q] = g[r, vj + q]
         y = y_chain[j]
-        _eliminate_dense(s, n, gi, y)
+        _eliminate_dense(s, n, gi[:, :n], y)
         for r in range(2):
             for q in range(n):
                 g[r, vj + q] = 0.0
@@ -237,8 +236,8 @@ def solve(b: np.ndarray, n: int, m: int, local: np.ndarray, piv_local: np.ndarra
     for r in range(n):
         cur[r] = rhs[0, mi + r]
     pivots = np.empty((ntst, n))
+    sb = np.empty(2 * n)
     for j in range(1, ntst):
-        sb = np.empty(2 * n)
         for r in range(n):
             sb[r] = cur[r]
             sb[n + r] = rhs[j, mi + r]
@@ -264,31 +263,30 @@ def solve(b: np.ndarray, n: int, m: int, local: np.ndarray, piv_local: np.ndarra
         x[last + q] = fb[n + q]
     x[w0] = fb[2 * n]
     x[w0 + 1] = fb[2 * n + 1]
+    v = np.empty(max(mi, n))
     for j in range(ntst - 1, 0, -1):  # v_j from the pivot rows of the chain
         s = chain[j]
         vj = j * m * n
-        v = np.empty(n)
         for r in range(n):
             acc = pivots[j, r]
             for q in range(n):
                 acc -= s[r, n + q] * x[q] + s[r, 2 * n + q] * x[vj + m * n + q]
             acc -= s[r, 3 * n] * x[w0] + s[r, 3 * n + 1] * x[w0 + 1]
             v[r] = acc
-        _upper_solve(s, n, v)
+        _upper_solve(s, n, v[:n])
         for q in range(n):
             x[vj + q] = v[q]
     if mi > 0:
         for j in range(ntst):  # the interior from the pivot rows of the condensation
             a = local[j]
             base = j * m * n
-            v = np.empty(mi)
             for r in range(mi):
                 acc = rhs[j, r]
                 for q in range(n):
                     acc -= a[r, mi + q] * x[base + q] + a[r, mi + n + q] * x[base + m * n + q]
                 acc -= a[r, mi + 2 * n] * x[w0] + a[r, mi + 2 * n + 1] * x[w0 + 1]
                 v[r] = acc
-            _upper_solve(a, mi, v)
+            _upper_solve(a, mi, v[:mi])
             for q in range(mi):
                 x[base + n + q] = v[q]
     return x

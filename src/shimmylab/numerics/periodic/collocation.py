@@ -811,12 +811,8 @@ class PeriodicProblem:
     def transfer_matrices(self, u: np.ndarray) -> np.ndarray:
         """Φ_j (ntst, n, n): x(τ_(j+1)) = Φ_j x(τ_j) for the linearised collocation equations
         at fixed T and μ (interior nodes condensed)."""
-        x, period, mu = self._split(u)
-        n, m = self.n, self.ncol
-        xc, _ = self._at_gauss(x)
-        ac = np.asarray(self.f_x(xc.reshape(-1, n), self.params(mu))).reshape(self.ntst, m, n, n)
-        blk = self._collocation_blocks(ac, self._h * period).reshape(self.ntst, m * n,
-                                                                     (m + 1) * n)
+        n = self.n
+        blk, _ = self._linear_parts(u)  # (ntst, m n, (m+1) n)
         rest = np.linalg.solve(blk[:, :, n:], -blk[:, :, :n])  # (ntst, m n, n)
         return rest[:, -n:, :]
 
