@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem
+from shimmylab.analyses.stability.hopf_point import HopfSolution, refine_hopf, square
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -69,49 +69,11 @@ def parameter_spec(name: str, model: Model | None = None) -> Any:
 
 
 # --------------------------------------------------------------------------- Newton
-@dataclass(frozen=True, eq=False)
-class HopfSolution:
-    """A Hopf point of straight rolling solved on the extended system.
-
-    Attributes
-    ----------
-    V
-        Critical velocity, m/s.
-    omega
-        Angular frequency, rad/s.
-    p
-        Parameter vector at the point (SI), V included.
-    u
-        Unknowns (x, v_r, v_i, ω, Fz, V) in the layout of ``problem``.
-    problem
-        The :class:`HopfCurveProblem` with free parameters (Fz, V).
-    residual
-        Max-norm of G at the point (mixed units; relative to the size of J v).
-    iterations
-        Newton steps taken.
-    converged
-        Whether the Newton step fell below the tolerance.
-    """
-
-    V: float
-    omega: float
-    p: np.ndarray
-    u: np.ndarray
-    problem: HopfCurveProblem
-    residual: float
-    iterations: int
-    converged: bool
-
-
-def _square(jac: np.ndarray, n: int) -> np.ndarray:
-    """G_(y,V): the extended Jacobian without the column of μ₁ = Fz (index 3n + 1)."""
-    return np.delete(jac, 3 * n + 1, axis=1)
-
-
 def solve_hopf_point(model: Model, gear: Gear, Fz: float, V: float, omega: float,
                      tol: float = 1e-12, max_iter: int = 30,
                      **overrides: float) -> HopfSolution:
-    """Refine a Hopf point of straight rolling in V by Newton's method on G(y, V) = 0.
+    """Refine a Hopf point of straight rolling in V by Newton's method on G(y, V) = 0
+    (:func:`~shimmylab.analyses.stability.hopf_point.refine_hopf`, the compiled kernels).
 
     Parameters
     ----------
@@ -136,43 +98,10 @@ def solve_hopf_point(model: Model, gear: Gear, Fz: float, V: float, omega: float
         ``converged`` is False if Newton did not meet ``tol``; nothing is raised.
     """
     c = model.compiled()
-    n = model.n_states
-    iV, iF = model.param_index("V"), model.param_index("Fz")
     p = model.param_vector(gear, V, Fz, **overrides)
-    x = model.straight_rolling(p)
-    w, vecs = np.linalg.eig(c.jac(x, p))
+    w, vecs = np.linalg.eig(c.jac(model.straight_rolling(p), p))
     k = int(np.argmin(np.abs(w - 1j * abs(omega))))
-    fast = c.fast  # the compiled kernels (single points)
-    prob = HopfCurveProblem(fast.rhs, fast.jac, fast.jac_p, fast.d2, fast.jac_xp, p, (iF, iV),
-                            n)
-    u = prob.start(x, abs(w[k].imag), vecs[:, k], Fz, V)
-    converged = False
-    steps = 0
-    keep = np.ones(u.size, dtype=bool)
-    keep[3 * n + 1] = False  # Fz is fixed
-    while steps < max_iter:
-        steps += 1
-        r = prob.residual(u)
-        a = _square(prob.jacobian(u), n)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            try:
-                du = np.linalg.solve(a, -r)
-            except np.linalg.LinAlgError:
-                break
-        if not np.all(np.isfinite(du)):
-            break
-        u[keep] += du
-        if (abs(du[-1]) <= tol * max(abs(u[-1]), 1.0)
-                and abs(du[3 * n]) <= tol * max(abs(u[3 * n]), 1.0)):
-            converged = True
-            break
-    _, vr, vi, om, fz, v = prob.split(u)
-    r = prob.residual(u)
-    size = np.linalg.norm(c.jac(u[:n], prob.params(fz, v)), np.inf) * max(
-        np.abs(vr).max(), np.abs(vi).max()) + 1.0
-    return HopfSolution(v, om, prob.params(fz, v), u, prob, float(np.abs(r).max() / size),
-                        steps, converged and v > 0)
+    return refine_hopf(model, p, vecs[:, k], abs(w[k].imag), c.fast, tol, max_iter)
 
 
 # --------------------------------------------------------------------------- results
@@ -436,7 +365,7 @@ def boundary_sensitivity(model: Model, gear: Gear, Fz: float, V: float, omega: f
     if not sol.converged:
         notes.append(f"Newton on the extended Hopf system did not converge from V = {V:.6g} "
                      f"m/s (residual {sol.residual:.2g}); derivatives not computed")
-    a = _square(sol.problem.jacobian(sol.u), n)
+    a = square(sol.problem.jacobian(sol.u), n)
     cond = _equilibrated_condition(a)
     slope, others = _growth_slope(model, sol)
     if crossing == 0:
