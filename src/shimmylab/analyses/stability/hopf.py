@@ -1,18 +1,21 @@
 """Hopf points of straight rolling: where a mode's real part crosses zero.
 
 Linear Hopf points are found by a scan in V on a fixed logarithmic lattice with a search
-for pairs of crossings between samples, refined by Brent's method and named by their Hopf
-curve (:func:`hopf_mode`); double-Hopf points (two modes critical at once) by a
+for pairs of crossings between samples, refined by Newton's method on the extended Hopf
+system (:mod:`~shimmylab.analyses.stability.hopf_point`) and named by their Hopf curve
+(:func:`hopf_mode`); double-Hopf points (two modes critical at once) by a
 two-dimensional Newton solve from the cells of a stability map.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shimmylab.analyses.stability.hopf_point import eigenvalue_slope, refine_hopf
 from shimmylab.analyses.stability.maps import stability_map
 from shimmylab.analyses.stability.modes import point_name, rest_jacobian, upper_slots
 from shimmylab.analyses.stability.tracking import match_slots, slot_bases
@@ -292,6 +295,66 @@ def _branches(w: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.array(branch) if branch else np.full((0, n_pts), -1)
 
 
+_Param = Callable[[float], np.ndarray]
+
+
+def _crossing(model: Model, f: _Follower, at: _Param, a: float, c: float, fa: float,
+              fc: float, xtol: float) -> float:
+    """The V in [a, c] where the followed eigenvalue's real part is zero (fa, fc at the
+    ends): Newton on the extended Hopf system (:func:`refine_hopf`, 1e-12 relative) from
+    the secant point and the eigenvector followed there; Brent's method to ``xtol`` if
+    Newton fails, leaves [a, c] or lands on another eigenvalue."""
+    v0 = a - fa * (c - a) / (fc - fa)
+    lam, _, state = f.at(at(v0))
+    if state:
+        sol = refine_hopf(model, at(v0), state[1][:, state[2]], abs(lam.imag))
+        if sol.converged and a <= sol.V <= c:
+            on = f.at(at(sol.V))[0]
+            if abs(on - 1j * abs(sol.omega)) <= 1e-6 * abs(on):
+                return sol.V
+    from scipy.optimize import brentq
+
+    return float(brentq(lambda x: f.at(at(x))[0].real, a, c, xtol=xtol,
+                        rtol=4 * np.finfo(float).eps))
+
+
+def _extremum(model: Model, f: _Follower, at: _Param, lo: float, hi: float, s: float
+              ) -> tuple[float, float]:
+    """(V, Re λ(V)) at the extremum of the followed eigenvalue's real part in [lo, hi], a
+    minimum if ``s`` is +1, a maximum if −1: the zero of d Re λ/dV (:func:`eigenvalue_slope`)
+    by secant steps from the ends to 1e-8 relative; bounded minimisation (Brent, in log V)
+    if the slopes at the ends do not bracket it that way or a step leaves [lo, hi]."""
+    def slope(x: float) -> tuple[float, float]:
+        lam, _, state = f.at(at(x))
+        if not state:
+            return np.nan, np.nan
+        return lam.real, eigenvalue_slope(model, at(x), state[1], state[2]).real
+
+    try:
+        (_, g0), (_, g1) = slope(lo), slope(hi)
+        x0, x1 = lo, hi
+        if s * g0 < 0 < s * g1:
+            for _ in range(50):
+                x2 = x1 - g1 * (x1 - x0) / (g1 - g0)
+                if not (lo <= x2 <= hi):
+                    break
+                r2, g2 = slope(x2)
+                if not np.isfinite(g2):
+                    break
+                if abs(x2 - x1) <= 1e-8 * x2:
+                    return x2, r2
+                x0, g0, x1, g1 = x1, g1, x2, g2
+                if g0 == g1:
+                    break
+    except np.linalg.LinAlgError:
+        pass
+    from scipy.optimize import minimize_scalar
+
+    opt = minimize_scalar(lambda x: s * f.at(at(np.exp(x)))[0].real, method="bounded",
+                          bounds=(np.log(lo), np.log(hi)), options={"xatol": 1e-8})
+    return float(np.exp(opt.x)), s * float(opt.fun)
+
+
 def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
                        V_max: float = 300.0, per_decade: int = PER_DECADE,
                        xtol: float = 1e-10) -> list[LinearHopf]:
@@ -301,12 +364,14 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
     the same whatever the window.  Each oscillatory eigenvalue is followed from sample to
     sample by its eigenvector (:func:`match_slots`), so that its real part is one continuous
     function of V.  A sign change of that real part between neighbouring samples is refined
-    by Brent's method to ``xtol`` m/s, the eigenvalue computed by LAPACK and followed from
-    the sample.  A pair of crossings can hide between samples without a sign change; the
-    real part then has an interior maximum below zero or minimum above zero among the
-    samples: each such extremum is refined by bounded minimisation (Brent) between its two
-    neighbouring samples, and if the refined extremum has the other sign, the two crossings
-    on either side of it are located as above.  Each point is named by its Hopf curve
+    by Newton's method on the extended Hopf system (:func:`refine_hopf`, 1e-12 relative),
+    from the eigenvector followed from the sample; by Brent's method to ``xtol`` m/s where
+    Newton fails, leaves the bracket or lands on another eigenvalue.  A pair of crossings
+    can hide between samples without a sign change; the real part then has an interior
+    maximum below zero or minimum above zero among the samples: each such extremum is
+    refined between its two neighbouring samples (secant steps on d Re λ/dV, else bounded
+    minimisation), and if the refined extremum has the other sign, the two crossings on
+    either side of it are located as above.  Each point is named by its Hopf curve
     (:func:`hopf_mode`).
 
     Guarantee: every crossing of the imaginary axis by a followed eigenvalue is found, as
@@ -329,8 +394,6 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
     per_decade
         Samples per decade of V.
     """
-    from scipy.optimize import brentq, minimize_scalar
-
     from shimmylab.limits import check_count
     from shimmylab.model.params import OPERATING_SPECS, check_window
 
@@ -363,13 +426,8 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
         q[iv] = x
         return q
 
-    def follower(i: int, b: int) -> Any:
-        f = _Follower(model, p[i], complex(lam[b, i]))
-
-        def re(x: float) -> float:
-            return f.at(at(x))[0].real
-
-        return re
+    def follower(i: int, b: int) -> _Follower:
+        return _Follower(model, p[i], complex(lam[b, i]))
 
     for b in range(slots.shape[0]):
         r = lam[b].real
@@ -385,19 +443,15 @@ def linear_hopf_points(model: Model, gear: Gear, Fz: float, V_min: float = 0.5,
                 & (np.minimum(np.abs(left), np.abs(right)) > noise[mid]))
         for j in (np.nonzero(hide)[0] + 1).tolist():
             s = 1.0 if left[j - 1] < 0 else -1.0  # +1: a minimum, −1: a maximum
-            re = follower(j, b)
-            opt = minimize_scalar(lambda x, s=s, re=re: s * re(np.exp(x)), method="bounded",
-                                  bounds=(np.log(V[j - 1]), np.log(V[j + 1])),
-                                  options={"xatol": 1e-8})
-            if opt.fun < 0:  # the extremum lies on the other side of zero
-                vx = float(np.exp(opt.x))
+            vx, value = _extremum(model, follower(j, b), at, V[j - 1], V[j + 1], s)
+            if s * value < 0:  # the extremum lies on the other side of zero
                 brackets += [(j, V[j - 1], vx), (j, vx, V[j + 1])]
         for i, a, c in brackets:
-            re = follower(i, b)
-            fa, fc = re(a), re(c)
+            f = follower(i, b)
+            fa, fc = f.at(at(a))[0].real, f.at(at(c))[0].real
             if not (np.isfinite(fa) and np.isfinite(fc)) or (fa > 0) == (fc > 0):
                 continue
-            root = brentq(re, a, c, xtol=xtol, rtol=4 * np.finfo(float).eps)
+            root = _crossing(model, f, at, a, c, fa, fc, xtol)
             f = _Follower(model, p[i], complex(lam[b, i]))
             lam_root = f.at(at(root))[0]
             if not abs(lam_root.real) <= 1e-6 * abs(lam_root):
