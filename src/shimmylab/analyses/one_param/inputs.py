@@ -11,18 +11,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shimmylab.analyses.scales import mu_scale as mu_scale
+from shimmylab.analyses.scales import parameter_spec
 from shimmylab.errors import InputError
-from shimmylab.model.params import OPERATING_SPECS, PARAM_SPECS
 from shimmylab.numerics.continuation.core import Settings
 from shimmylab.numerics.continuation.follow import Followed, StartFailure, follow
 
 if TYPE_CHECKING:
     from shimmylab.model.base import Model
-
-
-def parameter_spec(name: str) -> Any:
-    """The range specification of an operating or gear parameter, or None."""
-    return OPERATING_SPECS.get(name) or PARAM_SPECS.get(name)
 
 
 def check_parameter(model: Model, name: str) -> None:
@@ -53,14 +49,6 @@ def check_mesh(ntst: int, ncol: int) -> None:
 
     check_count("ntst", ntst, 2, MAX_NTST, "mesh intervals")
     check_count("ncol", ncol, 1, MAX_NCOL, "collocation points per interval")
-
-
-def mu_scale(name: str) -> float:
-    """Size of one display unit of a parameter in SI (1 kN for Fz, 1° for angles, else 1):
-    continuation steps are measured in display units."""
-    from shimmylab.units import display_scale
-
-    return display_scale(getattr(parameter_spec(name), "display_unit", None))
 
 
 def si_key(parameter: str) -> str:

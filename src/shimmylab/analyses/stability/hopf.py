@@ -168,7 +168,7 @@ def hopf_mode(model: Model, p: np.ndarray, omega: float, *, max_steps: int = 100
         than ``max_steps`` steps each way before a point of unambiguous naming, the
         energy-share name at ``p`` and False.
     """
-    from shimmylab.analyses.one_param import mu_scale
+    from shimmylab.analyses.scales import mu_scale
 
     iv, ifz = model.param_index("V"), model.param_index("Fz")
     scale = np.array([mu_scale("V"), mu_scale("Fz")])
