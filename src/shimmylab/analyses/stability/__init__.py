@@ -26,6 +26,7 @@ from shimmylab.analyses.stability.modes import (
     modes,
     order_modes,
     point_name,
+    point_names,
     precise_eigenvalue,
     rest_jacobian,
 )
@@ -47,6 +48,7 @@ __all__ = [
     "modes",
     "order_modes",
     "point_name",
+    "point_names",
     "precise_eigenvalue",
     "rest_jacobian",
     "stability_map",

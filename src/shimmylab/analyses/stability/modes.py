@@ -236,16 +236,45 @@ def point_name(model: Model, w: np.ndarray, v: np.ndarray, p: np.ndarray, k: int
     share = model.participation(v[:, up][None], p[None])
     groups = model.oscillatory_groups
     s = np.array([share[g][0] for g in groups])  # (groups, slots)
-    mine = int(np.nonzero(up == k)[0][0])
-    clear = bool(np.all((s > SHARE_THRESHOLD).sum(-1) == 1))
-    unambiguous = groups[int(np.argmax(s[:, mine]))] if clear and s[:, mine].max() > \
-        SHARE_THRESHOLD else None
-    free = np.ones(up.size, dtype=bool)
+    return _share_name(groups, s, int(np.nonzero(up == k)[0][0]))
+
+
+def point_names(model: Model, w: list[np.ndarray], v: list[np.ndarray],
+                p: list[np.ndarray], k: list[int]) -> list[tuple[str | None, str]]:
+    """:func:`point_name` of many points (eigenvalues ``w[i]``, eigenvectors ``v[i]``,
+    parameters ``p[i]``, eigenvalue ``k[i]``), with one participation call per number of
+    eigenvalues with Im > 0 (the same names, without the per-point overhead)."""
+    out: list[tuple[str | None, str]] = [(None, "unnamed")] * len(w)
+    ups = [np.nonzero(wi.imag > 0)[0] for wi in w]
+    groups = model.oscillatory_groups
+    for size in {up.size for up in ups}:
+        rows = [i for i, up in enumerate(ups) if up.size == size and k[i] in up]
+        if not rows:
+            continue
+        share = model.participation(np.stack([v[i][:, ups[i]] for i in rows]),
+                                    np.stack([p[i] for i in rows]))
+        for r, i in enumerate(rows):
+            s = np.array([share[g][r] for g in groups])
+            out[i] = _share_name(groups, s, int(np.nonzero(ups[i] == k[i])[0][0]))
+    return out
+
+
+def _share_name(groups: tuple[str, ...], s: np.ndarray, mine: int) -> tuple[str | None, str]:
+    """The names of :func:`point_name` from the shares ``s`` (groups, slots) of the
+    eigenvalues with Im > 0, ``mine`` the slot of the named one (plain Python: a few
+    groups and slots)."""
+    rows = s.tolist()
+    clear = all(sum(x > SHARE_THRESHOLD for x in r) == 1 for r in rows)
+    column = [r[mine] for r in rows]
+    top = max(column)
+    unambiguous = groups[column.index(top)] if clear and top > SHARE_THRESHOLD else None
+    free = [True] * len(rows[0]) if rows else []
     local = "unnamed"
-    for gi, g in enumerate(groups):
-        if not free.any():
+    for g, r in zip(groups, rows, strict=True):
+        if not any(free):
             break
-        j = int(np.argmax(np.where(free, s[gi], -1.0)))
+        masked = [x if f else -1.0 for x, f in zip(r, free, strict=True)]
+        j = masked.index(max(masked))
         free[j] = False
         if j == mine:
             local = g
