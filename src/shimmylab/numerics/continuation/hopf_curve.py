@@ -10,15 +10,45 @@ unknowns (Kuznetsov, Elements of Applied Bifurcation Theory, Sect. 10.2.2).  The
 uses the model's exact second derivatives ∂²f/∂x² and ∂²f/∂x∂p.  After each accepted point
 the normalisation vector c is set to the current v_r / |v_r|², which keeps the system well
 conditioned along the whole curve.
+
+:func:`compiled_system` builds the residual, the Jacobian and the bordered LU of the system
+as numba kernels from a model's own (a few µs per call instead of tens); the problem uses
+them when given (``system=``), its numpy route otherwise.
 """
 
 from __future__ import annotations
 
+import functools
+import re
 from collections.abc import Callable
+from importlib import resources
+from types import ModuleType
 
 import numpy as np
 
+from shimmylab._cache import load_generated
+
 Vectorised = Callable[[np.ndarray, np.ndarray], np.ndarray]
+Solver = Callable[[np.ndarray], np.ndarray]
+
+_TEMPLATE = "_hopf_template.py"
+_BLOCK = re.compile(r"^# <kernels>\n.*?^# </kernels>\n", re.MULTILINE | re.DOTALL)
+_KERNELS = {"_f": "rhs_k", "_f_x": "jac_k", "_f_p": "jac_p_k", "_f_xx": "d2_k",
+            "_f_xxx": "d3_k", "_f_xp": "jac_xp_k"}
+
+
+@functools.cache
+def compiled_system(kernel_module: str) -> ModuleType:
+    """The compiled Hopf system (:mod:`._hopf_template`) for the scalar kernels of the
+    loaded module ``kernel_module`` (e.g. ``CompiledModel.kernel_module``); cached on disk."""
+    template = resources.files("shimmylab.numerics.continuation").joinpath(
+        _TEMPLATE).read_text()
+    names = ", ".join(f"{k} as {a}" for a, k in _KERNELS.items())
+    source, count = _BLOCK.subn(lambda _: f"from {kernel_module} import {names}\n",
+                                template)
+    if count != 1:
+        raise RuntimeError("the Hopf template has no unique '# <kernels>' block")
+    return load_generated("hopf_system", source)
 
 
 class HopfCurveProblem:
@@ -37,12 +67,17 @@ class HopfCurveProblem:
     scales
         Size of one display unit of μ₁ and μ₂ (their weights in the arclength are
         1/scale²; μ₂'s is applied by the core's ``mu_scale``, so only μ₁'s is used here).
+    system
+        The same functions compiled (:func:`compiled_system` of the model's kernels): then
+        the residual, the Jacobian and the bordered solver of the core are its kernels.
     """
 
     def __init__(self, f: Vectorised, f_x: Vectorised, f_p: Vectorised, f_xx: Vectorised,
                  f_xp: Vectorised, p: np.ndarray, indices: tuple[int, int], n: int,
-                 scales: tuple[float, float] = (1.0, 1.0)) -> None:
+                 scales: tuple[float, float] = (1.0, 1.0), *,
+                 system: ModuleType | None = None) -> None:
         self.f, self.f_x, self.f_p, self.f_xx, self.f_xp = f, f_x, f_p, f_xx, f_xp
+        self.system = system
         self.p = np.asarray(p, dtype=float).copy()
         self.indices = indices
         self.n = n
@@ -91,6 +126,10 @@ class HopfCurveProblem:
 
     # ------------------------------------------------------------------ Problem protocol
     def residual(self, u: np.ndarray) -> np.ndarray:
+        if self.system is not None:
+            out = np.empty(3 * self.n + 2)
+            self.system.residual(u, self.p, *self.indices, self.c, out)
+            return out
         x, vr, vi, om, m1, m2 = self.split(u)
         p = self.params(m1, m2)
         j = self.f_x(x, p)
@@ -99,6 +138,10 @@ class HopfCurveProblem:
 
     def jacobian(self, u: np.ndarray) -> np.ndarray:
         n = self.n
+        if self.system is not None:
+            out = np.empty((3 * n + 2, 3 * n + 3))
+            self.system.jacobian(u, self.p, *self.indices, self.c, out)
+            return out
         x, vr, vi, om, m1, m2 = self.split(u)
         p = self.params(m1, m2)
         j = self.f_x(x, p)
@@ -126,6 +169,21 @@ class HopfCurveProblem:
         out[3 * n + 1, 2 * n:3 * n] = self.c
         return out
 
+    def bordered_solver(self, u: np.ndarray, row: np.ndarray) -> Solver:
+        """A solver of [∂F/∂u; rowᵀ] x = b (the core's ``bordered``): one compiled LU
+        with the :attr:`system`, else :func:`~.core.factorize` of :meth:`jacobian`."""
+        if self.system is None:
+            from shimmylab.numerics.continuation.core import factorize
+
+            return factorize(self.jacobian(u), row)
+        size = 3 * self.n + 3
+        a = np.empty((size, size))
+        piv = np.empty(size, dtype=np.int64)
+        if not self.system.bordered(u, self.p, *self.indices, self.c, row, a, piv):
+            raise np.linalg.LinAlgError("singular bordered matrix")
+        lu_solve = self.system.lu_solve
+        return lambda b: lu_solve(a, piv, b)  # type: ignore[no-any-return]
+
     def weights(self) -> np.ndarray:
         return self._w.copy()
 
@@ -140,11 +198,14 @@ def remaining_tests(eigenvalues: np.ndarray, omega: float) -> dict[str, float]:
     ``hh`` Π_{i<j}(λ_i + λ_j) over the eigenvalues other than ±iω (a second imaginary pair:
     double Hopf, or a real pair ±λ: discarded later), ``zh`` the product of the others (a
     zero eigenvalue: zero-Hopf), ``bt`` ω itself (→ 0 at a Bogdanov–Takens point)."""
-    lam = list(eigenvalues)
+    lam = [complex(z) for z in eigenvalues]  # (Python numbers: a few µs for small n)
     for z in (1j * omega, -1j * omega):
-        lam.pop(int(np.argmin(np.abs(np.array(lam) - z))))
-    rest = np.array(lam)
-    i, j = np.triu_indices(rest.size, 1)
-    return {"hh": float(np.prod(rest[i] + rest[j]).real) if rest.size > 1 else 1.0,
-            "zh": float(np.prod(rest).real) if rest.size else 1.0,
+        gaps = [abs(a - z) for a in lam]
+        lam.pop(gaps.index(min(gaps)))
+    hh = zh = 1.0 + 0j
+    for i, a in enumerate(lam):
+        zh *= a
+        for b in lam[i + 1:]:
+            hh *= a + b
+    return {"hh": hh.real if len(lam) > 1 else 1.0, "zh": zh.real if lam else 1.0,
             "bt": float(omega)}
