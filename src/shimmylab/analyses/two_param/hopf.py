@@ -35,8 +35,11 @@ from shimmylab.kinds import BranchKind, PointKind
 from shimmylab.model.params import Gear, default_gear
 from shimmylab.numerics.continuation.core import Point, Settings
 from shimmylab.numerics.continuation.follow import Half, follow
-from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem, remaining_tests
-from shimmylab.numerics.continuation.problem import named_part
+from shimmylab.numerics.continuation.hopf_curve import (
+    HopfCurveProblem,
+    compiled_system,
+    remaining_tests,
+)
 from shimmylab.progress import Progress
 from shimmylab.results import Branch, SpecialPoint, mark_located
 
@@ -116,31 +119,30 @@ def hopf_curve(
     w, vecs = np.linalg.eig(c.jac(x0, p))
     k = int(np.argmin(np.abs(w - 1j * omega0)))
     fast = c.fast  # the compiled kernels (single points)
+    system = compiled_system(c.kernel_module)  # the extended system, compiled
     prob = HopfCurveProblem(fast.rhs, fast.jac, fast.jac_p, fast.d2, fast.jac_xp, p, (i1, i2), n,
-                            (mu_scale(p1), mu_scale(p2)))
+                            (mu_scale(p1), mu_scale(p2)), system=system)
     u0 = prob.start(x0, float(w[k].imag), vecs[:, k], p[i1], p[i2])
     span = (window[p2][1] - window[p2][0]) / mu_scale(p2)
     base = settings or Settings(ds=span / 200, ds_max=span / 40, ds_min=span * 1e-10,
                                 max_points=3000, newton_tol=1e-9)
     run_settings = replace(base, mu_min=window[p2][0], mu_max=window[p2][1],
                            mu_scale=mu_scale(p2))
+    part = prob.layout()["parameters"]
 
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-        from shimmylab.analyses.stability import point_name
-        from shimmylab.numerics.normal_forms import lyapunov_at
-
         x, _, _, om, m1, m2 = prob.split(u)
         pp = prob.params(m1, m2)
         lam_all, v = np.linalg.eig(fast.jac(x, pp))
         jc = int(np.argmin(np.abs(lam_all - 1j * om)))
-        clear, local = point_name(model, lam_all, v, pp, jc)
-        nf = lyapunov_at(model, pp, x, om)
+        # l1 of lyapunov_at (its eigenvalue nearest iω), by the compiled kernel
+        l1 = float(system.lyapunov(x, pp, np.ascontiguousarray(v[:, jc]), lam_all[jc])[0])
         tests = remaining_tests(lam_all, om)
-        tests["gh"] = nf.l1
-        rates = named_part(prob, t, "parameters")  # d(p1, p2)/ds: zero at an extremum
+        tests["gh"] = l1
+        rates = t[part]  # d(p1, p2)/ds: zero at an extremum
         tests["extreme"], tests["extreme2"] = float(rates[0]), float(rates[1])
-        return {"tests": tests, "p": pp, "omega": om, "mu": (m1, m2), "l1": nf.l1, "x": x.copy(),
-                "name_here": (clear, local), "eigenvalues": lam_all}
+        return {"tests": tests, "p": pp, "omega": om, "mu": (m1, m2), "l1": l1, "x": x.copy(),
+                "eigenvalues": lam_all, "vectors": v, "critical": jc}
 
     def until(point: Point) -> str | None:
         lo, hi = window[p1]
@@ -151,6 +153,7 @@ def hopf_curve(
     done = follow(prob, u0, run_settings, observe, until=until, closed_in_parameters=True,
                   on_progress=on_progress, what=p2)
     runs = [(half, half.points) for half in done.halves]
+    _name_points(model, [pt for _, pts in runs for pt in pts])
     name, certain = _curve_name([pt for _, pts in runs for pt in pts])
     for _, pts in runs:
         for pt in pts:
@@ -164,6 +167,20 @@ def hopf_curve(
     curve.attrs["mode"] = _dominant(curve, modes_seen)
     curve.attrs["mode_certain"] = certain
     return curve
+
+
+def _name_points(model: Model, points: list[Point]) -> None:
+    """``data["name_here"]`` of each point: :func:`~shimmylab.analyses.stability.point_name`
+    of its critical eigenvalue (all points at once)."""
+    from shimmylab.analyses.stability import point_names
+
+    todo = list({id(pt): pt for pt in points if "name_here" not in pt.data}.values())
+    names = point_names(model, [pt.data["eigenvalues"] for pt in todo],
+                        [pt.data.pop("vectors") for pt in todo],
+                        [pt.data["p"] for pt in todo], [pt.data["critical"] for pt in todo])
+    for pt, name in zip(todo, names, strict=True):
+        pt.data["name_here"] = name
+        del pt.data["critical"]
 
 
 def _curve_name(points: list[Point]) -> tuple[str, bool]:
