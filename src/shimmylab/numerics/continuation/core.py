@@ -211,8 +211,8 @@ def tangent(problem: Problem, u: np.ndarray, previous: np.ndarray, settings: Set
             if np.max(np.abs(r)) <= 1e-13 * (1.0 + np.max(np.abs(t))):
                 break
             t = t - solve(r)
-    t /= np.sqrt(np.sum(w * t * t))
-    return t if np.sum(w * t * previous) >= 0 else -t
+    t /= np.sqrt((w * t * t).sum())  # (array methods: no Python-level wrapper per call)
+    return t if (w * t * previous).sum() >= 0 else -t
 
 
 def _residual(problem: Problem, u: np.ndarray) -> np.ndarray:
@@ -222,7 +222,7 @@ def _residual(problem: Problem, u: np.ndarray) -> np.ndarray:
         res = problem.residual(u)
     except RuntimeError as err:
         raise NewtonFailure(str(err)) from err
-    if not np.all(np.isfinite(res)):
+    if not np.isfinite(res).all():
         raise NewtonFailure("non-finite residual")
     return res
 
@@ -257,14 +257,14 @@ def correct(problem: Problem, u_pred: np.ndarray, direction: np.ndarray, setting
             du = solve(-rhs)
         except (np.linalg.LinAlgError, RuntimeError) as err:
             raise NewtonFailure(str(err)) from err
-        if not np.all(np.isfinite(du)):
+        if not np.isfinite(du).all():
             raise NewtonFailure("non-finite Newton step")
         u = u + du
-        size = float(np.sqrt(np.sum(w * du * du)))
+        size = float(np.sqrt((w * du * du).sum()))
         res = _residual(problem, u)
-        scale = 1.0 + np.sqrt(np.sum(w * u * u))
+        scale = 1.0 + np.sqrt((w * u * u).sum())
         tol = settings.newton_tol * scale
-        if size <= tol and np.max(np.abs(res)) <= tol:
+        if size <= tol and np.abs(res).max() <= tol:
             assert solve is not None
             # a factorisation of the last-but-one iterate is exact to O(|du|) for the
             # tangent; an older one (chord steps) is marked for refinement
@@ -429,7 +429,7 @@ class Continuation:
             w = weights(self.problem, s)  # they change with the mesh of orbits
             try:
                 new = self._at(prev, ds)
-                turn = float(np.sum(w * new.tangent * prev.tangent))
+                turn = float((w * new.tangent * prev.tangent).sum())
                 if turn < cos_max and ds > s.ds_min:
                     raise NewtonFailure(f"tangent turned by {np.degrees(np.arccos(turn)):.0f}°")
             except NewtonFailure:
@@ -469,9 +469,9 @@ class Continuation:
                 self.stop, self.reason = stop, text
                 return
             travelled += ds
-            gap = np.sqrt(np.sum(w * (new.u - first.u) ** 2))
+            gap = np.sqrt((w * (new.u - first.u) ** 2).sum())
             if (len(self.points) > 3 and travelled > 4 * ds and gap < 0.5 * ds
-                    and np.sum(w * new.tangent * first.tangent) > 0.9):
+                    and (w * new.tangent * first.tangent).sum() > 0.9):
                 self.stop = Stop.CLOSED_LOOP
                 return
             if new.iterations <= s.fast_iter:
