@@ -111,3 +111,29 @@ def test_point_names_equal_point_name_point_by_point():
     single = [point_name(model, w, v, p, k) for w, v, p, k in rows]
     assert batched == single
     assert {name for _, name in single} >= {"torsional", "lateral", "unnamed"}
+
+
+@pytest.mark.parametrize(("cls", "name", "V", "Fz"), MODELS)
+def test_compiled_point_measurements_equal_eig_lyapunov_at_and_remaining_tests(cls, name, V,
+                                                                              Fz):
+    from scipy.linalg.lapack import dgeev
+
+    model = cls()
+    p = model.param_vector(preset(name), V, Fz)
+    x = model.straight_rolling(p)
+    n = model.n_states
+    c = model.compiled()
+    system = compiled_system(c.kernel_module)
+    jac = np.empty((n, n))
+    system.state_jacobian(x, p, jac)
+    assert np.array_equal(jac, c.fast.jac(x, p))
+    w, v = np.linalg.eig(jac)
+    om = float(np.max(w.imag))
+    wr, wi, _, vr, info = dgeev(jac, compute_vl=0)
+    lam, vec = np.empty(n, dtype=complex), np.empty((n, n), dtype=complex)
+    k, l1, hh, zh = system.point(x, p, om, wr, wi, vr, lam, vec)
+    assert info == 0 and k == int(np.argmin(np.abs(w - 1j * om)))
+    assert np.allclose(lam, w, rtol=1e-13, atol=0) and np.allclose(vec, v, rtol=1e-12, atol=1e-14)
+    ref = remaining_tests(w, om)
+    assert hh == pytest.approx(ref["hh"], rel=1e-12) and zh == pytest.approx(ref["zh"], rel=1e-12)
+    assert l1 == pytest.approx(lyapunov_at(model, p, x, om).l1, rel=1e-11)

@@ -35,11 +35,7 @@ from shimmylab.kinds import BranchKind, PointKind
 from shimmylab.model.params import Gear, default_gear
 from shimmylab.numerics.continuation.core import Point, Settings
 from shimmylab.numerics.continuation.follow import Half, follow
-from shimmylab.numerics.continuation.hopf_curve import (
-    HopfCurveProblem,
-    compiled_system,
-    remaining_tests,
-)
+from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem, compiled_system
 from shimmylab.progress import Progress
 from shimmylab.results import Branch, SpecialPoint, mark_located
 
@@ -130,17 +126,23 @@ def hopf_curve(
                            mu_scale=mu_scale(p2))
     part = prob.layout()["parameters"]
 
+    from scipy.linalg.lapack import dgeev
+
+    jac = np.empty((n, n))
+
     def observe(u: np.ndarray, t: np.ndarray) -> dict[str, Any]:
         x, _, _, om, m1, m2 = prob.split(u)
         pp = prob.params(m1, m2)
-        lam_all, v = np.linalg.eig(fast.jac(x, pp))
-        jc = int(np.argmin(np.abs(lam_all - 1j * om)))
-        # l1 of lyapunov_at (its eigenvalue nearest iω), by the compiled kernel
-        l1 = float(system.lyapunov(x, pp, np.ascontiguousarray(v[:, jc]), lam_all[jc])[0])
-        tests = remaining_tests(lam_all, om)
-        tests["gh"] = l1
+        system.state_jacobian(x, pp, jac)
+        wr, wi, _, vr, info = dgeev(jac, compute_vl=0)  # (numpy.linalg.eig's LAPACK call)
+        if info != 0:
+            raise np.linalg.LinAlgError("eigenvalues did not converge")
+        lam_all, v = np.empty(n, dtype=complex), np.empty((n, n), dtype=complex)
+        # the eigenvalue nearest iω, l1 there (lyapunov_at's) and the tests of remaining_tests
+        jc, l1, hh, zh = system.point(x, pp, om, wr, wi, vr, lam_all, v)
         rates = t[part]  # d(p1, p2)/ds: zero at an extremum
-        tests["extreme"], tests["extreme2"] = float(rates[0]), float(rates[1])
+        tests = {"hh": hh, "zh": zh, "bt": om, "gh": l1, "extreme": float(rates[0]),
+                 "extreme2": float(rates[1])}
         return {"tests": tests, "p": pp, "omega": om, "mu": (m1, m2), "l1": l1, "x": x.copy(),
                 "eigenvalues": lam_all, "vectors": v, "critical": jc}
 

@@ -161,10 +161,11 @@ def bordered(u, p, i1, i2, c, row, a, piv):
 
 
 @njit(cache=True)
-def lu_solve(a, piv, b):
-    """x with A x = b from the factors of :func:`bordered`."""
+def lu_solve(a, piv, b, x):
+    """x with A x = b from the factors of :func:`bordered` (into ``x``)."""
     size = a.shape[0]
-    x = b.copy()
+    for k in range(size):
+        x[k] = b[k]
     for k in range(size):
         t = x[k]
         x[k] = x[piv[k]]
@@ -179,7 +180,6 @@ def lu_solve(a, piv, b):
         for k in range(i + 1, size):
             s -= a[i, k] * x[k]
         x[i] = s / a[i, i]
-    return x
 
 
 @njit(cache=True)
@@ -194,3 +194,53 @@ def lyapunov(x, p, q, lam):
     _f_xx(0.0, x, p, h)
     _f_xxx(0.0, x, p, t)
     return first_lyapunov_k(j, h, t, q, lam)
+
+
+@njit(cache=True)
+def state_jacobian(x, p, out):
+    """∂f/∂x at (x, p) into ``out``."""
+    _f_x(0.0, x, p, out)
+
+
+@njit(cache=True)
+def point(x, p, omega, wr, wi, vr, lam, vec):
+    """The measurements of a point of the curve from LAPACK's real eigen-decomposition of
+    ∂f/∂x (dgeev: ``wr``, ``wi``, ``vr``): the eigenvalues ``lam`` and eigenvectors ``vec``
+    as numpy.linalg.eig gives them (filled in), the index of the eigenvalue nearest iω, l1
+    there (:func:`lyapunov`) and the test functions hh, zh of ``remaining_tests``."""
+    n = x.shape[0]
+    for j in range(n):
+        lam[j] = complex(wr[j], wi[j])
+    j = 0
+    while j < n:
+        if wi[j] > 0.0 and j + 1 < n:  # a pair: vr[:, j] ± i vr[:, j + 1]
+            for i in range(n):
+                vec[i, j] = complex(vr[i, j], vr[i, j + 1])
+                vec[i, j + 1] = complex(vr[i, j], -vr[i, j + 1])
+            j += 2
+        else:
+            for i in range(n):
+                vec[i, j] = vr[i, j]
+            j += 1
+    crit = 0
+    for j in range(n):
+        if abs(lam[j] - 1j * omega) < abs(lam[crit] - 1j * omega):
+            crit = j
+    l1 = lyapunov(x, p, vec[:, crit].copy(), lam[crit])[0]
+    rest = lam.copy()
+    size = n
+    for z in (1j * omega, -1j * omega):
+        k = 0
+        for j in range(size):
+            if abs(rest[j] - z) < abs(rest[k] - z):
+                k = j
+        for j in range(k, size - 1):
+            rest[j] = rest[j + 1]
+        size -= 1
+    hh = 1.0 + 0j
+    zh = 1.0 + 0j
+    for i in range(size):
+        zh *= rest[i]
+        for j in range(i + 1, size):
+            hh *= rest[i] + rest[j]
+    return crit, l1, hh.real if size > 1 else 1.0, zh.real if size > 0 else 1.0

@@ -182,7 +182,13 @@ class HopfCurveProblem:
         if not self.system.bordered(u, self.p, *self.indices, self.c, row, a, piv):
             raise np.linalg.LinAlgError("singular bordered matrix")
         lu_solve = self.system.lu_solve
-        return lambda b: lu_solve(a, piv, b)  # type: ignore[no-any-return]
+
+        def solve(b: np.ndarray) -> np.ndarray:
+            x = np.empty(size)
+            lu_solve(a, piv, b, x)
+            return x
+
+        return solve
 
     def weights(self) -> np.ndarray:
         return self._w.copy()
