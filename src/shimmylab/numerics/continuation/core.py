@@ -18,6 +18,7 @@ Reference: Keller, "Numerical solution of bifurcation and nonlinear eigenvalue p
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -283,7 +284,7 @@ whose sign changes mark special points."""
 
 
 def _sign_changes(a: dict[str, float], b: dict[str, float]) -> list[str]:
-    return [k for k in a if k in b and np.isfinite(a[k]) and np.isfinite(b[k])
+    return [k for k in a if k in b and math.isfinite(a[k]) and math.isfinite(b[k])
             and a[k] * b[k] < 0]
 
 
