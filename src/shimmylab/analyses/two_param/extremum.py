@@ -28,7 +28,7 @@ from shimmylab.kinds import BranchKind, PointKind
 from shimmylab.model.params import Gear, default_gear
 from shimmylab.numerics.continuation.core import Point, Settings, Stop
 from shimmylab.numerics.continuation.follow import follow
-from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem
+from shimmylab.numerics.continuation.hopf_curve import HopfCurveProblem, compiled_system
 from shimmylab.numerics.continuation.problem import named_part
 from shimmylab.progress import Progress
 from shimmylab.results import Branch, SpecialPoint, mark_located
@@ -100,10 +100,11 @@ def hopf_extremum_curve(
     n = model.n_states
     i1, i2, i3 = (model.param_index(x) for x in (p1, p2, parameter))
     fast = c.fast  # the compiled kernels (single points)
+    system = compiled_system(c.kernel_module)  # the Hopf system, compiled
     ab = HopfCurveProblem(fast.rhs, fast.jac, fast.jac_p, fast.d2, fast.jac_xp, p, (i1, i2), n,
-                          (mu_scale(p1), mu_scale(p2)))
+                          (mu_scale(p1), mu_scale(p2)), system=system)
     ac = HopfCurveProblem(fast.rhs, fast.jac, fast.jac_p, fast.d2, fast.jac_xp, p, (i1, i3), n,
-                          (mu_scale(p1), mu_scale(parameter)))
+                          (mu_scale(p1), mu_scale(parameter)), system=system)
     x0 = model.straight_rolling(p)
     w, vecs = np.linalg.eig(c.jac(x0, p))
     k = int(np.argmin(np.abs(w - 1j * sp.data["omega_rad_s"])))
