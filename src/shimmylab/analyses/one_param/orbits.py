@@ -9,6 +9,7 @@ branch points (BP) from the multipliers.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
@@ -299,11 +300,17 @@ def _orbit_tests(mult: np.ndarray, tangent_mu: float) -> dict[str, float]:
     point is the SL found by ``fold``) or at a branch point of cycles (e.g. a symmetry-
     breaking pitchfork of the odd-symmetric shimmy models), labelled BP.
     """
-    i, j = np.triu_indices(mult.size, 1)
+    i, j = _pairs(mult.size)
     return {"fold": float(tangent_mu),
             "one": float(np.prod(mult - 1.0).real),
             "pd": float(np.prod(1.0 + mult).real),
             "tr": float(np.prod(mult[i] * mult[j] - 1.0).real)}
+
+
+@functools.lru_cache(maxsize=16)
+def _pairs(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The index pairs i < j of k multipliers."""
+    return np.triu_indices(k, 1)
 
 
 _GRID = np.linspace(0.0, 1.0, 64, endpoint=False)

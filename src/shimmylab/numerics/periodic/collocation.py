@@ -74,14 +74,26 @@ MIN_INTERVAL_FRACTION = 0.05
 """Every adapted interval is at least this fraction of the uniform length 1/ntst."""
 INDICATOR_FLOOR = 0.2
 """The adaptation density is floored at this fraction of its mean."""
-FLOQUET_BLOCKS = 8
-"""Largest number of interval groups in the cyclic pencil of the multipliers (8 and 16 groups
-give the same multipliers to their accuracy on the Thota orbits, ~2e-8 relative against 40
-groups for |μ| > 1e-3; the QZ step costs half as much with 8)."""
+FLOQUET_BLOCKS = 4
+"""Largest number of interval groups in the cyclic pencil of the multipliers.  On the 380
+Thota orbits of the diagrams at 150, 500 and 650 kN, 1, 2, 4, 8 and 16 groups all give the
+multipliers with |μ| > 1e-3 to the same accuracy against 40 groups (at most 1.4–2.6e-8
+relative, median ~1e-13); the groups guard the smaller multipliers of strongly unstable
+orbits, and with 4 the QZ step is on a 4n-square pencil (a third of the cost of 8)."""
+POLISH_MEMO = 16
+"""Polished orbits remembered until the next acceptance (the point and the trial points of
+the locator between two acceptances)."""
 SPLU_ORDERING = "MMD_AT_PLUS_A"
 """Column ordering for ``scipy.sparse.linalg.splu`` of the bordered Jacobian: minimum degree
 on AᵀA + A keeps the fill of the block structure with its dense phase and bordering rows
 several times lower (and the factorisation correspondingly faster) than the default COLAMD."""
+
+
+def _kernels():  # type: ignore[no-untyped-def]
+    """The compiled kernels (numba is loaded on first use, not with this module)."""
+    from shimmylab.numerics.periodic import _kernels as kernels
+
+    return kernels
 
 
 class ConvergenceError(RuntimeError):
@@ -162,19 +174,18 @@ class PeriodicProblem:
         self._sub_values = lagrange_values(np.arange(4 * self.ncol) / (4 * self.ncol),
                                            self.tables.nodes)
         self._gauss_tables = np.vstack([self.tables.values, self.tables.derivatives])
-        # monomial coefficients of an interval's polynomial from its node values, the
-        # derivative on those coefficients, and the monomials at 8·ncol + 1 samples (maxima)
+        # monomial coefficients of an interval's polynomial from its node values, and
+        # 8·ncol + 1 samples of an interval (orbit maxima)
         m = self.ncol
         self._power_basis = np.linalg.inv(np.vander(self.tables.nodes, m + 1, increasing=True))
-        self._derivative = np.diag(np.arange(1.0, m + 1), 1)
         self._sample_s = np.linspace(0.0, 1.0, 8 * m + 1)
-        self._sample_powers = np.vander(self._sample_s, m + 1, increasing=True)
         self.accepted = 0
         self._set_mesh(self._uniform(self._check_ntst(ntst)))
         self._ref_value = np.zeros((self.n_nodes, self.n))
         self._ref_shape = np.zeros((self.n_nodes, self.n))
         self._update_phase()
         self._mark: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._polish_memo: dict[tuple[bytes, bytes, bytes], tuple[np.ndarray, np.ndarray]] = {}
 
     # ------------------------------------------------------------------ sizes and layout
     @staticmethod
@@ -220,18 +231,21 @@ class PeriodicProblem:
         self.ntst = self._mesh.size - 1
         self._h = np.diff(self._mesh)
         m, n, ntst = self.ncol, self.n, self.ntst
-        # node index of local node i of interval j
-        self._int_idx = np.arange(ntst)[:, None] * m + np.arange(m + 1)[None, :]
-        wn = np.zeros(self.n_nodes)
+        if getattr(self, "_pattern_key", None) != (ntst, m, n):  # the pattern ignores h
+            # node index of local node i of interval j
+            self._int_idx = np.arange(ntst)[:, None] * m + np.arange(m + 1)[None, :]
+            self._build_pattern()
+            self._pattern_key = (ntst, m, n)
+        # trapezoid weights on the sub-grid: a node inside interval j has h_j/m, a mesh
+        # point half of each neighbour's sub-step
         sub = self._h / m
-        np.add.at(wn, self._int_idx[:, :-1], 0.5 * sub[:, None])  # left ends of sub-steps
-        np.add.at(wn, self._int_idx[:, 1:], 0.5 * sub[:, None])  # right ends
+        wn = np.repeat(sub, m)
+        wn[::m] = 0.5 * (sub + np.roll(sub, 1))
+        wn = np.append(wn, 0.5 * sub[-1])
+        wn[0] = 0.5 * sub[0]
         self._node_weights = wn
         self._weights = np.concatenate([(wn[:, None] * self._state_weights[None, :]).ravel(),
                                         [1.0, 1.0]])
-        if getattr(self, "_pattern_key", None) != (ntst, m, n):  # the pattern ignores h
-            self._build_pattern()
-            self._pattern_key = (ntst, m, n)
 
     def _build_pattern(self) -> None:
         """COO pattern of the Jacobian (fixed per mesh) and its permutation into CSR order."""
@@ -321,18 +335,11 @@ class PeriodicProblem:
         ac = np.asarray(self.f_x(pts, p)).reshape(self.ntst, m, n, n)
         fpc = np.asarray(self.f_p(pts, p))[..., self.param_index].reshape(self.ntst, m, n)
         hp = self._h * period
-        blocks = self._collocation_blocks(ac, hp).reshape(self.ntst, m * n, (m + 1) * n)
+        blocks = _kernels().collocation_blocks(ac, hp, self.tables.values,
+                                               self.tables.derivatives)
         extra = np.stack([(-self._h[:, None, None] * fc).reshape(self.ntst, m * n),
                           (-hp[:, None, None] * fpc).reshape(self.ntst, m * n)], axis=-1)
         return blocks, extra
-
-    def _collocation_blocks(self, ac: np.ndarray, hp: np.ndarray) -> np.ndarray:
-        """∂(collocation)/∂(node values), shape (ntst, m, n, m+1, n) = (j, k, a, i, b)."""
-        tab, n = self.tables, self.n
-        blk = -(hp[:, None, None, None, None] * ac[:, :, :, None, :]
-                * tab.values[None, :, None, :, None])
-        blk += tab.derivatives[None, :, None, :, None] * np.eye(n)[None, None, :, None, :]
-        return blk
 
     def weights(self) -> np.ndarray:
         """Trapezoid weights of the node values (Σ w X² ≈ ∫|x|² dτ), then 1 for T and μ."""
@@ -346,10 +353,34 @@ class PeriodicProblem:
         """
         self.accepted += 1
         if self.adapt_every and self.accepted % self.adapt_every == 0:
-            u, moved = self.adapt_mesh(u, tangent)
-            tangent = tangent if moved is None else moved
+            adopted = self._adopt_polished(u, tangent)
+            if adopted is None:  # (the reference is replaced below: not moved)
+                u, tangent = self._adapt(u, tangent, reference=False)
+            else:
+                u, tangent = adopted
+        self._polish_memo = {}
         self.set_reference(u, tangent)
         return u, tangent
+
+    def _adopt_polished(self, u: np.ndarray, tangent: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray] | None:
+        """The orbit :meth:`polished` made of ``u`` (on its adapted mesh, corrected there)
+        and ``tangent`` moved onto that mesh with its weighted norm kept; None if ``u`` was
+        not polished on this mesh.  An accepted point is observed on its polished mesh, so
+        the adaptation at acceptance would only repeat that work."""
+        found = self._polish_memo.get(self._polish_key(u))
+        if found is None:
+            return None
+        mesh, polished = found
+        norm_old = float(np.sqrt(np.sum(self._weights * np.asarray(tangent) ** 2)))
+        moved = self._change_mesh(mesh, tangent, reference=False)[0]
+        norm_new = float(np.sqrt(np.sum(self._weights * moved ** 2)))
+        if norm_new > 0:
+            moved *= norm_old / norm_new
+        return polished.copy(), moved
+
+    def _polish_key(self, u: np.ndarray) -> tuple[bytes, bytes, bytes]:
+        return (np.asarray(u, dtype=float).tobytes(), self._mesh.tobytes(), self.p.tobytes())
 
     def mark(self, u: np.ndarray) -> None:
         """Remember the mesh, the parameters and the orbit ``u`` as the state :meth:`reset`
@@ -389,7 +420,7 @@ class PeriodicProblem:
     def _derivative_norm(self, x: np.ndarray) -> float:
         """‖x'‖ in L2(0, 1) of the piecewise polynomial with node values x."""
         _, dc = self._at_gauss(x)
-        sq = np.einsum("k,jka->j", self.tables.gauss_weights, dc ** 2) / self._h
+        sq = self.tables.gauss_weights @ np.sum(dc ** 2, axis=2).T / self._h
         return float(np.sqrt(sq.sum()))
 
     def _update_phase(self) -> None:
@@ -397,9 +428,8 @@ class PeriodicProblem:
         tab = self.tables
         _, dref = self._at_gauss(self._ref_shape)  # h_j x_ref'(z_k)
         # ∫ ⟨x, x_ref'⟩ = Σ_j h_j Σ_k w_k ⟨x(z_jk), dref_jk / h_j⟩: h_j cancels
-        local = np.einsum("k,ki,jka->jia", tab.gauss_weights, tab.values, dref)
-        c = np.zeros((self.n_nodes, self.n))
-        np.add.at(c, self._int_idx, local)
+        c = _kernels().phase_coefficients(np.ascontiguousarray(dref), tab.gauss_weights,
+                                          tab.values)
         norm = self._derivative_norm(self._ref_shape)
         c = c.ravel() / norm if norm > 0 else c.ravel()
         self._phase_c = c
@@ -413,21 +443,11 @@ class PeriodicProblem:
 
     def _evaluate_nodes(self, x: np.ndarray, tau: np.ndarray | float,
                         mesh: np.ndarray | None = None) -> np.ndarray:
-        idx, vals = self._interpolation(tau, mesh)
-        return np.einsum("...i,...ia->...a", vals, x.reshape(-1, self.n)[idx])
-
-    def _interpolation(self, tau: np.ndarray | float, mesh: np.ndarray | None = None
-                       ) -> tuple[np.ndarray, np.ndarray]:
-        """The node indices (..., ncol+1) and Lagrange weights of the piecewise polynomial
-        on ``mesh`` (default: the current one) at times ``tau`` (taken modulo 1)."""
         mesh = self._mesh if mesh is None else mesh
-        ntst = mesh.size - 1
         tau = np.asarray(tau, dtype=float)
-        t = np.where((tau >= 0.0) & (tau <= 1.0), tau, np.mod(tau, 1.0))
-        j = np.clip(np.searchsorted(mesh, t, side="right") - 1, 0, ntst - 1)
-        s = (t - mesh[j]) / (mesh[j + 1] - mesh[j])
-        vals = lagrange_values(s, self.tables.nodes)
-        return j[..., None] * self.ncol + np.arange(self.ncol + 1), vals
+        out = _kernels().interpolate(mesh, self.tables.nodes,
+                                     np.ascontiguousarray(x.reshape(-1, self.n)), tau.ravel())
+        return out.reshape(tau.shape + (self.n,))
 
     def orbit(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
         """(τ of the nodes (nodes,), node values (nodes, n), T, μ)."""
@@ -454,21 +474,7 @@ class PeriodicProblem:
         comps = np.arange(self.n) if index is None else np.array([int(index)])
         xi = x[self._int_idx][:, :, comps]  # (ntst, m+1, c)
         coef = self._power_basis @ xi.transpose(1, 0, 2).reshape(m + 1, -1)  # (m+1, ntst·c)
-        samples = self._sample_powers @ coef  # (8m+1, ntst·c)
-        best = np.abs(samples).max(axis=0)
-        sk = self._sample_s[np.abs(samples).argmax(axis=0)]
-        d1 = self._derivative @ coef
-        d2 = self._derivative @ d1
-        powers = np.arange(m + 1)[:, None]
-        for _ in range(8):
-            sp = sk[None, :] ** powers
-            g1, g2 = np.sum(d1 * sp, axis=0), np.sum(d2 * sp, axis=0)
-            step = np.divide(g1, g2, out=np.zeros_like(g1), where=np.abs(g2) > 0)
-            sk, before = np.clip(sk - step, 0.0, 1.0), sk
-            if np.max(np.abs(sk - before)) <= 1e-15:
-                break
-        refined = np.abs(np.sum(coef * sk[None, :] ** powers, axis=0))
-        per = np.maximum(best, refined).reshape(self.ntst, comps.size)
+        per = _kernels().interval_maxima(coef, self._sample_s).reshape(self.ntst, comps.size)
         return per.max(axis=0)
 
     # ------------------------------------------------------------------ starting points
@@ -549,13 +555,10 @@ class PeriodicProblem:
     def _density(self, x: np.ndarray) -> np.ndarray | None:
         """AUTO's indicator |x^(m+1)|^(1/(m+1)) per interval, smoothed and floored (None if
         it vanishes, e.g. for a constant orbit)."""
-        m, h = self.ncol, self._h
-        xi = x[self._int_idx]  # (ntst, m+1, n)
-        dm = np.diff(xi, n=m, axis=1)[:, 0, :] * ((m / h) ** m)[:, None]  # x^(m) per interval
-        jump = np.linalg.norm(dm - np.roll(dm, 1, axis=0), axis=1)  # at τ_j (periodic)
-        theta = jump / (0.5 * (h + np.roll(h, 1)))  # ≈ |x^(m+1)| at τ_j
-        dens = (0.5 * (theta + np.roll(theta, -1))) ** (1.0 / (m + 1))
-        dens = 0.25 * np.roll(dens, 1) + 0.5 * dens + 0.25 * np.roll(dens, -1)
+        h = self._h
+        # x^(m) per interval from its nodes, its jumps at the τ_j over the mean width
+        # (≈ |x^(m+1)|), to the power 1/(m+1), smoothed over neighbours
+        dens = _kernels().indicator(np.ascontiguousarray(x), h, self.ncol)
         total = float(np.sum(dens * h))
         if not np.isfinite(total) or total <= 0.0:
             return None
@@ -595,8 +598,7 @@ class PeriodicProblem:
         m, n = self.ncol, self.n
         xi = x[self._int_idx]  # (ntst, m+1, n)
         sub = 4 * m
-        samples = np.concatenate([np.einsum("li,jia->jla", self._sub_values, xi)
-                                  .reshape(-1, n), x[-1:]])
+        samples = np.concatenate([(self._sub_values @ xi).reshape(-1, n), x[-1:]])
         val = np.asarray(switching(samples, p), dtype=float).reshape(samples.shape[0], -1)
         idx, col = np.nonzero(np.sign(val[:-1]) * np.sign(val[1:]) < 0)
         if idx.size == 0:
@@ -610,8 +612,7 @@ class PeriodicProblem:
         rows = np.arange(idx.size)
 
         def g(tau: np.ndarray) -> np.ndarray:
-            basis = lagrange_values((tau - start) / width, nodes)
-            pts = np.einsum("ki,kia->ka", basis, local)
+            pts = _kernels().local_values(local, (tau - start) / width, nodes)
             return np.asarray(switching(pts, p), dtype=float).reshape(idx.size, -1)[rows, col]
 
         guess = lo - g_lo * (hi - lo) / (g_hi - g_lo)
@@ -674,19 +675,23 @@ class PeriodicProblem:
             counts[np.argmax(share - counts)] += 1
         return counts
 
-    def _change_mesh(self, mesh: np.ndarray, *vectors: np.ndarray) -> list[np.ndarray]:
-        """Install ``mesh``; re-express the reference and the node parts of ``vectors``."""
+    def _change_mesh(self, mesh: np.ndarray, *vectors: np.ndarray,
+                     reference: bool = True) -> list[np.ndarray]:
+        """Install ``mesh``; re-express the node parts of ``vectors`` and (unless the caller
+        replaces it next) the phase reference."""
         old_mesh = self._mesh
         old = [np.asarray(v, dtype=float)[:-2].reshape(self.n_nodes, self.n) for v in vectors]
         ref_value, ref_shape = self._ref_value, self._ref_shape
         self._set_mesh(mesh)
-        idx, vals = self._interpolation(self.node_times(), old_mesh)
+        tau = self.node_times()
 
         def moved(xv: np.ndarray) -> np.ndarray:
-            return np.einsum("ti,tia->ta", vals, xv[idx])
+            return self._evaluate_nodes(xv, tau, old_mesh)
 
         out = [np.concatenate([moved(xv).ravel(), np.asarray(v, dtype=float)[-2:]])
                for xv, v in zip(old, vectors, strict=True)]
+        if not reference:
+            return out
         self._ref_value = moved(ref_value)
         self._ref_shape = moved(ref_shape)
         self._update_phase()
@@ -696,13 +701,20 @@ class PeriodicProblem:
                    tangent: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
         """Redistribute the ntst intervals for the orbit in ``u``; return u (and tangent)
         interpolated onto the new mesh.  The tangent keeps its weighted norm."""
+        if tangent is None:
+            x, _, mu = self._split(u)
+            return self._change_mesh(self._adapted_mesh(x, mu), u)[0], None
+        return self._adapt(u, tangent)
+
+    def _adapt(self, u: np.ndarray, tangent: np.ndarray,
+               reference: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`adapt_mesh` with a tangent; ``reference=False`` leaves the phase reference
+        to the caller (who replaces it next)."""
         x, _, mu = self._split(u)
         mesh = self._adapted_mesh(x, mu)
-        if tangent is None:
-            return self._change_mesh(mesh, u)[0], None
         w_old = self._weights
         norm_old = float(np.sqrt(np.sum(w_old * np.asarray(tangent) ** 2)))
-        u_new, t_new = self._change_mesh(mesh, u, tangent)
+        u_new, t_new = self._change_mesh(mesh, u, tangent, reference=reference)
         norm_new = float(np.sqrt(np.sum(self._weights * t_new ** 2)))
         if norm_new > 0:
             t_new *= norm_old / norm_new
@@ -795,6 +807,10 @@ class PeriodicProblem:
                 return self, given  # (u is on the other mesh by now)
             if other.drift(u) <= tol:
                 break
+        memo = self._polish_memo
+        if len(memo) >= POLISH_MEMO:
+            memo.pop(next(iter(memo)))
+        memo[self._polish_key(given)] = (other.mesh, u.copy())
         return other, u
 
     def remesh(self, u: np.ndarray, ntst: int) -> np.ndarray:
@@ -811,22 +827,16 @@ class PeriodicProblem:
     def transfer_matrices(self, u: np.ndarray) -> np.ndarray:
         """Φ_j (ntst, n, n): x(τ_(j+1)) = Φ_j x(τ_j) for the linearised collocation equations
         at fixed T and μ (interior nodes condensed)."""
-        n = self.n
         blk, _ = self._linear_parts(u)  # (ntst, m n, (m+1) n)
-        rest = np.linalg.solve(blk[:, :, n:], -blk[:, :, :n])  # (ntst, m n, n)
-        return rest[:, -n:, :]
+        return _kernels().transfer_matrices(blk, self.n)
 
     def multipliers(self, u: np.ndarray) -> np.ndarray:
         """Floquet multipliers (n,), complex, by decreasing modulus (see the module notes)."""
         phi = self.transfer_matrices(u)
         n = self.n
         groups = np.array_split(np.arange(self.ntst), min(self.ntst, FLOQUET_BLOCKS))
-        prods = []
-        for g in groups:
-            prod = phi[g[0]]
-            for j in g[1:]:
-                prod = phi[j] @ prod
-            prods.append(prod)
+        starts = np.array([g[0] for g in groups] + [self.ntst])
+        prods = _kernels().group_products(phi, starts)
         nb = len(prods)
         a = np.zeros((nb * n, nb * n))
         b = np.zeros((nb * n, nb * n))
