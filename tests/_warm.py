@@ -1,8 +1,8 @@
 """Build the compiled kernels the tests use into the cache folder (``python _warm.py PART``).
 
 Run by ``conftest.py`` in two processes before the test workers start: ``thota2009`` builds
-that model's kernel and its DOP853, variational and scenario integrators; ``others`` does
-the same for ``torsion_only``.  Nothing is asserted here:
+that model's kernel and its DOP853, variational and scenario integrators and its compiled
+Hopf-curve system; ``others`` does the same for ``torsion_only``.  Nothing is asserted here:
 a failure shows up in the tests that use the kernel.
 """
 
@@ -26,6 +26,19 @@ def warm(part: str) -> None:
     simulate(10.0, 150e3, gear=gear, model=model, t_end=0.01)
     monodromy(model, model.param_vector(gear, 10.0, 150e3), np.full(model.n_states, 1e-3), 0.01)
     run_scenario(taxi(duration=0.01), gear=gear, model=model)
+    if part == "thota2009":
+        hopf_system(model, gear)
+
+
+def hopf_system(model, gear) -> None:  # type: ignore[no-untyped-def]
+    """A few points of a Hopf curve: each kernel of the compiled system with the argument
+    types of the continuation."""
+    from shimmylab.analyses.stability import linear_hopf_points
+    from shimmylab.analyses.two_param import hopf_curve
+    from shimmylab.numerics.continuation.core import Settings
+
+    h = linear_hopf_points(model, gear, 300e3)[0]
+    hopf_curve(model, gear, h, settings=Settings(ds=1.0, ds_max=2.0, max_points=3))
 
 
 if __name__ == "__main__":
