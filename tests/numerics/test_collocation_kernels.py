@@ -69,6 +69,10 @@ def test_interpolation_and_local_values(ntst: int, m: int, n: int) -> None:
     local = np.ascontiguousarray(x[idx])
     np.testing.assert_allclose(k.local_values(local, s, tab.nodes), ref, rtol=0,
                                atol=1e-13 * np.abs(x).max())
+    tables = np.vstack([tab.values, tab.derivatives])
+    int_idx = np.arange(ntst)[:, None] * m + np.arange(m + 1)[None, :]
+    np.testing.assert_allclose(k.at_gauss(x, tables, m), tables @ x[int_idx], rtol=0,
+                               atol=1e-13 * np.abs(x).max())
 
 
 @pytest.mark.parametrize(("ntst", "m", "n"), SHAPES)

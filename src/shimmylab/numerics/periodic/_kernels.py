@@ -229,3 +229,19 @@ def local_values(local: np.ndarray, s: np.ndarray, nodes: np.ndarray) -> np.ndar
             for a in range(n):
                 out[k, a] += v * local[k, i, a]
     return out
+
+
+@nb.njit(cache=True)
+def at_gauss(x: np.ndarray, tables: np.ndarray, m: int) -> np.ndarray:
+    """``tables`` (r, m + 1) applied to the node values of every interval of ``x``
+    (ntst m + 1, n): shape (ntst, r, n) (the values and s-derivatives at the Gauss points
+    when ``tables`` stacks those of the basis)."""
+    ntst, n, r = (x.shape[0] - 1) // m, x.shape[1], tables.shape[0]
+    out = np.zeros((ntst, r, n))
+    for j in range(ntst):
+        for k in range(r):
+            for i in range(m + 1):
+                t = tables[k, i]
+                for a in range(n):
+                    out[j, k, a] += t * x[j * m + i, a]
+    return out

@@ -286,7 +286,7 @@ class PeriodicProblem:
 
     def _at_gauss(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Values and local s-derivatives at all Gauss points, each (ntst, ncol, n)."""
-        both = self._gauss_tables @ x[self._int_idx]  # (ntst, 2m, n)
+        both = _kernels().at_gauss(np.ascontiguousarray(x), self._gauss_tables, self.ncol)
         return both[:, :self.ncol], both[:, self.ncol:]
 
     # ------------------------------------------------------------------ the Problem protocol
