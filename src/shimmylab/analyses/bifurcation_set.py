@@ -20,11 +20,16 @@ SL and torus tasks run in ``workers`` processes.
 
 from __future__ import annotations
 
+import contextvars
 import functools
 import hashlib
+import heapq
+import itertools
 import json
-from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+import threading
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -58,6 +63,10 @@ class BifurcationSet:
     failures: list[str] = field(default_factory=list)
     """Curves that could not be computed, each with its start and the solver's reason (the
     set is then incomplete; the stored curves are those found)."""
+    gear: Gear | None = field(default=None, repr=False)
+    """The gear the curves were computed for (with the ``fixed`` gear parameters)."""
+    store: Path | None = field(default=None, repr=False)
+    """The file the curves are stored in."""
 
     @property
     def curves(self) -> list[Branch]:
@@ -236,8 +245,12 @@ def bifurcation_set(
     keep = [c for c in stored if _inside(c, window)]
 
     kept = [c for c in keep if c.kind == "hopf"]
-    hopf = two_param.hopf_curves(model, gear, params, bounds=window,
-                                 fixed=operating or None, known=kept)
+    if _SHARED is not None:  # on the shared pool: this process only dispatches
+        hopf = parallel_map(_hopf_job, [(model_spec(model), gear, params, window,
+                                         operating or None, kept)], 1)[0]
+    else:
+        hopf = two_param.hopf_curves(model, gear, params, bounds=window,
+                                     fixed=operating or None, known=kept)
     say(1, 2, f"{len(hopf)} Hopf curves")
     points = two_param.codim2_points(hopf)
     reused = len(kept)
@@ -260,8 +273,8 @@ def bifurcation_set(
                 tasks.append(("sl", (curve, dh.label)))
     hhs = [p for p in points if p.kind == "HH"]
     pending = [h for h in hhs if _torus_ends(torus, h) < 2]
-    if pending:
-        tasks.append(("hh", (hopf, pending[0], list(torus))))
+    if pending:  # first: the torus curves of a double-Hopf point take longest
+        tasks.insert(0, ("hh", (hopf, pending[0], list(torus))))
     failures: list[str] = []
 
     def collect(out: list[Branch] | str, into: list[Branch]) -> None:
@@ -275,24 +288,45 @@ def bifurcation_set(
         collect(out, sl if kind == "sl" else torus)
     for h in pending[1:]:
         if _torus_ends(torus, h) < 2:
-            collect(_task("hh", model_spec(model), gear, (hopf, h, list(torus)), window), torus)
+            collect(_run_tasks([("hh", (hopf, h, list(torus)))], model, gear, window,
+                               workers)[0], torus)
     torus.extend(_torus_from_rows(model, gear, rows or [], params, window, hhs, torus))
-    fresh = [k for k, c in enumerate(torus) if criticality and "torus_d" not in c.columns]
-    done = _run_tasks([("criticality", torus[k]) for k in fresh], model, gear, window,
-                      workers)
-    for k, out in zip(fresh, done, strict=True):
-        if isinstance(out, str):
-            failures.append(out)
-        else:
-            torus[k] = out[0]
-    say(2, 2, f"{len(sl)} fold-of-cycles and {len(torus)} torus curves")
-    result = BifurcationSet(params, window, hopf, sl, torus, points, reused, failures)
+    result = BifurcationSet(params, window, hopf, sl, torus, points, reused, failures,
+                            gear, path)
     computed_in = dumps({q: [float(v) for v in window[q]] for q in params}, indent=None)
     for curve in result.curves:
         curve.attrs.setdefault("window", computed_in)  # type: ignore[union-attr]
+    if criticality:
+        add_criticality(model, result, workers=workers, save=False)
+    say(2, 2, f"{len(sl)} fold-of-cycles and {len(torus)} torus curves")
     path.parent.mkdir(parents=True, exist_ok=True)
     save_branches(path, result.curves)
     return result
+
+
+def add_criticality(model: Model, bs: BifurcationSet, *, workers: int = 1,
+                    save: bool = True) -> None:
+    """The criticality of the torus bifurcations along each torus curve of ``bs`` that has
+    none yet (:func:`~shimmylab.analyses.two_param.torus_criticality`, in ``workers``
+    processes), in place; a curve that fails adds its line to ``bs.failures``.  With
+    ``save`` the curves are stored again (:attr:`BifurcationSet.store`).
+
+    What :func:`bifurcation_set` does with ``criticality=True``; called on a set computed
+    with ``criticality=False`` it lets the caller use the curves (e.g. for a region map,
+    which needs only their course) while the criticality is computed."""
+    gear = bs.gear or default_gear(model)
+    torus = bs.torus
+    fresh = [k for k, c in enumerate(torus) if "torus_d" not in c.columns]
+    done = _run_tasks([("criticality", torus[k]) for k in fresh], model, gear, bs.window,
+                      workers)
+    for k, out in zip(fresh, done, strict=True):
+        if isinstance(out, str):
+            bs.failures.append(out)
+        else:
+            torus[k] = out[0]
+    if save and fresh and bs.store is not None:
+        bs.store.parent.mkdir(parents=True, exist_ok=True)
+        save_branches(bs.store, bs.curves)
 
 
 def _torus_ends(torus: list[Branch], hh: SpecialPoint) -> int:
@@ -300,12 +334,122 @@ def _torus_ends(torus: list[Branch], hh: SpecialPoint) -> int:
     return sum(any(e["label"] == hh.label for e in two_param.ends_of(c)) for c in torus)
 
 
+def _hopf_job(spec: ModelSpec, gear: Gear, params: tuple[str, str], window: Window,
+              fixed: dict[str, float] | None, known: list[Branch]) -> list[Branch]:
+    """The Hopf curves of a window in a worker process."""
+    from shimmylab.model import from_spec
+
+    return two_param.hopf_curves(from_spec(spec), gear, params, bounds=window, fixed=fixed,
+                                 known=known)
+
+
 def _run_tasks(tasks: list[tuple[str, Any]], model: Model, gear: Gear, window: Window,
                workers: int) -> list[list[Branch] | str]:
-    if workers <= 1 or len(tasks) <= 1:
+    if _SHARED is None and (workers <= 1 or len(tasks) <= 1):
         return [_task(kind, model_spec(model), gear, payload, window) for kind, payload in tasks]
     return parallel_map(_task, [(kind, model_spec(model), gear, payload, window)
                                 for kind, payload in tasks], workers)
+
+
+_SHARED: SharedPool | None = None
+PRIORITY: contextvars.ContextVar[int] = contextvars.ContextVar("priority", default=0)
+"""Priority of the jobs this context submits to the shared pool (lower first)."""
+
+
+class SharedPool:
+    """One process pool for the jobs of several callers (threads of this process): at most
+    ``slots`` jobs run at once, and a free slot takes the waiting job of the lowest
+    :data:`PRIORITY` (in order of submission among equals).  Jobs wait here, not in the
+    executor's queue, so that a job submitted later with a higher priority still runs
+    first."""
+
+    def __init__(self, executor: ProcessPoolExecutor, slots: int) -> None:
+        self._executor = executor
+        self._slots = max(1, int(slots))
+        self._running = 0
+        self._heap: list[tuple[int, int, Callable[..., Any], tuple[Any, ...], Future[Any]]] = []
+        self._order = itertools.count()
+        self._cond = threading.Condition()
+        self._closed = False
+        self._thread = threading.Thread(target=self._dispatch, name="shared-pool",
+                                        daemon=True)
+        self._thread.start()
+
+    def submit(self, func: Callable[..., Any], *args: Any,
+               priority: int | None = None) -> Future[Any]:
+        outer: Future[Any] = Future()
+        rank = PRIORITY.get() if priority is None else priority
+        with self._cond:
+            if self._closed:
+                raise RuntimeError("the shared pool is closed")
+            heapq.heappush(self._heap, (rank, next(self._order), func, args, outer))
+            self._cond.notify_all()
+        return outer
+
+    def map(self, func: Callable[..., Any], arguments: list[tuple[Any, ...]]) -> list[Any]:
+        futures = [self.submit(func, *a) for a in arguments]
+        return [f.result() for f in futures]
+
+    def close(self, error: BaseException | None = None) -> None:
+        """No more jobs; the waiting ones fail with ``error`` (default: cancelled)."""
+        with self._cond:
+            self._closed = True
+            waiting, self._heap = self._heap, []
+            self._cond.notify_all()
+        for *_, outer in waiting:
+            if error is None:
+                outer.cancel()
+            else:
+                outer.set_exception(error)
+        self._thread.join(timeout=5.0)
+
+    def _dispatch(self) -> None:
+        while True:
+            with self._cond:
+                while not self._closed and (self._running >= self._slots or not self._heap):
+                    self._cond.wait()
+                if self._closed:
+                    return
+                _, _, func, args, outer = heapq.heappop(self._heap)
+                self._running += 1
+            try:
+                inner = self._executor.submit(func, *args)
+            except BaseException as err:  # a broken or shut-down pool
+                with self._cond:
+                    self._running -= 1
+                outer.set_exception(err)
+                continue
+            inner.add_done_callback(functools.partial(self._done, outer))
+
+    def _done(self, outer: Future[Any], inner: Future[Any]) -> None:
+        with self._cond:
+            self._running -= 1
+            self._cond.notify_all()
+        if inner.cancelled():
+            outer.cancel()
+        elif inner.exception() is not None:
+            outer.set_exception(inner.exception())  # type: ignore[arg-type]
+        else:
+            outer.set_result(inner.result())
+
+
+@contextmanager
+def shared_pool(pool: SharedPool) -> Iterator[SharedPool]:
+    """Within the block, :func:`parallel_map` (the SL, torus and criticality tasks of
+    :func:`bifurcation_set`, its Hopf curves, the rows of a region map) submits to ``pool``
+    from any thread of this process: several analyses side by side share its processes
+    instead of each starting processes of its own."""
+    global _SHARED
+    previous, _SHARED = _SHARED, pool
+    try:
+        yield pool
+    finally:
+        _SHARED = previous
+
+
+def shared_pool_active() -> bool:
+    """Whether a :func:`shared_pool` is in use."""
+    return _SHARED is not None
 
 
 def parallel_map(func: Callable[..., Any], arguments: list[tuple[Any, ...]],
@@ -313,6 +457,8 @@ def parallel_map(func: Callable[..., Any], arguments: list[tuple[Any, ...]],
     """``[func(*a) for a in arguments]`` in up to ``workers`` spawned processes (a clean
     interpreter each: forking a process that holds library threads is not safe).  If the
     pool breaks (a worker dies), the calls without a result are made here, one by one.
+    Within :func:`shared_pool` the calls go to that pool instead (no processes of their
+    own; its errors are raised).
 
     The workers die with this process and leave Ctrl-C to it
     (:func:`shimmylab._processes.worker_init`); on an interrupt, SIGTERM or an error of
@@ -331,6 +477,8 @@ def parallel_map(func: Callable[..., Any], arguments: list[tuple[Any, ...]],
     from shimmylab.limits import MAX_WORKERS, check_count
 
     workers = check_count("workers", workers, 1, MAX_WORKERS, "processes")
+    if _SHARED is not None:
+        return _SHARED.map(func, arguments)
     quiet_resource_tracker()
     results: list[Any] = [None] * len(arguments)
     done = [False] * len(arguments)

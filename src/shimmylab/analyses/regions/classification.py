@@ -43,6 +43,19 @@ def _attr(value: Any) -> str:
     """A netCDF attribute holding JSON (standard JSON, one line)."""
     return dumps(value, indent=None, annotate=False)
 
+def _one_row(model: Model, gear: Gear, grid: Any, fz: float) -> list[Branch]:
+    """The diagram of one row: here, or within a shared pool
+    (:func:`~shimmylab.analyses.bifurcation_set.shared_pool`) on one of its processes."""
+    from shimmylab.analyses.bifurcation_set import parallel_map, shared_pool_active
+
+    if not shared_pool_active():
+        return row_diagram(model, gear, grid, fz)
+    from shimmylab.model import model_spec
+
+    return list(parallel_map(row_job, [(model_spec(model), gear, float(grid.V[0]),
+                                        float(grid.V[-1]), fz)], 1)[0])
+
+
 def region_map(
     model: Model | None,
     gear: Gear | None,
@@ -143,7 +156,7 @@ def region_map(
         else:
             fz = row_force(grid, OPERATING_SPECS["Fz"].check(item))
             if fz not in cache:
-                cache[fz] = row_diagram(model, gear, grid, fz)
+                cache[fz] = _one_row(model, gear, grid, fz)
             branches = cache[fz]
         _, y = grid.to_pixel(0.0, fz)
         j = int(np.floor(float(y) + 0.5))
