@@ -215,46 +215,97 @@ def _run_all(names: list[str], model: Model, gear: Gear, work: Path, workers: in
     return done
 
 
+SPLIT = ("fig3", "fig6a")
+"""Stages that hand their independent parts (Hopf curves, each SL curve, the torus curves
+of each double-Hopf point, each criticality, each row of the region map) to the pool
+themselves: with several workers they run as threads of the main process that dispatch
+those parts to the shared pool, beside the whole stages the pool runs."""
+
+
 def _run_pool(names: list[str], model: Model, gear: Gear, work: Path, workers: int,
               reuse: bool, handle: Any,
               done: dict[str, tuple[dict[str, Any], float, str]]) -> None:
+    """The stages on one pool of ``workers`` processes: the parts of the :data:`SPLIT`
+    stages and every other stage whole, each as a job; a free process takes the waiting
+    job of the stage earliest in :data:`STAGES` (the longest first), so the parts of the
+    long stages are never queued behind short stages submitted before them.  No stage
+    starts processes of its own."""
     import multiprocessing
     import queue as queue_module
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 
     from shimmylab._processes import (
         quiet_resource_tracker,
         sigint_blocked_in_children,
         stop_workers,
     )
+    from shimmylab.analyses.bifurcation_set import SharedPool, shared_pool
     from shimmylab.model import model_spec
 
+    global _QUEUE
     quiet_resource_tracker()
     ctx = multiprocessing.get_context("spawn")
     messages = ctx.Queue()
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(names)), mp_context=ctx,
+    rank = {k: i for i, k in enumerate(STAGES)}
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
                                initializer=_init_worker, initargs=(messages, os.getpid()))
+    shared: SharedPool | None = None
+    previous, _QUEUE = _QUEUE, messages  # the main process's stages report through it too
     try:
-        with sigint_blocked_in_children():  # the stage processes start here
-            spec = model_spec(model)  # the workers build the same model from it
-            pending = {pool.submit(run_stage, k, spec, gear, work, workers, reuse)
-                       for k in names}
-        while pending:
-            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-            while True:
-                try:
-                    handle(messages.get_nowait())
-                except queue_module.Empty:
-                    break
-            for fut in finished:
-                name, result, seconds, error = fut.result()
-                done[name] = (result, seconds, error)
+        spec = model_spec(model)  # the workers build the same model from it
+        with sigint_blocked_in_children():  # the processes start from the dispatcher
+            shared = SharedPool(pool, workers)
+        with shared_pool(shared):
+            pending: set[Future[Any]] = set()
+            for k in sorted(names, key=lambda k: rank.get(k, len(rank))):
+                if k in SPLIT:
+                    pending.add(_in_thread(rank.get(k, 0), run_stage, k, spec, gear, work,
+                                           workers, reuse))
+                else:
+                    pending.add(shared.submit(run_stage, k, spec, gear, work, 1, reuse,
+                                              priority=rank.get(k, len(rank))))
+            while pending:
+                finished, pending = wait(pending, timeout=0.2,
+                                         return_when=FIRST_COMPLETED)
+                while True:
+                    try:
+                        handle(messages.get_nowait())
+                    except queue_module.Empty:
+                        break
+                for fut in finished:
+                    name, result, seconds, error = fut.result()
+                    done[name] = (result, seconds, error)
+        shared.close()
         pool.shutdown(wait=True)
-    except BaseException:
+    except BaseException as err:
         # Ctrl-C, SIGTERM or a broken pool: stop each stage process and the processes it
         # started (its process group) now, not after their stage, and wait until they are
         # gone, so that nothing writes into the folder while it is removed
         stop_workers(pool, groups=True)
+        if shared is not None:
+            shared.close(err if isinstance(err, Exception) else RuntimeError("stopped"))
         raise
     finally:
+        _QUEUE = previous
         messages.close()
+
+
+def _in_thread(priority: int, func: Any, *args: Any) -> Any:
+    """``func(*args)`` in a daemon thread whose jobs on the shared pool have ``priority``;
+    returns its future."""
+    import threading
+    from concurrent.futures import Future
+
+    from shimmylab.analyses.bifurcation_set import PRIORITY
+
+    done: Future[Any] = Future()
+
+    def run() -> None:
+        PRIORITY.set(priority)
+        try:
+            done.set_result(func(*args))
+        except BaseException as err:
+            done.set_exception(err)
+
+    threading.Thread(target=run, daemon=True).start()
+    return done

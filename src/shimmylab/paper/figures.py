@@ -12,6 +12,7 @@ independent of one another, so they can run in separate processes.
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -221,23 +222,58 @@ def _set_summary(bs: Any) -> dict[str, Any]:
             "points": [_point(sp) for sp in bs.points], "reused": int(bs.reused)}
 
 
+def _beside(func: Callable[..., Any], *args: Any, **kwargs: Any) -> Future[Any]:
+    """``func(*args, **kwargs)`` in a thread of its own, in this thread's context (its
+    jobs on the shared pool keep their priority)."""
+    import contextvars
+    import threading
+
+    done: Future[Any] = Future()
+    context = contextvars.copy_context()
+
+    def run() -> None:
+        try:
+            done.set_result(context.run(func, *args, **kwargs))
+        except BaseException as err:
+            done.set_exception(err)
+
+    threading.Thread(target=run, daemon=True).start()
+    return done
+
+
 def fig3(ctx: Context, on_progress: Progress | None = None) -> dict[str, Any]:
     """Fig. 3: the (V, Fz) bifurcation set (Hopf, SL and torus curves, HH and DH points)
     and the regions of stable straight rolling, torsional, lateral shimmy and bistability."""
     from shimmylab import plot
-    from shimmylab.analyses.bifurcation_set import bifurcation_set, stored_region_map
+    from shimmylab.analyses.bifurcation_set import (
+        add_criticality,
+        bifurcation_set,
+        shared_pool_active,
+        stored_region_map,
+    )
     from shimmylab.analyses.regions import REGION_LABELS
     from shimmylab.results import atomic_write
 
+    # the region map needs only the courses of the curves: on a shared pool it is computed
+    # while the criticality of the torus curves is (the two longest parts after the curves)
     bs = bifurcation_set(ctx.model, ctx.gear, ("V", "Fz"), bounds=dict(WINDOW_FIG3),
-                         workers=ctx.workers, reuse=ctx.reuse, on_progress=on_progress)
+                         workers=ctx.workers, reuse=ctx.reuse, on_progress=on_progress,
+                         criticality=False)
     if bs.failures:  # the stage fails and says why
         raise RuntimeError("; ".join(bs.failures))
-    _write_branches(ctx, "fig3", bs.curves)
-    ds, added = stored_region_map(ctx.model, ctx.gear, bs.curves, dict(WINDOW_FIG3),
+    curves = bs.curves
+    side = _beside(add_criticality, ctx.model, bs, workers=ctx.workers) \
+        if shared_pool_active() else None
+    if side is None:
+        add_criticality(ctx.model, bs, workers=ctx.workers)
+    ds, added = stored_region_map(ctx.model, ctx.gear, curves, dict(WINDOW_FIG3),
                                   workers=ctx.workers, reuse=ctx.reuse, ends=bs.points)
-    if added:  # curves through the rows' special points that completed the map
-        _write_branches(ctx, "fig3", [*bs.curves, *added])
+    if side is not None:
+        side.result()
+    if bs.failures:
+        raise RuntimeError("; ".join(bs.failures))
+    # with the curves through the rows' special points that completed the map, if any
+    _write_branches(ctx, "fig3", [*bs.curves, *added])
     atomic_write(ctx.out / "fig3_regions.nc", lambda tmp: ds.to_netcdf(tmp))
     _figure_out(ctx, "fig3", plot.region_map(ds, [*bs.curves, *added], points=bs.points,
                                              title="Fig. 3: regions and bifurcation curves"))
