@@ -19,6 +19,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy.linalg.lapack import dgeev
 
 from shimmylab.analyses.one_param import (
     check_parameter,
@@ -125,8 +126,6 @@ def hopf_curve(
     run_settings = replace(base, mu_min=window[p2][0], mu_max=window[p2][1],
                            mu_scale=mu_scale(p2))
     part = prob.layout()["parameters"]
-
-    from scipy.linalg.lapack import dgeev
 
     jac = np.empty((n, n))
 
