@@ -83,7 +83,7 @@ def fold_of_cycles_curve(
     # vanishing orbit at a nearby Hopf point, whose collocation Jacobian is singular too
     p, per, u_per = _stored_orbit(model, c, branch, sp.index, i1, ntst)
     mode = str(branch.attrs.get("mode", "")) or None
-    prob = FoldOfCyclesProblem(per, i2, c.d2, c.jac_xp)
+    prob = FoldOfCyclesProblem(per, i2, c.fast.d2, c.fast.jac_xp)
     u0 = prob.start(u_per, float(p[i2]))
     span = (window[p2][1] - window[p2][0]) / mu_scale(p2)
     settings = replace(Settings(ds=span / 100, ds_max=span / 20, ds_min=span * 1e-9,

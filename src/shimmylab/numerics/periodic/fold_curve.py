@@ -13,6 +13,12 @@ assembled from the model's second derivatives by
 ∂F/∂b.  β and γ are renewed to the current null vectors at every accepted point.
 
 Unknowns U = (X, T, a, b): the core's continued parameter is b.
+
+The bordered matrices are assembled as CSR arrays from the collocation Jacobian's (a column
+replaced or appended, a row appended); one factorisation per iterate gives both null
+vectors (w by the plain solve, v by the transposed one) and serves the residual and the
+Jacobian.  (SuperLU of the transpose, which is the same arrays read as CSC, would save the
+conversion but fills more than twice as much with the dense rows and columns.)
 """
 
 from __future__ import annotations
@@ -46,26 +52,41 @@ class FoldOfCyclesProblem:
         self.beta = np.zeros(size)
         self.gamma = np.zeros(size)
         self.beta[-1] = self.gamma[-1] = 1.0
+        self._memo: tuple[tuple[bytes, bytes, bytes],
+                          tuple[float, np.ndarray, np.ndarray]] | None = None
 
     def _set_b(self, u: np.ndarray) -> np.ndarray:
         self.per.p[self.ib] = u[-1]
         return u[:-1]
 
     def _bordered_lu(self, inner: np.ndarray) -> spla.SuperLU:
-        a_mat = sps.csr_matrix(self.per.jacobian(inner))[:, :-1]  # drop the column of a
-        k = a_mat.shape[0]
-        full = sps.bmat([[a_mat, sps.csr_matrix(self.beta[:, None])],
-                         [sps.csr_matrix(self.gamma[None, :]), None]], format="csc")
-        assert full.shape == (k + 1, k + 1)
-        return spla.splu(full, permc_spec="MMD_AT_PLUS_A")
+        """SuperLU of [A β; γᵀ 0] (A: the collocation Jacobian without the column of a,
+        which β takes the place of)."""
+        jac = self.per.jacobian(inner)
+        k = jac.shape[0]
+        data, indices, indptr = _replace_last_column(jac, self.beta)
+        data, indices, indptr = _append_row(data, indices, indptr,
+                                            np.append(self.gamma, 0.0))
+        full = sps.csr_matrix((data, indices, indptr), shape=(k + 1, k + 1)).tocsc()
+        try:
+            return spla.splu(full, permc_spec="MMD_AT_PLUS_A")
+        except RuntimeError as err:  # exactly singular
+            raise np.linalg.LinAlgError(str(err)) from err
 
     def _null(self, inner: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """(g, w, v) at ``inner`` (remembered for the last one: the residual and the
+        Jacobian of an iterate ask for the same)."""
+        key = (inner.tobytes(), self.per.p.tobytes(), self.per.mesh.tobytes())
+        if self._memo is not None and self._memo[0] == key:
+            return self._memo[1]
         lu = self._bordered_lu(inner)
         rhs = np.zeros(self.per.n_equations + 1)
         rhs[-1] = 1.0
         wg = lu.solve(rhs)
         vg = lu.solve(rhs, trans="T")
-        return float(wg[-1]), wg[:-1], vg[:-1]
+        found = (float(wg[-1]), wg[:-1], vg[:-1])
+        self._memo = (key, found)
+        return found
 
     def start(self, u_periodic: np.ndarray, b: float) -> np.ndarray:
         """U from a point (X, T, a) of an orbit branch near a fold, at b."""
@@ -91,6 +112,7 @@ class FoldOfCyclesProblem:
         _, w, v = self._null(self._set_b(u))
         self.gamma = w / np.linalg.norm(w)
         self.beta = v / np.linalg.norm(v)
+        self._memo = None  # (the borders changed)
 
     # ------------------------------------------------------------------ Problem protocol
     def residual(self, u: np.ndarray) -> np.ndarray:
@@ -102,10 +124,12 @@ class FoldOfCyclesProblem:
         inner = self._set_b(u)
         _, w, v = self._null(inner)
         grad, d_b = self.per.fold_gradient(inner, w, v, self.f_xx, self.f_xp, extra=self.ib)
-        top = sps.hstack([self.per.jacobian(inner),
-                          sps.csr_matrix(self.per.param_column(inner, self.ib)[:, None])])
-        row = sps.csr_matrix(-np.concatenate([grad, [d_b]])[None, :])
-        return sps.vstack([top, row], format="csr")
+        jac = self.per.jacobian(inner)
+        k, cols = jac.shape
+        data, indices, indptr = _append_column(jac, self.per.param_column(inner, self.ib))
+        data, indices, indptr = _append_row(data, indices, indptr,
+                                            -np.concatenate([grad, [d_b]]))
+        return sps.csr_matrix((data, indices, indptr), shape=(k + 1, cols + 1))
 
     def weights(self) -> np.ndarray:
         return np.concatenate([self.per.weights(), [1.0]])
@@ -116,3 +140,44 @@ class FoldOfCyclesProblem:
         u = np.concatenate([inner, [u[-1]]])
         self._renew(u)
         return u, np.concatenate([t_inner, [tangent[-1]]])
+
+
+CsrArrays = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _append_column(a: sps.csr_matrix, column: np.ndarray) -> CsrArrays:
+    """CSR arrays of [a column] (``column`` dense: one stored entry in every row)."""
+    return _with_column(a.data, a.indices, a.indptr, a.shape[1], column)
+
+
+def _replace_last_column(a: sps.csr_matrix, column: np.ndarray) -> CsrArrays:
+    """CSR arrays of ``a`` with its last column replaced by the dense ``column``."""
+    last = a.shape[1] - 1
+    keep = a.indices != last
+    rows = np.repeat(np.arange(a.shape[0]), np.diff(a.indptr))
+    counts = np.bincount(rows[keep], minlength=a.shape[0])
+    indptr = np.concatenate([[0], np.cumsum(counts)])
+    return _with_column(a.data[keep], a.indices[keep], indptr, last, column)
+
+
+def _with_column(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, at: int,
+                 column: np.ndarray) -> CsrArrays:
+    """CSR arrays with ``column`` appended as column ``at`` (after the other entries of
+    each row, whose column indices are all smaller)."""
+    rows = indptr.size - 1
+    counts = np.diff(indptr)
+    new_ptr = indptr + np.arange(rows + 1)
+    pos = np.arange(data.size) + np.repeat(np.arange(rows), counts)
+    out_data = np.empty(data.size + rows)
+    out_idx = np.empty(data.size + rows, dtype=np.int32)
+    out_data[pos], out_idx[pos] = data, indices
+    out_data[new_ptr[1:] - 1], out_idx[new_ptr[1:] - 1] = column, at
+    return out_data, out_idx, new_ptr.astype(np.int32)
+
+
+def _append_row(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray,
+                row: np.ndarray) -> CsrArrays:
+    """CSR arrays with the dense ``row`` appended (all its entries stored)."""
+    return (np.concatenate([data, row]),
+            np.concatenate([indices, np.arange(row.size, dtype=np.int32)]),
+            np.append(indptr, indptr[-1] + row.size).astype(np.int32))
