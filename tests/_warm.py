@@ -2,7 +2,8 @@
 
 Run by ``conftest.py`` in two processes before the test workers start: ``thota2009`` builds
 that model's kernel and its DOP853, variational and scenario integrators and its compiled
-Hopf-curve system; ``others`` does the same for ``torsion_only``.  Nothing is asserted here:
+Hopf-curve system; ``others`` does the same for ``torsion_only`` and builds the collocation
+kernels (a few orbits of the Thota model).  Nothing is asserted here:
 a failure shows up in the tests that use the kernel.
 """
 
@@ -28,6 +29,8 @@ def warm(part: str) -> None:
     run_scenario(taxi(duration=0.01), gear=gear, model=model)
     if part == "thota2009":
         hopf_system(model, gear)
+    else:
+        collocation(Thota2009(), gear)
 
 
 def hopf_system(model, gear) -> None:  # type: ignore[no-untyped-def]
@@ -39,6 +42,17 @@ def hopf_system(model, gear) -> None:  # type: ignore[no-untyped-def]
 
     h = linear_hopf_points(model, gear, 300e3)[0]
     hopf_curve(model, gear, h, settings=Settings(ds=1.0, ds_max=2.0, max_points=3))
+
+
+def collocation(model, gear) -> None:  # type: ignore[no-untyped-def]
+    """A few points of an orbit branch of a model with kinks: the collocation kernels and
+    the condensed solver (model-independent) with the argument types of the continuation."""
+    from shimmylab.analyses.one_param import equilibrium_branch, orbit_branch
+    from shimmylab.numerics.continuation.core import Settings
+
+    eq = equilibrium_branch(model, gear, "V", 0.5, 180.0, Fz=150e3)
+    h = next(sp for sp in eq.special_points if sp.kind == "H")
+    orbit_branch(model, gear, h, settings=Settings(ds=0.02, ds_max=0.5, max_points=3))
 
 
 if __name__ == "__main__":
