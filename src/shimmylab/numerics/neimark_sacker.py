@@ -20,7 +20,8 @@ unstable torus on the stable side and a jump when the orbit loses stability.  He
 ⟨q, q⟩ = 1 as for the Lyapunov coefficients of Hopf points (only the sign is intrinsic).
 
 P acts on the hyperplane through x0 normal to f(x0), in an orthonormal basis of it; its
-return time is found by Newton's method on the crossing condition.  The Jacobian is
+return time is found by Newton's method on the crossing condition (the last, tiny
+corrections by a step of Heun's method along the flow).  The Jacobian is
 projected from the monodromy matrix, ``DP = Eᵀ (I − f nᵀ / ⟨n, f⟩) Φ(T) E``; B and C are
 central differences of P (step ``h`` in the units of the states, scaled per component),
 evaluated with the compiled flow at tight tolerance, and combined by polarisation for the
@@ -56,6 +57,12 @@ class TorusNormalForm:
         return "supercritical" if self.d < 0 else "subcritical"
 
 
+SHORT_STEP = 1e-5
+"""Newton's corrections of the return time below this fraction of the period move the
+point along the flow by one step of Heun's method (its error, ~(2π dt/T)³/12 of the
+orbit's size, is below 2e-14 there) instead of a new integration from the section."""
+
+
 class PoincareMap:
     """The first-return map of ``flow`` to the hyperplane through ``x0`` normal to the flow,
     in the scaled states y = (x − x0) / scale and coordinates ξ of an orthonormal basis E of
@@ -80,16 +87,20 @@ class PoincareMap:
     def __call__(self, xi: np.ndarray) -> np.ndarray:
         x = self.x0 + self.scale * (self.basis @ xi)
         t = self.period
-        for _ in range(10):
-            y = self.flow(x, t)
+        y = self.flow(x, t)
+        for _ in range(12):
             g = self.normal @ ((y - self.x0) / self.scale)
             dt = -g / (self.normal @ self._f(y))
             t += dt
             if not 0.5 * self.period < t < 2.0 * self.period:
                 raise ValueError("no return to the section near the period")
+            if abs(dt) <= SHORT_STEP * self.period:  # Heun's step along the flow, O(dt³)
+                fy = np.asarray(self.f(y))
+                y = y + 0.5 * dt * (fy + np.asarray(self.f(y + dt * fy)))
+            else:
+                y = self.flow(x, t)
             if abs(dt) < 1e-14 * self.period:
                 break
-        y = self.flow(x, t)
         return np.asarray(self.basis.T @ ((y - self.x0) / self.scale))
 
     def jacobian(self, monodromy: np.ndarray) -> np.ndarray:
