@@ -128,10 +128,18 @@ class KernelFunctions:
             r = int(np.asarray(compiled.switching(np.zeros(n), np.ones(m))).shape[-1])
         self._shapes = {"rhs": (n,), "jac": (n, n), "jac_p": (n, m), "d2": (n, n, n),
                         "d3": (n, n, n, n), "jac_xp": (n, n, m), "switching": (r,)}
+        self._n = n
+        self._batch = {name: getattr(self._kernels, f"{name}_b") for name in self._shapes}
         self.model = model
         self.smooth = compiled.smooth
 
     def _call(self, name: str, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        if (type(x) is np.ndarray and type(p) is np.ndarray and x.ndim == 2 and p.ndim == 1
+                and x.dtype == np.float64 and p.dtype == np.float64
+                and x.shape[1] == self._n and x.flags.c_contiguous and p.flags.c_contiguous):
+            out = np.empty((x.shape[0],) + self._shapes[name])  # (the common case, quickly)
+            self._batch[name](x, p, out)
+            return out
         x = np.asarray(x, dtype=float)
         p = np.asarray(p, dtype=float)
         n = self.model.n_states
