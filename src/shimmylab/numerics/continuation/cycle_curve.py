@@ -63,24 +63,24 @@ def nontrivial(multipliers: np.ndarray) -> np.ndarray:
 
 def closest_pair(multipliers: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
     """The pair of non-trivial multipliers matching ``previous`` best (with no previous
-    pair: the complex pair nearest to the unit circle)."""
-    rest = nontrivial(multipliers)
+    pair: the complex pair nearest to the unit circle).  (Plain Python complex arithmetic:
+    on a handful of multipliers it is several times quicker than numpy's.)"""
+    rest = [complex(z) for z in nontrivial(multipliers)]
+    prev = None if previous is None else (complex(previous[0]), complex(previous[1]))
     best, cost = None, np.inf
-    for i in range(rest.size):
-        for j in range(i + 1, rest.size):
-            pair = np.array([rest[i], rest[j]])
-            if previous is None:
-                if abs(pair[0].imag) < 1e-12 or abs(pair[0] - np.conj(pair[1])) > 1e-8 * abs(
-                        pair[0]):
+    for i, a in enumerate(rest):
+        for b in rest[i + 1:]:
+            if prev is None:
+                if abs(a.imag) < 1e-12 or abs(a - b.conjugate()) > 1e-8 * abs(a):
                     continue
-                c = abs(abs(pair[0]) - 1.0)
+                c = abs(abs(a) - 1.0)
             else:
-                c = min(np.abs(pair - previous).sum(), np.abs(pair[::-1] - previous).sum())
+                c = min(abs(a - prev[0]) + abs(b - prev[1]), abs(b - prev[0]) + abs(a - prev[1]))
             if c < cost:
-                best, cost = pair, c
+                best, cost = (a, b), c
     if best is None:
         raise ValueError("the orbit has no complex pair of multipliers")
-    return best
+    return np.array(best)
 
 
 CONDITIONS = ("torus", "fold", "grazing")
