@@ -20,8 +20,9 @@ unstable torus on the stable side and a jump when the orbit loses stability.  He
 ⟨q, q⟩ = 1 as for the Lyapunov coefficients of Hopf points (only the sign is intrinsic).
 
 P acts on the hyperplane through x0 normal to f(x0), in an orthonormal basis of it; its
-return time is found by Newton's method on the crossing condition (the last, tiny
-corrections by a step of Heun's method along the flow).  The Jacobian is
+return time is found by Newton's method on the crossing condition (each correction
+integrates the last 5 % of the period again, the tiny ones are a step of Heun's method
+along the flow).  The Jacobian is
 projected from the monodromy matrix, ``DP = Eᵀ (I − f nᵀ / ⟨n, f⟩) Φ(T) E``; B and C are
 central differences of P (step ``h`` in the units of the states, scaled per component),
 evaluated with the compiled flow at tight tolerance, and combined by polarisation for the
@@ -57,6 +58,9 @@ class TorusNormalForm:
         return "supercritical" if self.d < 0 else "subcritical"
 
 
+LEAD = 0.05
+"""The return is integrated to (1 − LEAD)·T once; Newton's corrections of the return time
+integrate only the last stretch from there."""
 SHORT_STEP = 1e-5
 """Newton's corrections of the return time below this fraction of the period move the
 point along the flow by one step of Heun's method (its error, ~(2π dt/T)³/12 of the
@@ -86,8 +90,10 @@ class PoincareMap:
 
     def __call__(self, xi: np.ndarray) -> np.ndarray:
         x = self.x0 + self.scale * (self.basis @ xi)
+        lead = (1.0 - LEAD) * self.period  # the start of the last stretch, once
+        y_lead = self.flow(x, lead)
         t = self.period
-        y = self.flow(x, t)
+        y = self.flow(y_lead, t - lead)
         for _ in range(12):
             g = self.normal @ ((y - self.x0) / self.scale)
             dt = -g / (self.normal @ self._f(y))
@@ -97,6 +103,8 @@ class PoincareMap:
             if abs(dt) <= SHORT_STEP * self.period:  # Heun's step along the flow, O(dt³)
                 fy = np.asarray(self.f(y))
                 y = y + 0.5 * dt * (fy + np.asarray(self.f(y + dt * fy)))
+            elif t > lead:
+                y = self.flow(y_lead, t - lead)
             else:
                 y = self.flow(x, t)
             if abs(dt) < 1e-14 * self.period:
