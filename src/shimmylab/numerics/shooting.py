@@ -170,11 +170,26 @@ def orbit_states(model: Model, p: ArrayLike, x0: ArrayLike, t: ArrayLike,
     c = model.compiled()
     times = np.asarray(t, dtype=float)
     res = integrate(build_solver(c.kernel_module, "rhs_fast_k"), np.asarray(x0, dtype=float),
-                    c.module.rhs_extend(np.asarray(p, dtype=float)), (0.0, float(times[-1])),
+                    _extended(c, np.asarray(p, dtype=float)), (0.0, float(times[-1])),
                     t_eval=times, rtol=rtol)
     if not res.success:
         raise ShootingError(f"integration along the orbit failed: {res.message}")
     return np.asarray(res.y)
+
+
+_EXTENDED: dict[str, tuple[bytes, NDArray[np.float64]]] = {}
+
+
+def _extended(c: Any, p: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The compiled right-hand side's extended parameter vector of ``p``, remembered for the
+    last ``p`` of each model (callers integrate many times at one parameter vector, and the
+    extension costs as much as a short integration)."""
+    key = p.tobytes()
+    last = _EXTENDED.get(c.kernel_module)
+    if last is None or last[0] != key:
+        last = (key, np.asarray(c.module.rhs_extend(p), dtype=float))
+        _EXTENDED[c.kernel_module] = last
+    return last[1]
 
 
 def monodromy(
