@@ -236,7 +236,7 @@ def _float_vector(name: str, value: ArrayLike, *, allow_empty: bool) -> NDArray[
         raise InputError(name, value, "a 1-D array of real numbers") from exc
     if arr.ndim != 1 or (arr.size == 0 and not allow_empty):
         raise InputError(name, value, "a 1-D array" if allow_empty else "a non-empty 1-D array")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise InputError(name, value, "finite values (no NaN or inf)")
     return arr
 
@@ -304,7 +304,8 @@ def integrate(
     else:
         t_eval_arr = _float_vector("t_eval", t_eval, allow_empty=True)
         if t_eval_arr.size and (
-            t_eval_arr[0] < t0 or t_eval_arr[-1] > t1 or np.any(np.diff(t_eval_arr) < 0)
+            t_eval_arr[0] < t0 or t_eval_arr[-1] > t1
+            or (t_eval_arr.size > 1 and (t_eval_arr[1:] < t_eval_arr[:-1]).any())
         ):
             raise InputError("t_eval", t_eval, f"non-decreasing times within [{t0}, {t1}] s")
 
@@ -319,7 +320,7 @@ def integrate(
     atol_arr = _float_vector("atol", np.atleast_1d(atol_value), allow_empty=False)
     if atol_arr.size == 1:
         atol_arr = np.full(n, atol_arr[0])
-    if atol_arr.size != n or np.any(atol_arr <= 0):
+    if atol_arr.size != n or (atol_arr <= 0).any():
         raise InputError("atol", atol, f"a positive scalar or {n} positive values")
 
     try:

@@ -111,11 +111,11 @@ def _check_inputs(model: Model, p: ArrayLike, x0: ArrayLike, T: float
                   ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
     n = model.n_states
     p_arr = np.asarray(p, dtype=float)
-    if p_arr.shape != (model.n_params,) or not np.all(np.isfinite(p_arr)):
+    if p_arr.shape != (model.n_params,) or not np.isfinite(p_arr).all():
         raise InputError("p", f"<array of shape {p_arr.shape}>",
                          f"one finite parameter vector of shape ({model.n_params},)")
     x_arr = np.asarray(x0, dtype=float)
-    if x_arr.shape != (n,) or not np.all(np.isfinite(x_arr)):
+    if x_arr.shape != (n,) or not np.isfinite(x_arr).all():
         raise InputError("x0", x0, f"{n} finite numbers")
     try:
         T_f = float(T)
