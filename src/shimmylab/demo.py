@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from shimmylab._json import dumps
+from shimmylab._netcdf import write_netcdf
 from shimmylab.model.base import Model
 from shimmylab.model.params import Gear
 from shimmylab.results import atomic_write
@@ -87,7 +88,7 @@ def _run(model: Model, gear: Gear, out: Path, console: Any) -> dict[str, Any]:
         task = progress.add_task("stability map 400 × 400", total=1)
         ds = stability.stability_map(model, gear, np.linspace(1.0, 250.0, 400),
                                      np.linspace(10e3, 700e3, 400))
-        atomic_write(out / "stability_map.nc", lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+        atomic_write(out / "stability_map.nc", lambda tmp: write_netcdf(ds, tmp, engine="netcdf4"))
         progress.advance(task)
 
         task = progress.add_task("Hopf and double-Hopf points", total=len(HOPF_FORCES_N) + 1)

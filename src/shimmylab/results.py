@@ -16,6 +16,7 @@ import numpy as np
 
 from shimmylab._files import atomic_folder, atomic_write
 from shimmylab._json import dumps, jsonable
+from shimmylab._netcdf import NETCDF_LOCK, read_netcdf, write_netcdf
 from shimmylab.kinds import BranchKind, Located, PointKind
 
 __all__ = ["Branch", "SpecialPoint", "StateHistory", "Trajectory", "atomic_folder",
@@ -144,7 +145,7 @@ class Trajectory(StateHistory):
     def to_netcdf(self, path: str | os.PathLike[str], parameter: str = "out") -> Path:
         """Write netCDF-4 atomically (``parameter`` names the destination in messages)."""
         ds = self.to_dataset()
-        return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"), parameter)
+        return atomic_write(path, lambda tmp: write_netcdf(ds, tmp, engine="netcdf4"), parameter)
 
     def to_csv(self, path: str | os.PathLike[str], parameter: str = "out") -> Path:
         """Write CSV atomically; the header names each column with its unit."""
@@ -390,7 +391,7 @@ class Branch:
 
     def to_netcdf(self, path: str | os.PathLike[str]) -> Path:
         ds = self.to_dataset()
-        return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+        return atomic_write(path, lambda tmp: write_netcdf(ds, tmp, engine="netcdf4"))
 
     def special_points_json(self) -> str:
         return dumps([sp.as_dict() for sp in self.special_points])
@@ -400,20 +401,17 @@ class Branch:
         """Read a branch written by :meth:`to_netcdf` (or a group of :func:`save_branches`)."""
         import json
 
-        import xarray as xr
-
-        with xr.open_dataset(path, engine="netcdf4", group=group) as ds:
-            ds.load()
-            cols: dict[str, np.ndarray] = {}
-            for name in ds.data_vars:
-                key = str(name)
-                if key.endswith("_imag"):
-                    continue
-                if key.endswith("_real") and f"{key[:-5]}_imag" in ds:
-                    cols[key[:-5]] = ds[key].values + 1j * ds[f"{key[:-5]}_imag"].values
-                else:
-                    cols[key] = ds[key].values
-            a = dict(ds.attrs)
+        ds = read_netcdf(path, engine="netcdf4", group=group)  # in memory, the file closed
+        cols: dict[str, np.ndarray] = {}
+        for name in ds.data_vars:
+            key = str(name)
+            if key.endswith("_imag"):
+                continue
+            if key.endswith("_real") and f"{key[:-5]}_imag" in ds:
+                cols[key[:-5]] = ds[key].values + 1j * ds[f"{key[:-5]}_imag"].values
+            else:
+                cols[key] = ds[key].values
+        a = dict(ds.attrs)
         raw = json.loads(a.pop("special_points_raw"))
         for d in raw:
             d["period_s"] = float("nan") if d["period_s"] is None else d["period_s"]
@@ -438,8 +436,8 @@ def save_branches(path: str | os.PathLike[str], branches: list[Branch],
     (``parameter`` names the destination in messages)."""
     def write(tmp: Path) -> None:
         for i, b in enumerate(branches):
-            b.to_dataset().to_netcdf(tmp, engine="netcdf4", group=f"branch{i}",
-                                     mode="w" if i == 0 else "a")
+            write_netcdf(b.to_dataset(), tmp, engine="netcdf4", group=f"branch{i}",
+                         mode="w" if i == 0 else "a")
 
     return atomic_write(path, write, parameter)
 
@@ -459,7 +457,7 @@ def load_branches(path: str | os.PathLike[str], parameter: str = "from") -> list
 
     source = regular_file(path, parameter, "a netCDF file of branches")
     try:
-        with netCDF4.Dataset(source) as nc:
+        with NETCDF_LOCK, netCDF4.Dataset(source) as nc:
             groups = sorted(nc.groups, key=lambda g: int(g[6:]) if g[6:].isdigit() else 0)
         if not groups:
             return [Branch.load(source)]

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shimmylab._json import dumps
+from shimmylab._netcdf import read_netcdf, write_netcdf
 from shimmylab.analyses import two_param
 from shimmylab.model import ModelSpec, model_spec
 from shimmylab.model.params import OPERATING_SPECS, Gear, check_window, default_gear
@@ -601,7 +602,6 @@ def stored_region_map(model: Model, gear: Gear, curves: list[Branch], window: Wi
     (map, added)
         The map and the curves added to complete it (stored with it).
     """
-    import xarray as xr
 
     from shimmylab.analyses.regions import region_map
     from shimmylab.results import atomic_write
@@ -618,8 +618,7 @@ def stored_region_map(model: Model, gear: Gear, curves: list[Branch], window: Wi
     added_path = path.with_name(f"regions-{key}-curves.nc")
     if reuse and path.exists():
         try:
-            with xr.open_dataset(path) as ds:
-                stored = ds.load()
+            stored = read_netcdf(path)
             return stored, load_branches(added_path) if added_path.exists() else []
         except (OSError, ValueError):
             path.unlink(missing_ok=True)
@@ -645,5 +644,5 @@ def stored_region_map(model: Model, gear: Gear, curves: list[Branch], window: Wi
         save_branches(added_path, added)
     else:
         added_path.unlink(missing_ok=True)
-    atomic_write(path, lambda tmp: ds.to_netcdf(tmp))  # last: a stored map has its curves
+    atomic_write(path, lambda tmp: write_netcdf(ds, tmp))  # last: a stored map has its curves
     return ds, added

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shimmylab._netcdf import write_netcdf
 from shimmylab.errors import InputError
 from shimmylab.model.params import OPERATING_SPECS, Gear
 from shimmylab.results import StateHistory
@@ -769,7 +770,7 @@ class ScenarioResult(StateHistory):
         from shimmylab.results import atomic_write
 
         ds = self.to_dataset()
-        return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+        return atomic_write(path, lambda tmp: write_netcdf(ds, tmp, engine="netcdf4"))
 
 
 # --------------------------------------------------------------------------- amplitudes

@@ -7,6 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
+from shimmylab._netcdf import write_netcdf
 from shimmylab.cli.options import (
     PLOT_SUFFIXES,
     GearOpt,
@@ -181,7 +182,7 @@ def command(
             from shimmylab.results import atomic_write
 
             atomic_write(out.with_name(out.stem + "-regions.nc"),
-                         lambda tmp: ds.to_netcdf(tmp))
+                         lambda tmp: write_netcdf(ds, tmp))
     if plot is not None:
         from shimmylab import plot as plots
 

@@ -8,6 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
+from shimmylab._netcdf import write_netcdf
 from shimmylab.cli.options import (
     PLOT_SUFFIXES,
     GearOpt,
@@ -71,7 +72,7 @@ def command(
             from shimmylab.results import atomic_write
 
             ds = result.to_dataset()
-            atomic_write(out, lambda tmp: ds.to_netcdf(tmp))
+            atomic_write(out, lambda tmp: write_netcdf(ds, tmp))
     if plot is not None:
         from shimmylab import plot as plots
         from shimmylab.plot.sensitivity import tornado

@@ -7,6 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
+from shimmylab._netcdf import write_netcdf
 from shimmylab.cli.options import (
     PLOT_SUFFIXES,
     GearOpt,
@@ -43,7 +44,7 @@ def command(
     if out is not None:
         from shimmylab.results import atomic_write
 
-        atomic_write(out, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+        atomic_write(out, lambda tmp: write_netcdf(ds, tmp, engine="netcdf4"))
     if plot is not None:
         from shimmylab import plot as plots
 

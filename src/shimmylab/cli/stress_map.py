@@ -7,6 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
+from shimmylab._netcdf import write_netcdf
 from shimmylab.cli.options import (
     PLOT_SUFFIXES,
     GearOpt,
@@ -68,7 +69,7 @@ def command(
     if out is not None:
         from shimmylab.results import atomic_write
 
-        atomic_write(out, lambda tmp: ds.to_netcdf(tmp))
+        atomic_write(out, lambda tmp: write_netcdf(ds, tmp))
     if plot is not None:
         from shimmylab import plot as plots
 

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shimmylab._netcdf import write_netcdf
 from shimmylab.progress import Progress
 
 if TYPE_CHECKING:
@@ -274,7 +275,7 @@ def fig3(ctx: Context, on_progress: Progress | None = None) -> dict[str, Any]:
         raise RuntimeError("; ".join(bs.failures))
     # with the curves through the rows' special points that completed the map, if any
     _write_branches(ctx, "fig3", [*bs.curves, *added])
-    atomic_write(ctx.out / "fig3_regions.nc", lambda tmp: ds.to_netcdf(tmp))
+    atomic_write(ctx.out / "fig3_regions.nc", lambda tmp: write_netcdf(ds, tmp))
     _figure_out(ctx, "fig3", plot.region_map(ds, [*bs.curves, *added], points=bs.points,
                                              title="Fig. 3: regions and bifurcation curves"))
     out = _set_summary(bs)
@@ -453,7 +454,7 @@ def fig5c(ctx: Context) -> dict[str, Any]:
                      "torsional_Hz": f_t, "lateral_Hz": f_l,
                      "switch_s": spec["switch_s"] if spec["switch_s"] is not None else -1.0,
                      "end_motion": end.motion})
-    atomic_write(ctx.out / "fig5c.nc", lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+    atomic_write(ctx.out / "fig5c.nc", lambda tmp: write_netcdf(ds, tmp, engine="netcdf4"))
     _figure_out(ctx, "fig5c", transient_spectrogram(traj, spec))
     rest = np.abs(mult[np.argsort(np.abs(np.abs(mult) - 1.0))])  # trivial one first
     return {"orbit_period_s": period, "orbit_stable": bool(part["stable"][k]),
@@ -520,7 +521,7 @@ def fig6b(ctx: Context) -> dict[str, Any]:
         data[f"{name}_phi"] = (f"{name}_point", phi, {"units": "rad"})
     ds = xr.Dataset(data, attrs={
         f"{n}_slope_m_s_per_deg": c["slope_m_s_per_deg"] for n, c in curves.items()})
-    atomic_write(ctx.out / "fig6b.nc", lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+    atomic_write(ctx.out / "fig6b.nc", lambda tmp: write_netcdf(ds, tmp, engine="netcdf4"))
     _figure_out(ctx, "fig6b", rake_lines(curves))
     return {name: {"V_start": float(c["V_m_s"][0]), "V_end": float(c["V_m_s"][-1]),
                    "phi_start_deg": float(np.degrees(c["phi_rad"][0])),

@@ -36,6 +36,7 @@ import xarray as xr
 
 from shimmylab._files import atomic_folder, atomic_write, check_folder_target
 from shimmylab._json import dumps
+from shimmylab._netcdf import read_netcdf, write_netcdf
 from shimmylab.errors import InputError, OutputError
 from shimmylab.progress import Progress, quiet
 from shimmylab.sweep.analyses import ANALYSES, Output, evaluate_point
@@ -463,14 +464,13 @@ def _write(ds: xr.Dataset, out: Path) -> None:
         with atomic_folder(out, "out") as tmp:
             ds.to_zarr(tmp, mode="w")
     else:
-        atomic_write(out, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"), "out")
+        atomic_write(out, lambda tmp: write_netcdf(ds, tmp, engine="netcdf4"), "out")
 
 
 def _open(out: Path) -> xr.Dataset:
     if out.suffix.lower() == ".zarr":
         return xr.open_zarr(out).load()
-    with xr.open_dataset(out, engine="netcdf4") as ds:
-        return ds.load()
+    return read_netcdf(out, engine="netcdf4")
 
 
 def _complete(out: Path, spec: SweepSpec) -> bool:
