@@ -18,7 +18,8 @@ The bordered matrices are assembled as CSR arrays from the collocation Jacobian'
 replaced or appended, a row appended); one factorisation per iterate gives both null
 vectors (w by the plain solve, v by the transposed one) and serves the residual and the
 Jacobian.  (SuperLU of the transpose, which is the same arrays read as CSC, would save the
-conversion but fills more than twice as much with the dense rows and columns.)
+conversion but factorises about four times slower here, 5 ms against 1.3 ms, with the dense
+rows and columns.)
 """
 
 from __future__ import annotations
