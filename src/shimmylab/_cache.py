@@ -223,6 +223,22 @@ def load_generated(stem: str, source: str) -> ModuleType:
     return _run(name, path, data)
 
 
+def fill_template(package: str, name: str, tag: str, text: str) -> str:
+    """The source file ``name`` of ``package`` with its one block from ``# <tag>`` to
+    ``# </tag>`` (whole lines) replaced by ``text`` (e.g. the import of a model's kernels
+    into a compiled template); RuntimeError if the block is missing or not unique."""
+    import re
+    from importlib import resources
+
+    template = resources.files(package).joinpath(name).read_text()
+    block = re.compile(rf"^# <{tag}>\n.*?^# </{tag}>\n", re.MULTILINE | re.DOTALL)
+    source, count = block.subn(lambda _: text, template)
+    if count != 1:
+        raise RuntimeError(f"the template {name} has no unique '# <{tag}>' ... "
+                           f"'# </{tag}>' block")
+    return source
+
+
 def load_keyed(stem: str, key: str, make_source: Callable[[], str]) -> ModuleType:
     """Import the generated module ``stem`` for ``key``, generating its source only if absent.
 

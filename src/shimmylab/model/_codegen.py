@@ -121,7 +121,7 @@ class KernelFunctions:
 
     def __init__(self, compiled: CompiledModel) -> None:
         self._compiled = compiled
-        self._kernels = compiled.kernels
+        kernels = compiled.kernels
         model = compiled.model
         n, m = model.n_states, model.n_params
         with np.errstate(all="ignore"):  # (only the number of functions is wanted)
@@ -129,7 +129,7 @@ class KernelFunctions:
         self._shapes = {"rhs": (n,), "jac": (n, n), "jac_p": (n, m), "d2": (n, n, n),
                         "d3": (n, n, n, n), "jac_xp": (n, n, m), "switching": (r,)}
         self._n = n
-        self._batch = {name: getattr(self._kernels, f"{name}_b") for name in self._shapes}
+        self._batch = {name: getattr(kernels, f"{name}_b") for name in self._shapes}
         self.model = model
         self.smooth = compiled.smooth
 
@@ -142,12 +142,11 @@ class KernelFunctions:
             return out
         x = np.asarray(x, dtype=float)
         p = np.asarray(p, dtype=float)
-        n = self.model.n_states
-        if p.ndim != 1 or x.ndim not in (1, 2) or x.shape[-1] != n:
+        if p.ndim != 1 or x.ndim not in (1, 2) or x.shape[-1] != self._n:
             return np.asarray(getattr(self._compiled, name)(x, p))
-        rows = np.ascontiguousarray(x.reshape(-1, n))
+        rows = np.ascontiguousarray(x.reshape(-1, self._n))
         out = np.empty((rows.shape[0],) + self._shapes[name])
-        getattr(self._kernels, f"{name}_b")(rows, np.ascontiguousarray(p), out)
+        self._batch[name](rows, np.ascontiguousarray(p), out)
         return out.reshape(x.shape[:-1] + self._shapes[name])
 
     def rhs(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -8,43 +8,21 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from shimmylab.numerics.periodic._condensed import _apply_rows, _lu_rows, _upper_solve
+
 
 @nb.njit(cache=True)
 def solve_complex(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
-    """x with a x = b by Gaussian elimination with partial pivoting (``a``, ``b`` kept);
-    False if a pivot is zero or the result is not finite."""
+    """x with a x = b by Gaussian elimination with partial pivoting (the condensed solver's
+    routines; ``a``, ``b`` kept); False if a pivot is zero or the result is not finite."""
     n = a.shape[0]
     m = a.copy()
     x = b.copy()
-    for k in range(n):
-        p = k
-        best = abs(m[k, k])
-        for i in range(k + 1, n):
-            v = abs(m[i, k])
-            if v > best:
-                best = v
-                p = i
-        if best == 0.0:
-            return x, False
-        if p != k:
-            for j in range(n):
-                t = m[k, j]
-                m[k, j] = m[p, j]
-                m[p, j] = t
-            t = x[k]
-            x[k] = x[p]
-            x[p] = t
-        for i in range(k + 1, n):
-            f = m[i, k] / m[k, k]
-            if f != 0.0:
-                for j in range(k + 1, n):
-                    m[i, j] -= f * m[k, j]
-                x[i] -= f * x[k]
-    for k in range(n - 1, -1, -1):
-        s = x[k]
-        for j in range(k + 1, n):
-            s -= m[k, j] * x[j]
-        x[k] = s / m[k, k]
+    piv = np.zeros(n, np.int64)
+    if not _lu_rows(m, n, piv):
+        return x, False
+    _apply_rows(m, n, piv, x)
+    _upper_solve(m, n, x)
     ok = True
     for k in range(n):
         if not (np.isfinite(x[k].real) and np.isfinite(x[k].imag)):

@@ -21,13 +21,12 @@ import importlib
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from importlib import resources
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from shimmylab._cache import load_generated
+from shimmylab._cache import fill_template, load_generated
 from shimmylab.errors import InputError
 
 __all__ = [
@@ -40,7 +39,6 @@ __all__ = [
 ]
 
 _TEMPLATE = "_dop853_template.py"
-_PLACEHOLDER = re.compile(r"^# <rhs>\n.*?^# </rhs>\n", re.MULTILINE | re.DOTALL)
 _DOTTED = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _SOLVERS: dict[tuple[str, str], Callable[..., Any]] = {}
@@ -180,12 +178,8 @@ def dop853_tableau() -> Dop853Tableau:
 
 def solver_source(kernel_module: str, rhs_name: str = "rhs") -> str:
     """The source of the integrator module for a kernel ``kernel_module.rhs_name``."""
-    template = resources.files("shimmylab.numerics").joinpath(_TEMPLATE).read_text()
-    line = f"from {kernel_module} import {rhs_name} as _rhs\n"
-    source, count = _PLACEHOLDER.subn(lambda _: line, template)
-    if count != 1:
-        raise RuntimeError("the DOP853 template has no unique '# <rhs>' ... '# </rhs>' block")
-    return source
+    return fill_template("shimmylab.numerics", _TEMPLATE, "rhs",
+                         f"from {kernel_module} import {rhs_name} as _rhs\n")
 
 
 def build_solver(kernel_module: str, rhs_name: str = "rhs") -> Callable[..., Any]:

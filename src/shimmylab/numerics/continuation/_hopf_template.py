@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from shimmylab.numerics._lyapunov_kernel import first_lyapunov_k
+from shimmylab.numerics.periodic._condensed import _apply_rows, _lu_rows, _upper_solve
 
 
 # fmt: off
@@ -132,54 +133,27 @@ def jacobian(u, p, i1, i2, c, out):
 @njit(cache=True)
 def bordered(u, p, i1, i2, c, row, a, piv):
     """[∂F/∂u; rowᵀ] into ``a`` (3n + 3 square), LU-factorised in place with partial
-    pivoting (row swaps in ``piv``); False if a pivot is zero or not finite."""
+    pivoting (the condensed solver's elimination; the steps in ``piv``); False if a pivot
+    is zero or not finite."""
     jacobian(u, p, i1, i2, c, a)
     size = a.shape[0]
     for k in range(size):
         a[size - 1, k] = row[k]
+    if not _lu_rows(a, size, piv):
+        return False
     for k in range(size):
-        best = k
-        for i in range(k + 1, size):
-            if abs(a[i, k]) > abs(a[best, k]):
-                best = i
-        piv[k] = best
-        pivot = a[best, k]
-        if pivot == 0.0 or not np.isfinite(pivot):
+        if not np.isfinite(a[k, k]):
             return False
-        if best != k:
-            for col in range(size):
-                t = a[k, col]
-                a[k, col] = a[best, col]
-                a[best, col] = t
-        for i in range(k + 1, size):
-            f = a[i, k] / pivot
-            a[i, k] = f
-            if f != 0.0:
-                for col in range(k + 1, size):
-                    a[i, col] -= f * a[k, col]
     return True
 
 
 @njit(cache=True)
 def lu_solve(a, piv, b, x):
     """x with A x = b from the factors of :func:`bordered` (into ``x``)."""
-    size = a.shape[0]
-    for k in range(size):
+    for k in range(a.shape[0]):
         x[k] = b[k]
-    for k in range(size):
-        t = x[k]
-        x[k] = x[piv[k]]
-        x[piv[k]] = t
-    for i in range(size):
-        s = x[i]
-        for k in range(i):
-            s -= a[i, k] * x[k]
-        x[i] = s
-    for i in range(size - 1, -1, -1):
-        s = x[i]
-        for k in range(i + 1, size):
-            s -= a[i, k] * x[k]
-        x[i] = s / a[i, i]
+    _apply_rows(a, a.shape[0], piv, x)
+    _upper_solve(a, a.shape[0], x)
 
 
 @njit(cache=True)

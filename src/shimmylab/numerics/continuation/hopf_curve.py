@@ -19,20 +19,17 @@ them when given (``system=``), its numpy route otherwise.
 from __future__ import annotations
 
 import functools
-import re
 from collections.abc import Callable
-from importlib import resources
 from types import ModuleType
 
 import numpy as np
 
-from shimmylab._cache import load_generated
+from shimmylab._cache import fill_template, load_generated
 
 Vectorised = Callable[[np.ndarray, np.ndarray], np.ndarray]
 Solver = Callable[[np.ndarray], np.ndarray]
 
 _TEMPLATE = "_hopf_template.py"
-_BLOCK = re.compile(r"^# <kernels>\n.*?^# </kernels>\n", re.MULTILINE | re.DOTALL)
 _KERNELS = {"_f": "rhs_k", "_f_x": "jac_k", "_f_p": "jac_p_k", "_f_xx": "d2_k",
             "_f_xxx": "d3_k", "_f_xp": "jac_xp_k"}
 
@@ -41,14 +38,10 @@ _KERNELS = {"_f": "rhs_k", "_f_x": "jac_k", "_f_p": "jac_p_k", "_f_xx": "d2_k",
 def compiled_system(kernel_module: str) -> ModuleType:
     """The compiled Hopf system (:mod:`._hopf_template`) for the scalar kernels of the
     loaded module ``kernel_module`` (e.g. ``CompiledModel.kernel_module``); cached on disk."""
-    template = resources.files("shimmylab.numerics.continuation").joinpath(
-        _TEMPLATE).read_text()
     names = ", ".join(f"{k} as {a}" for a, k in _KERNELS.items())
-    source, count = _BLOCK.subn(lambda _: f"from {kernel_module} import {names}\n",
-                                template)
-    if count != 1:
-        raise RuntimeError("the Hopf template has no unique '# <kernels>' block")
-    return load_generated("hopf_system", source)
+    return load_generated("hopf_system", fill_template(
+        "shimmylab.numerics.continuation", _TEMPLATE, "kernels",
+        f"from {kernel_module} import {names}\n"))
 
 
 class HopfCurveProblem:

@@ -54,6 +54,7 @@ the full order; the crossings drift off the mesh points between adaptations, wit
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -89,6 +90,7 @@ on AᵀA + A keeps the fill of the block structure with its dense phase and bord
 several times lower (and the factorisation correspondingly faster) than the default COLAMD."""
 
 
+@functools.cache
 def _kernels():  # type: ignore[no-untyped-def]
     """The compiled kernels (numba is loaded on first use, not with this module)."""
     from shimmylab.numerics.periodic import _kernels as kernels
