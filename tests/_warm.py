@@ -3,8 +3,8 @@
 Run by ``conftest.py`` in two processes before the test workers start: ``thota2009`` builds
 that model's kernel and its DOP853, variational and scenario integrators and its compiled
 Hopf-curve system; ``others`` does the same for ``torsion_only`` and builds the collocation
-kernels (a few orbits of the Thota model).  Nothing is asserted here:
-a failure shows up in the tests that use the kernel.
+kernels and the collocation loops compiled with the Thota kernels (a few orbits).  Nothing
+is asserted here: a failure shows up in the tests that use the kernel.
 """
 
 from __future__ import annotations
@@ -45,8 +45,9 @@ def hopf_system(model, gear) -> None:  # type: ignore[no-untyped-def]
 
 
 def collocation(model, gear) -> None:  # type: ignore[no-untyped-def]
-    """A few points of an orbit branch of a model with kinks: the collocation kernels and
-    the condensed solver (model-independent) with the argument types of the continuation."""
+    """A few points of an orbit branch of a model with kinks: the collocation kernels, the
+    condensed solver and the model's compiled collocation loops with the argument types of
+    the continuation."""
     from shimmylab.analyses.one_param import equilibrium_branch, orbit_branch
     from shimmylab.numerics.continuation.core import Settings
 

@@ -109,3 +109,30 @@ def test_interval_maxima() -> None:
     dense = np.abs(np.vander(fine, 5, increasing=True) @ coef).max(axis=0)
     got = k.interval_maxima(coef, np.linspace(0.0, 1.0, 33))
     assert np.all(got >= dense - 1e-14) and np.all(got <= dense + 1e-9 * np.abs(coef).sum(0))
+
+
+@pytest.mark.parametrize(("ntst", "m", "n"), SHAPES)
+def test_orbit_maxima_and_derivative_norm(ntst: int, m: int, n: int) -> None:
+    rng = np.random.default_rng(ntst + 7 * m + 11 * n)
+    tab = collocation_tables(m)
+    mesh = _mesh(rng, ntst)
+    h = np.diff(mesh)
+    x = rng.normal(size=(ntst * m + 1, n))
+    int_idx = np.arange(ntst)[:, None] * m + np.arange(m + 1)[None, :]
+    # the maxima: at least those on a fine grid of every interval, and those of
+    # interval_maxima (tested above) on the monomial coefficients of each interval
+    fine = np.linspace(0.0, 1.0, 20001)
+    dense = np.abs(lagrange_values(fine, tab.nodes) @ x[int_idx]).max(axis=(0, 1))
+    power = np.linalg.inv(np.vander(tab.nodes, m + 1, increasing=True))
+    samples = np.linspace(0.0, 1.0, 8 * m + 1)
+    got = k.orbit_maxima(x, power, samples, m)
+    coef = power @ x[int_idx].transpose(1, 0, 2).reshape(m + 1, -1)
+    ref = k.interval_maxima(coef, samples).reshape(ntst, n).max(axis=0)
+    assert np.all(got >= dense - 1e-12)
+    # (the same sums in another order: the monomial basis of degree 7 amplifies rounding)
+    np.testing.assert_allclose(got, ref, rtol=1e-11)
+    # ‖x'‖: the s-derivatives at the Gauss points, the Gauss rule with 1/h_j
+    dc = np.einsum("ki,jia->jka", tab.derivatives, x[int_idx])
+    ref = np.sqrt(np.sum(tab.gauss_weights[None, :] * np.sum(dc ** 2, axis=2) / h[:, None]))
+    assert k.derivative_norm(x, tab.derivatives, tab.gauss_weights, h) == pytest.approx(
+        ref, rel=1e-13)

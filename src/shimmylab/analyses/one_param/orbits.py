@@ -161,6 +161,7 @@ def orbit_branch(
                 "shape": shape, "size": size}
 
     last: dict[str, Any] = {}
+    bounded = _bounded_coordinates(model)
 
     def until(point: Point) -> str | tuple[Stop, str] | None:
         # a closed loop (isola): back at the first orbit after having gone round
@@ -196,7 +197,7 @@ def orbit_branch(
         if (len(sizes) >= 3 and sizes[-2] < sizes[-3] and sizes[-1] > sizes[-2]
                 and sizes[-2] < 0.05 * largest):
             return "the orbits shrank onto an equilibrium (a Hopf point)"
-        beyond = _beyond_bounds(model, point.data["max_abs"])
+        beyond = _beyond_bounds(model, bounded, point.data["max_abs"])
         if beyond is not None:
             return beyond
         if through is not None:
@@ -345,12 +346,20 @@ def amplitude_columns(model: Model, p: np.ndarray, max_abs: np.ndarray
     return cols
 
 
-def _beyond_bounds(model: Model, max_abs: np.ndarray) -> str | None:
-    """The first oscillatory coordinate whose amplitude exceeds its declared bound, as a
-    sentence, or None."""
-    for g in model.oscillatory_groups:
-        s = model.states[model.groups[g][0]]
-        if max_abs[model.groups[g][0]] > s.bound:
+def _bounded_coordinates(model: Model) -> list[tuple[str, int]]:
+    """(group, index of its coordinate) of every oscillatory group, in the model's order."""
+    groups = model.groups
+    return [(g, groups[g][0]) for g in model.oscillatory_groups]
+
+
+def _beyond_bounds(model: Model, coordinates: list[tuple[str, int]],
+                   max_abs: np.ndarray) -> str | None:
+    """The first oscillatory coordinate (of ``coordinates``, from
+    :func:`_bounded_coordinates`) whose amplitude exceeds its declared bound, as a sentence,
+    or None."""
+    for g, i in coordinates:
+        s = model.states[i]
+        if max_abs[i] > s.bound:
             return (f"the {g} amplitude |{s.name}| exceeded {s.bound:.4g} {s.unit}, outside "
                     f"the model's validity ({s.bound_reason})" if s.bound_reason else
                     f"the {g} amplitude |{s.name}| exceeded {s.bound:.4g} {s.unit}, outside "

@@ -114,12 +114,14 @@ def periodic_problem(c: Any, p: np.ndarray, idx: int, n: int, ntst: int, ncol: i
     switching surfaces are made mesh points at every step, which keeps the order of the
     method and the accuracy of the multipliers (the kink, issue of the tyre model).
     ``weights`` are the model's :meth:`~shimmylab.model.base.Model.norm_weights`."""
-    from shimmylab.numerics.periodic.collocation import PeriodicProblem
+    from shimmylab.numerics.periodic.collocation import PeriodicProblem, compiled_collocation
 
     fast = c.fast  # the compiled kernels: far less overhead per call on small batches
+    n_switch = int(np.asarray(fast.switching(np.zeros((1, n)), p)).shape[-1])
     kink = {} if c.smooth else {"adapt_every": 1, "switching": fast.switching}
     return PeriodicProblem(fast.rhs, fast.jac, fast.jac_p, p, idx, n, ntst=ntst, ncol=ncol,
-                           state_weights=weights, **kink)
+                           state_weights=weights, system=compiled_collocation(c.kernel_module),
+                           n_switch=n_switch, **kink)
 
 
 def last_period(t: np.ndarray, x: np.ndarray, model: Model) -> tuple[np.ndarray, np.ndarray]:

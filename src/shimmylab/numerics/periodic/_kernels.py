@@ -90,6 +90,32 @@ def group_products(phi: np.ndarray, starts: np.ndarray) -> np.ndarray:
 
 
 @nb.njit(cache=True)
+def cyclic_pencil(phi: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pencil (A, B), each (g n, g n), whose finite eigenvalues are the eigenvalues of
+    P_(g−1) ⋯ P_0 for the group products P of :func:`group_products`: block row 0 is
+    P_(g−1) z_(g−1) = λ z_0, block row k is P_(k−1) z_(k−1) − z_k = 0 (one group: P_0, I)."""
+    prods = group_products(phi, starts)
+    g, n = prods.shape[0], prods.shape[1]
+    a = np.zeros((g * n, g * n))
+    b = np.zeros((g * n, g * n))
+    if g == 1:
+        a[:, :] = prods[0]
+        for r in range(n):
+            b[r, r] = 1.0
+        return a, b
+    for r in range(n):
+        b[r, r] = 1.0
+        for q in range(n):
+            a[r, (g - 1) * n + q] = prods[g - 1, r, q]
+    for k in range(1, g):
+        for r in range(n):
+            for q in range(n):
+                a[k * n + r, (k - 1) * n + q] = prods[k - 1, r, q]
+            a[k * n + r, k * n + r] = -1.0
+    return a, b
+
+
+@nb.njit(cache=True)
 def interpolate(mesh: np.ndarray, nodes: np.ndarray, x: np.ndarray,
                 tau: np.ndarray) -> np.ndarray:
     """The piecewise polynomial with node values ``x`` (ntst m + 1, n) on ``mesh`` at the
@@ -179,38 +205,90 @@ def phase_coefficients(dref: np.ndarray, weights: np.ndarray,
 
 
 @nb.njit(cache=True)
-def interval_maxima(coef: np.ndarray, samples: np.ndarray) -> np.ndarray:
-    """max over s ∈ [0, 1] of |Σ_p coef[p, c] s^p| for every column c (the monomial
-    coefficients of one component on one interval), (columns,): the largest of the
-    ``samples`` (increasing, from 0 to 1), refined by Newton's method on the derivative from
-    the best sample (at most 8 steps, kept in [0, 1])."""
-    q, cols = coef.shape
-    out = np.empty(cols)
-    for c in range(cols):
-        best, sk = -1.0, 0.0
-        for t in range(samples.size):
-            s = samples[t]
-            v = 0.0
-            for p in range(q - 1, -1, -1):
-                v = v * s + coef[p, c]
-            if abs(v) > best:
-                best, sk = abs(v), s
-        for _ in range(8):
-            g1, g2 = 0.0, 0.0
-            for p in range(q - 1, 0, -1):
-                g1 = g1 * sk + p * coef[p, c]
-            for p in range(q - 1, 1, -1):
-                g2 = g2 * sk + p * (p - 1) * coef[p, c]
-            step = g1 / g2 if g2 != 0.0 else 0.0
-            new = min(max(sk - step, 0.0), 1.0)
-            moved = abs(new - sk)
-            sk = new
-            if moved <= 1e-15:
-                break
+def derivative_norm(x: np.ndarray, derivs: np.ndarray, weights: np.ndarray,
+                    h: np.ndarray) -> float:
+    """‖x'‖ in L2(0, 1) of the piecewise polynomial with node values ``x`` (ntst m + 1, n)
+    on intervals of lengths ``h``, by the Gauss rule (``weights`` (m,), ``derivs`` (m, m+1)
+    the basis' s-derivative at the Gauss points): √(Σ_j Σ_k w_k |x_s(z_jk)|² / h_j)."""
+    ntst, m, n = h.size, derivs.shape[0], x.shape[1]
+    total = 0.0
+    for j in range(ntst):
+        part = 0.0
+        for k in range(m):
+            sq = 0.0
+            for a in range(n):
+                d = 0.0
+                for i in range(m + 1):
+                    d += derivs[k, i] * x[j * m + i, a]
+                sq += d * d
+            part += weights[k] * sq
+        total += part / h[j]
+    return np.sqrt(total)
+
+
+@nb.njit(cache=True)
+def _polynomial_abs_max(coef: np.ndarray, c: int, samples: np.ndarray) -> float:
+    """max over s ∈ [0, 1] of |Σ_p coef[p, c] s^p|: the largest of the ``samples``
+    (increasing, from 0 to 1), refined by Newton's method on the derivative from the best
+    sample (at most 8 steps, kept in [0, 1])."""
+    q = coef.shape[0]
+    best, sk = -1.0, 0.0
+    for t in range(samples.size):
+        s = samples[t]
         v = 0.0
         for p in range(q - 1, -1, -1):
-            v = v * sk + coef[p, c]
-        out[c] = max(best, abs(v))
+            v = v * s + coef[p, c]
+        if abs(v) > best:
+            best, sk = abs(v), s
+    for _ in range(8):
+        g1, g2 = 0.0, 0.0
+        for p in range(q - 1, 0, -1):
+            g1 = g1 * sk + p * coef[p, c]
+        for p in range(q - 1, 1, -1):
+            g2 = g2 * sk + p * (p - 1) * coef[p, c]
+        step = g1 / g2 if g2 != 0.0 else 0.0
+        new = min(max(sk - step, 0.0), 1.0)
+        moved = abs(new - sk)
+        sk = new
+        if moved <= 1e-15:
+            break
+    v = 0.0
+    for p in range(q - 1, -1, -1):
+        v = v * sk + coef[p, c]
+    return max(best, abs(v))
+
+
+@nb.njit(cache=True)
+def interval_maxima(coef: np.ndarray, samples: np.ndarray) -> np.ndarray:
+    """max over s ∈ [0, 1] of |Σ_p coef[p, c] s^p| for every column c (the monomial
+    coefficients of one component on one interval), (columns,) (see
+    :func:`_polynomial_abs_max`)."""
+    cols = coef.shape[1]
+    out = np.empty(cols)
+    for c in range(cols):
+        out[c] = _polynomial_abs_max(coef, c, samples)
+    return out
+
+
+@nb.njit(cache=True)
+def orbit_maxima(x: np.ndarray, power_basis: np.ndarray, samples: np.ndarray,
+                 m: int) -> np.ndarray:
+    """max over the orbit of |x_a| for every component a, (n,): on each interval the
+    monomial coefficients of the polynomial through its m + 1 node values of ``x``
+    (ntst m + 1, n) are ``power_basis`` (m+1, m+1) times those values, and
+    :func:`_polynomial_abs_max` finds their largest modulus."""
+    ntst, n = (x.shape[0] - 1) // m, x.shape[1]
+    coef = np.empty((m + 1, n))
+    out = np.zeros(n)
+    for j in range(ntst):
+        for p in range(m + 1):
+            for a in range(n):
+                s = 0.0
+                for i in range(m + 1):
+                    s += power_basis[p, i] * x[j * m + i, a]
+                coef[p, a] = s
+        for a in range(n):
+            out[a] = max(out[a], _polynomial_abs_max(coef, a, samples))
     return out
 
 

@@ -56,9 +56,9 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
+from types import ModuleType
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 from scipy.interpolate import CubicSpline
@@ -66,7 +66,7 @@ from scipy.interpolate import CubicSpline
 from shimmylab.errors import InputError
 from shimmylab.numerics.periodic.tables import collocation_tables, lagrange_values
 
-__all__ = ["ConvergenceError", "PeriodicProblem"]
+__all__ = ["ConvergenceError", "PeriodicProblem", "compiled_collocation"]
 
 VectorField = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -96,6 +96,34 @@ def _kernels():  # type: ignore[no-untyped-def]
     from shimmylab.numerics.periodic import _kernels as kernels
 
     return kernels
+
+
+_TEMPLATE = "_collocation_template.py"
+_TEMPLATE_KERNELS = {"_f": "rhs_k", "_f_x": "jac_k", "_f_p": "jac_p_k", "_g": "switching_k"}
+CROSSING_TOL = 1e-13
+"""Crossings of the switching surfaces are refined until their bracket (or the last step)
+is below this in τ."""
+
+
+@functools.cache
+def compiled_collocation(kernel_module: str) -> ModuleType:
+    """The model-dependent collocation loops (:mod:`._collocation_template`: residual,
+    Jacobian blocks, crossings) compiled with the scalar kernels of the
+    loaded module ``kernel_module`` (e.g. ``CompiledModel.kernel_module``); cached on disk."""
+    from shimmylab._cache import fill_template, load_generated
+
+    names = ", ".join(f"{k} as {a}" for a, k in _TEMPLATE_KERNELS.items())
+    return load_generated("collocation_system", fill_template(
+        "shimmylab.numerics.periodic", _TEMPLATE, "kernels",
+        f"from {kernel_module} import {names}\n"))
+
+
+@functools.cache
+def _dggev():  # type: ignore[no-untyped-def]
+    """LAPACK's generalised eigenvalue driver for real pencils (scipy's wrapper)."""
+    from scipy.linalg import lapack
+
+    return lapack.dggev
 
 
 class ConvergenceError(RuntimeError):
@@ -132,6 +160,11 @@ class PeriodicProblem:
         Weight of each state component in the norm (default 1 each): a state whose values
         are large numbers in its SI unit (a moment in N m) would otherwise make every step
         of the arclength a tiny change of the others.
+    system
+        The same functions compiled into the collocation loops (:func:`compiled_collocation`
+        of the model's kernels, with ``switching`` the model's switching functions and
+        ``n_switch`` their number): then the residual, the Jacobian blocks and the
+        crossings are each one compiled call.
 
     Notes
     -----
@@ -148,7 +181,8 @@ class PeriodicProblem:
     def __init__(self, f: VectorField, f_x: VectorField, f_p: VectorField, p: np.ndarray,
                  param_index: int, n: int, ntst: int = 40, ncol: int = 4,
                  adapt_every: int = 3, switching: VectorField | None = None,
-                 state_weights: np.ndarray | None = None) -> None:
+                 state_weights: np.ndarray | None = None, system: ModuleType | None = None,
+                 n_switch: int = 1) -> None:
         p = np.array(p, dtype=float)
         if p.ndim != 1:
             raise InputError("p", p.shape, "a one-dimensional parameter vector")
@@ -162,6 +196,8 @@ class PeriodicProblem:
             raise InputError("adapt_every", adapt_every, "a non-negative integer (0: never)")
         self.f, self.f_x, self.f_p = f, f_x, f_p
         self.switching = switching
+        self.system = system
+        self._n_switch = int(n_switch)
         self.p = p
         self.param_index = int(param_index)
         self.n = int(n)
@@ -238,6 +274,11 @@ class PeriodicProblem:
             self._int_idx = np.arange(ntst)[:, None] * m + np.arange(m + 1)[None, :]
             self._build_pattern()
             self._pattern_key = (ntst, m, n)
+            # first interval of each group of the Floquet pencil (as np.array_split groups)
+            groups = min(ntst, FLOQUET_BLOCKS)
+            sizes = np.full(groups, ntst // groups)
+            sizes[:ntst % groups] += 1
+            self._group_starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         # trapezoid weights on the sub-grid: a node inside interval j has h_j/m, a mesh
         # point half of each neighbour's sub-step
         sub = self._h / m
@@ -273,11 +314,17 @@ class PeriodicProblem:
         self._periodic_data = np.concatenate([np.ones(n), -np.ones(n)])
 
     # ------------------------------------------------------------------ unpacking
-    def _split(self, u: np.ndarray) -> tuple[np.ndarray, float, float]:
-        u = np.asarray(u, dtype=float)
+    def _checked(self, u: np.ndarray) -> np.ndarray:
+        """``u`` as a contiguous float vector of the right length."""
+        if not (type(u) is np.ndarray and u.dtype == np.float64 and u.flags.c_contiguous):
+            u = np.ascontiguousarray(u, dtype=float)
         if u.shape != (self.n_unknowns,):
             raise InputError("u", u.shape, f"a vector of length {self.n_unknowns} "
                              f"(ntst={self.ntst}, ncol={self.ncol}, n={self.n})")
+        return u
+
+    def _split(self, u: np.ndarray) -> tuple[np.ndarray, float, float]:
+        u = self._checked(u)
         return u[:-2].reshape(self.n_nodes, self.n), float(u[-2]), float(u[-1])
 
     def params(self, mu: float) -> np.ndarray:
@@ -294,6 +341,11 @@ class PeriodicProblem:
     # ------------------------------------------------------------------ the Problem protocol
     def residual(self, u: np.ndarray) -> np.ndarray:
         """F(u), shape (N,): collocation, periodicity, phase (see the module docstring)."""
+        if self.system is not None:
+            tab = self.tables
+            return self.system.residual(self._checked(u), self.n, self._h, self.p,
+                                        self.param_index, tab.values, tab.derivatives,
+                                        self._phase_c, self._phase_offset)
         x, period, mu = self._split(u)
         xc, dc = self._at_gauss(x)
         fc = np.asarray(self.f(xc.reshape(-1, self.n), self.params(mu))).reshape(xc.shape)
@@ -328,6 +380,10 @@ class PeriodicProblem:
     def _linear_parts(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The collocation rows of ∂F/∂u: blocks (ntst, m n, (m+1) n) on the node values of
         each interval, and their columns for T and μ, (ntst, m n, 2)."""
+        if self.system is not None:
+            tab = self.tables
+            return self.system.linear_parts(self._checked(u), self.n, self._h, self.p,  # type: ignore[no-any-return]
+                                            self.param_index, tab.values, tab.derivatives)
         x, period, mu = self._split(u)
         n, m = self.n, self.ncol
         xc, _ = self._at_gauss(x)
@@ -421,9 +477,9 @@ class PeriodicProblem:
 
     def _derivative_norm(self, x: np.ndarray) -> float:
         """‖x'‖ in L2(0, 1) of the piecewise polynomial with node values x."""
-        _, dc = self._at_gauss(x)
-        sq = self.tables.gauss_weights @ np.sum(dc ** 2, axis=2).T / self._h
-        return float(np.sqrt(sq.sum()))
+        return float(_kernels().derivative_norm(np.ascontiguousarray(x),
+                                                self.tables.derivatives,
+                                                self.tables.gauss_weights, self._h))
 
     def _update_phase(self) -> None:
         """Coefficients c (on the node values) and offset of the phase equation."""
@@ -435,7 +491,7 @@ class PeriodicProblem:
         norm = self._derivative_norm(self._ref_shape)
         c = c.ravel() / norm if norm > 0 else c.ravel()
         self._phase_c = c
-        self._phase_offset = float(c @ self._ref_value.ravel())
+        self._phase_offset = float(c @ self._ref_value.reshape(-1))
 
     # ------------------------------------------------------------------ interpolation
     def evaluate(self, u: np.ndarray, tau: np.ndarray | float) -> np.ndarray:
@@ -472,12 +528,9 @@ class PeriodicProblem:
 
     def _norm_max(self, x: np.ndarray, index: int | None) -> np.ndarray:
         """max |x_a| for the component ``index`` (or all, shape (n,))."""
-        m = self.ncol
-        comps = np.arange(self.n) if index is None else np.array([int(index)])
-        xi = x[self._int_idx][:, :, comps]  # (ntst, m+1, c)
-        coef = self._power_basis @ xi.transpose(1, 0, 2).reshape(m + 1, -1)  # (m+1, ntst·c)
-        per = _kernels().interval_maxima(coef, self._sample_s).reshape(self.ntst, comps.size)
-        return per.max(axis=0)
+        top = _kernels().orbit_maxima(np.ascontiguousarray(x), self._power_basis,
+                                      self._sample_s, self.ncol)
+        return top if index is None else top[index:index + 1]
 
     # ------------------------------------------------------------------ starting points
     def from_hopf(self, x0: np.ndarray, omega: float, q: np.ndarray, amplitude: float = 0.0,
@@ -581,7 +634,13 @@ class PeriodicProblem:
         cached = getattr(self, "_crossing_memo", None)
         if cached is not None and cached[0] == key:
             return cached[1].copy()
-        found = self._find_crossings(x, self.params(mu))
+        if self.system is not None:
+            found = np.sort(self.system.crossings(
+                self._checked(np.concatenate([x.ravel(), [0.0, mu]])), self.n, self._mesh,
+                self.p, self.param_index, self._sub_values, self.tables.nodes,
+                self._n_switch, CROSSING_TOL))
+        else:
+            found = self._find_crossings(x, self.params(mu))
         self._crossing_memo = (key, found)
         return found.copy()
 
@@ -835,23 +894,15 @@ class PeriodicProblem:
     def multipliers(self, u: np.ndarray) -> np.ndarray:
         """Floquet multipliers (n,), complex, by decreasing modulus (see the module notes)."""
         phi = self.transfer_matrices(u)
-        n = self.n
-        groups = np.array_split(np.arange(self.ntst), min(self.ntst, FLOQUET_BLOCKS))
-        starts = np.array([g[0] for g in groups] + [self.ntst])
-        prods = _kernels().group_products(phi, starts)
-        nb = len(prods)
-        a = np.zeros((nb * n, nb * n))
-        b = np.zeros((nb * n, nb * n))
-        # block row 0: P_last z_last = λ z_0;  block row k: P_(k-1) z_(k-1) − z_k = 0
-        a[:n, (nb - 1) * n:] = prods[-1]
-        b[:n, :n] = np.eye(n)
-        for k in range(1, nb):
-            a[k * n:(k + 1) * n, (k - 1) * n:k * n] = prods[k - 1]
-            a[k * n:(k + 1) * n, k * n:(k + 1) * n] = -np.eye(n)
-        if nb == 1:
-            a, b = prods[0], np.eye(n)
-        alpha, beta = sla.eig(a, b, right=False, homogeneous_eigvals=True)
-        finite = np.argsort(-np.abs(beta) / np.hypot(np.abs(alpha), np.abs(beta)))[:n]
+        a, b = _kernels().cyclic_pencil(phi, self._group_starts)
+        if not (np.isfinite(a).all() and np.isfinite(b).all()):
+            raise ValueError("array must not contain infs or NaNs")  # (as scipy.linalg.eig)
+        alpha_r, alpha_i, beta, _, _, _, info = _dggev()(a, b, compute_vl=0, compute_vr=0,
+                                                         overwrite_a=1, overwrite_b=1)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"the QZ iteration failed (LAPACK dggev info={info})")
+        alpha = alpha_r + 1j * alpha_i
+        finite = np.argsort(-np.abs(beta) / np.hypot(np.abs(alpha), np.abs(beta)))[:self.n]
         mult = alpha[finite] / beta[finite]
         return mult[np.argsort(-np.abs(mult), kind="stable")]
 
