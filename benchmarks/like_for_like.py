@@ -10,6 +10,9 @@ Timed in this process, after a warm-up (compiled code loaded), the best and the 
   points, and every orbit branch born there to its end, NTST 40, NCOL 4
   (``diagram(..., isolated=False)``); also per orbit point;
 * ``eq+orbit 150 kN``: the same at 150 kN;
+* ``orbits alone 500 kN``: the orbit branch from the first Hopf point of 500 kN alone
+  (``orbit_branch``), per orbit point the figure to hold against AUTO's 2.7 ms, which is
+  that of its orbit run;
 * ``unreachable 500 kN``: the search for orbit branches no Hopf point of 500 kN reaches
   (``diagram`` with the search, minus the above);
 * ``Hopf curves``: every Hopf curve of the default (V, Fz) window with its HH, DH and
@@ -39,7 +42,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def measure(repeat: int) -> dict[str, dict[str, float]]:
-    from shimmylab.analyses.one_param import diagram, equilibrium_branch
+    from shimmylab.analyses.one_param import diagram, equilibrium_branch, orbit_branch
     from shimmylab.analyses.two_param import hopf_curve, hopf_curves
     from shimmylab.model.params import preset
     from shimmylab.model.thota2009 import Thota2009
@@ -69,6 +72,15 @@ def measure(repeat: int) -> dict[str, dict[str, float]]:
                                     isolated=False), orbit_points)
         row = rows[f"eq+orbit {fz / 1e3:g} kN"]
         row["ms_per_orbit_point"] = 1e3 * row["median_s"] / max(row["orbit_points"], 1.0)
+    # the orbit branch alone, from the first Hopf point (AUTO's per-point figure is that
+    # of its orbit run, without the equilibria)
+    eq = equilibrium_branch(model, gear, "V", 0.5, 180.0, Fz=500e3)
+    first = eq.of_kind("H")[0]
+    timed("orbits alone 500 kN",
+          lambda: [orbit_branch(model, gear, first, "V", lower=0.5, upper=180.0, Fz=500e3,
+                                ntst=40)], orbit_points)
+    row = rows["orbits alone 500 kN"]
+    row["ms_per_orbit_point"] = 1e3 * row["median_s"] / max(row["orbit_points"], 1.0)
     timed("with search 500 kN",
           lambda: diagram(model, gear, "V", 0.5, 180.0, Fz=500e3, ntst=40), orbit_points)
     search = rows.pop("with search 500 kN")

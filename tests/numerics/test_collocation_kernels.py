@@ -136,3 +136,68 @@ def test_orbit_maxima_and_derivative_norm(ntst: int, m: int, n: int) -> None:
     ref = np.sqrt(np.sum(tab.gauss_weights[None, :] * np.sum(dc ** 2, axis=2) / h[:, None]))
     assert k.derivative_norm(x, tab.derivatives, tab.gauss_weights, h) == pytest.approx(
         ref, rel=1e-13)
+
+
+def _equidistributed_reference(mesh, dens, crossings, frac):  # type: ignore[no-untyped-def]
+    """The numpy formula the kernel replaced."""
+    ntst = mesh.size - 1
+    cum = np.concatenate([[0.0], np.cumsum(dens * np.diff(mesh))])
+    h_min = frac / ntst
+    forced = [0.0]
+    for c in crossings:
+        if c - forced[-1] > 0.25 * h_min and 1.0 - c > 0.25 * h_min:
+            forced.append(float(c))
+    forced.append(1.0)
+    if len(forced) - 1 > ntst // 2:
+        forced = [0.0, 1.0]
+    edges = np.array(forced)
+    mass = np.diff(np.interp(edges, mesh, cum))
+    share = mass / mass.sum() * ntst
+    counts = np.maximum(np.floor(share).astype(int), 1)
+    while counts.sum() > ntst:
+        counts[np.argmax(np.where(counts > 1, counts - share, -np.inf))] -= 1
+    while counts.sum() < ntst:
+        counts[np.argmax(share - counts)] += 1
+    pieces = []
+    for a, b, count in zip(edges[:-1], edges[1:], counts, strict=True):
+        xi = np.arange(count) / count
+        c_a, c_b = np.interp([a, b], mesh, cum)
+        eq = np.interp(c_a + xi * (c_b - c_a), cum, mesh)
+        pieces.append((1.0 - frac) * eq + frac * (a + xi * (b - a)))
+    new = np.append(np.concatenate(pieces), 1.0)
+    new[0] = 0.0
+    return new
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_equidistributed_mesh(case: int) -> None:
+    rng = np.random.default_rng(case)
+    ntst = [40, 3, 12, 40, 9, 60][case]
+    mesh = _mesh(rng, ntst)
+    dens = rng.uniform(0.1, 5.0, ntst) ** 3
+    n_cross = [0, 2, 3, 6, 8, 4][case]  # 2 > 3 // 2 and 8 > 9 // 2: ignored
+    crossings = np.sort(rng.uniform(0.0, 1.0, n_cross))
+    if case == 3:
+        crossings = np.array([0.1, 0.2, 0.35, 0.5, 0.7, 0.9])
+    if case == 5:  # one crossing next to 1 and two within a quarter interval: dropped
+        crossings = np.array([0.3, 0.3 + 0.1 * 0.05 / ntst, 0.6, 1.0 - 0.001 / ntst])
+    got = k.equidistributed_mesh(mesh, dens, crossings, 0.05)
+    ref = _equidistributed_reference(mesh, dens, crossings, 0.05)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-15)
+    assert got[0] == 0.0 and got[-1] == 1.0 and np.all(np.diff(got) > 0)
+    kept = [c for c in crossings if np.min(np.abs(got - c)) < 1e-12]  # (round trip of interp)
+    assert len(kept) == {0: 0, 1: 0, 2: 3, 3: 6, 4: 0, 5: 2}[case]
+
+
+@pytest.mark.parametrize(("ntst", "m", "n"), SHAPES)
+def test_node_weights(ntst: int, m: int, n: int) -> None:
+    rng = np.random.default_rng(5 * ntst + m)
+    h = np.diff(_mesh(rng, ntst))
+    sw = rng.uniform(0.5, 2.0, n)
+    wn, w = k.node_weights(h, m, sw)
+    # the trapezoid rule on the sub-grid integrates 1 and the piecewise linear τ exactly
+    tau = np.append((np.cumsum(h) - h)[:, None] + h[:, None] * np.arange(m)[None, :] / m, 1.0)
+    assert wn.sum() == pytest.approx(1.0, rel=1e-14)
+    assert wn @ tau == pytest.approx(0.5, rel=1e-14)
+    assert np.all(wn > 0) and wn[0] == pytest.approx(0.5 * h[0] / m, rel=1e-15)
+    np.testing.assert_allclose(w, np.append(np.outer(wn, sw).ravel(), [1.0, 1.0]), rtol=1e-15)

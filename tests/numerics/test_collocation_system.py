@@ -30,7 +30,8 @@ def _orbit(model, prob, amplitude: float, seed: int) -> np.ndarray:  # type: ign
     gear = preset("thota2009")
     tau = prob.node_times()
     lam_kink = gear.L * np.tan(gear.alpha_m)
-    x = 1e-2 * rng.normal(size=(1, prob.n)) * np.sin(2 * np.pi * (tau[:, None] + rng.random(prob.n)))
+    phase = tau[:, None] + rng.random(prob.n)
+    x = 1e-2 * rng.normal(size=(1, prob.n)) * np.sin(2 * np.pi * phase)
     x[:, model.index("lam")] = amplitude * lam_kink * np.sin(2 * np.pi * tau + 0.3)
     x[-1] = x[0]
     return np.concatenate([x.ravel(), [0.1, 60.0]])

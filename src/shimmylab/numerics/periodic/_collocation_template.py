@@ -90,10 +90,10 @@ def residual(u, n, h, p, idx, values, derivs, phase_c, phase_offset):
 
 
 @njit(cache=True)
-def linear_parts(u, n, h, p, idx, values, derivs):
+def linear_parts(u, n, h, p, idx, values, derivs, columns):
     """The collocation rows of ∂F/∂u: blocks (ntst, m n, (m+1) n) on each interval's node
     values, ℓ_i'(z_k) δ_ab − h_j T f_x(z_jk)_ab ℓ_i(z_k), and their T and μ columns
-    (ntst, m n, 2), −h_j f(z_jk) and −h_j T ∂f/∂μ(z_jk)."""
+    (ntst, m n, 2), −h_j f(z_jk) and −h_j T ∂f/∂μ(z_jk) (left unset unless ``columns``)."""
     ntst, m = h.size, values.shape[0]
     period, _, q = _with_mu(u, n, ntst, m, p, idx)
     blocks = np.zeros((ntst, m * n, (m + 1) * n))
@@ -105,9 +105,10 @@ def linear_parts(u, n, h, p, idx, values, derivs):
         hp = h[j] * period
         for k in range(m):
             _gauss_point(u, n, m, j, k, values, derivs, xk, dk)
-            _f(0.0, xk, q, fk)
             _f_x(0.0, xk, q, ak)
-            _f_p(0.0, xk, q, pk)
+            if columns:
+                _f(0.0, xk, q, fk)
+                _f_p(0.0, xk, q, pk)
             for i in range(m + 1):
                 c = hp * values[k, i]
                 d = derivs[k, i]
@@ -116,9 +117,10 @@ def linear_parts(u, n, h, p, idx, values, derivs):
                     for b in range(n):
                         blocks[j, row, i * n + b] = -c * ak[a, b]
                     blocks[j, row, i * n + a] += d
-            for a in range(n):
-                extra[j, k * n + a, 0] = -h[j] * fk[a]
-                extra[j, k * n + a, 1] = -hp * pk[a, idx]
+            if columns:
+                for a in range(n):
+                    extra[j, k * n + a, 0] = -h[j] * fk[a]
+                    extra[j, k * n + a, 1] = -hp * pk[a, idx]
     return blocks, extra
 
 

@@ -189,6 +189,95 @@ def indicator(x: np.ndarray, h: np.ndarray, m: int) -> np.ndarray:
 
 
 @nb.njit(cache=True)
+def node_weights(h: np.ndarray, m: int, state_weights: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The composite trapezoid weights of the ntst m + 1 nodes on their sub-grid (a node
+    inside interval j has h_j/m, a mesh point half of each neighbour's sub-step, the two
+    ends half of their one), and the weights of u: those times ``state_weights`` for every
+    node value, then 1 for T and 1 for μ."""
+    ntst, n = h.size, state_weights.size
+    wn = np.empty(ntst * m + 1)
+    for j in range(ntst):
+        sub = h[j] / m
+        prev = h[j - 1] / m if j > 0 else h[ntst - 1] / m
+        wn[j * m] = 0.5 * (sub + prev)
+        for i in range(1, m):
+            wn[j * m + i] = sub
+    wn[0] = 0.5 * h[0] / m
+    wn[ntst * m] = 0.5 * h[ntst - 1] / m
+    w = np.empty(wn.size * n + 2)
+    for i in range(wn.size):
+        for a in range(n):
+            w[i * n + a] = wn[i] * state_weights[a]
+    w[wn.size * n] = 1.0
+    w[wn.size * n + 1] = 1.0
+    return wn, w
+
+
+@nb.njit(cache=True)
+def _allocate(mass: np.ndarray, total: int) -> np.ndarray:
+    """Integers ≥ 1 summing to ``total``, proportional to ``mass`` (largest remainder)."""
+    share = mass / mass.sum() * total
+    counts = np.maximum(np.floor(share), 1.0).astype(np.int64)
+    while counts.sum() > total:
+        best, k = -np.inf, 0
+        for i in range(counts.size):
+            excess = counts[i] - share[i] if counts[i] > 1 else -np.inf
+            if excess > best:
+                best, k = excess, i
+        counts[k] -= 1
+    while counts.sum() < total:
+        counts[np.argmax(share - counts)] += 1
+    return counts
+
+
+@nb.njit(cache=True)
+def equidistributed_mesh(mesh: np.ndarray, density: np.ndarray, crossings: np.ndarray,
+                         min_fraction: float) -> np.ndarray:
+    """A mesh of as many intervals as ``mesh`` that equidistributes the piecewise constant
+    ``density`` (one value per interval of ``mesh``) between forced mesh points: 0, the
+    sorted ``crossings`` (each unless within a quarter of the smallest interval of the
+    previous one or of 1) and 1 — or 0 and 1 alone if that would force more than half the
+    intervals.  The forced pieces get interval counts in proportion to their mass; inside
+    each, the equidistributing points are blended with uniform ones with weight
+    ``min_fraction``, so that no interval is below ``min_fraction`` / ntst of its piece's
+    share."""
+    ntst = mesh.size - 1
+    cum = np.zeros(ntst + 1)
+    for j in range(ntst):
+        cum[j + 1] = cum[j] + density[j] * (mesh[j + 1] - mesh[j])
+    h_min = min_fraction / ntst
+    forced = np.empty(crossings.size + 2)
+    forced[0] = 0.0
+    count = 1
+    for c in crossings:
+        if c - forced[count - 1] > 0.25 * h_min and 1.0 - c > 0.25 * h_min:
+            forced[count] = c
+            count += 1
+    forced[count] = 1.0
+    count += 1
+    if count - 1 > ntst // 2:  # too many crossings to resolve: ignore them
+        forced[1] = 1.0
+        count = 2
+    edges = forced[:count]
+    at_edges = np.interp(edges, mesh, cum)
+    counts = _allocate(np.diff(at_edges), ntst)
+    new = np.empty(ntst + 1)
+    pos = 0
+    for e in range(count - 1):
+        a, b, k = edges[e], edges[e + 1], counts[e]
+        c_a, c_b = at_edges[e], at_edges[e + 1]
+        xi = np.arange(k) / k
+        eq = np.interp(c_a + xi * (c_b - c_a), cum, mesh)
+        for i in range(k):
+            new[pos + i] = (1.0 - min_fraction) * eq[i] + min_fraction * (a + xi[i] * (b - a))
+        pos += k
+    new[0] = 0.0
+    new[ntst] = 1.0
+    return new
+
+
+@nb.njit(cache=True)
 def phase_coefficients(dref: np.ndarray, weights: np.ndarray,
                        values: np.ndarray) -> np.ndarray:
     """c (ntst m + 1, n) with Σ c·X = Σ_j Σ_k w_k ⟨x(z_jk), dref_jk⟩ for the node values X:

@@ -279,16 +279,9 @@ class PeriodicProblem:
             sizes = np.full(groups, ntst // groups)
             sizes[:ntst % groups] += 1
             self._group_starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        # trapezoid weights on the sub-grid: a node inside interval j has h_j/m, a mesh
-        # point half of each neighbour's sub-step
-        sub = self._h / m
-        wn = np.repeat(sub, m)
-        wn[::m] = 0.5 * (sub + np.roll(sub, 1))
-        wn = np.append(wn, 0.5 * sub[-1])
-        wn[0] = 0.5 * sub[0]
-        self._node_weights = wn
-        self._weights = np.concatenate([(wn[:, None] * self._state_weights[None, :]).ravel(),
-                                        [1.0, 1.0]])
+        # trapezoid weights on the sub-grid (for the norm and the tangent's scale)
+        self._node_weights, self._weights = _kernels().node_weights(self._h, m,
+                                                                    self._state_weights)
 
     def _build_pattern(self) -> None:
         """COO pattern of the Jacobian (fixed per mesh) and its permutation into CSR order."""
@@ -377,13 +370,16 @@ class PeriodicProblem:
             raise InputError("row", row.shape, f"a bordering row of length {self.n_unknowns}")
         return CondensedSolver(blocks, extra, self._phase_c, row, self.n, self.ncol)
 
-    def _linear_parts(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _linear_parts(self, u: np.ndarray,
+                      columns: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """The collocation rows of ∂F/∂u: blocks (ntst, m n, (m+1) n) on the node values of
-        each interval, and their columns for T and μ, (ntst, m n, 2)."""
+        each interval, and their columns for T and μ, (ntst, m n, 2) (not computed by the
+        compiled loops unless ``columns``)."""
         if self.system is not None:
             tab = self.tables
-            return self.system.linear_parts(self._checked(u), self.n, self._h, self.p,  # type: ignore[no-any-return]
-                                            self.param_index, tab.values, tab.derivatives)
+            return self.system.linear_parts(  # type: ignore[no-any-return]
+                self._checked(u), self.n, self._h, self.p, self.param_index, tab.values,
+                tab.derivatives, columns)
         x, period, mu = self._split(u)
         n, m = self.n, self.ncol
         xc, _ = self._at_gauss(x)
@@ -697,44 +693,11 @@ class PeriodicProblem:
     def _adapted_mesh(self, x: np.ndarray, mu: float) -> np.ndarray:
         """Equidistribution of AUTO's error indicator (with the safeguards above), between
         the crossings of the switching surfaces if there are any."""
-        ntst = self.ntst
         dens = self._density(x)
         if dens is None:
             return self._mesh.copy()
-        cum = np.concatenate([[0.0], np.cumsum(dens * self._h)])
-        # forced mesh points: 0, the crossings (unless too close to another one), 1
-        h_min = MIN_INTERVAL_FRACTION / ntst
-        forced = [0.0]
-        for c in self._crossings(x, mu):
-            if c - forced[-1] > 0.25 * h_min and 1.0 - c > 0.25 * h_min:
-                forced.append(float(c))
-        forced.append(1.0)
-        if len(forced) - 1 > ntst // 2:  # too many crossings to resolve: ignore them
-            forced = [0.0, 1.0]
-        edges = np.array(forced)
-        mass = np.diff(np.interp(edges, self._mesh, cum))
-        counts = self._allocate(mass, ntst)
-        pieces = []
-        for a, b, k in zip(edges[:-1], edges[1:], counts, strict=True):
-            xi_u = np.arange(k) / k
-            c_a, c_b = np.interp([a, b], self._mesh, cum)
-            eq = np.interp(c_a + xi_u * (c_b - c_a), cum, self._mesh)
-            uni = a + xi_u * (b - a)
-            pieces.append((1.0 - MIN_INTERVAL_FRACTION) * eq + MIN_INTERVAL_FRACTION * uni)
-        new = np.append(np.concatenate(pieces), 1.0)
-        new[0] = 0.0
-        return new
-
-    @staticmethod
-    def _allocate(mass: np.ndarray, total: int) -> np.ndarray:
-        """Integers ≥ 1 summing to ``total``, proportional to ``mass`` (largest remainder)."""
-        share = mass / mass.sum() * total
-        counts = np.maximum(np.floor(share).astype(int), 1)
-        while counts.sum() > total:
-            counts[np.argmax(np.where(counts > 1, counts - share, -np.inf))] -= 1
-        while counts.sum() < total:
-            counts[np.argmax(share - counts)] += 1
-        return counts
+        return _kernels().equidistributed_mesh(self._mesh, dens, self._crossings(x, mu),  # type: ignore[no-any-return]
+                                               MIN_INTERVAL_FRACTION)
 
     def _change_mesh(self, mesh: np.ndarray, *vectors: np.ndarray,
                      reference: bool = True) -> list[np.ndarray]:
@@ -888,7 +851,7 @@ class PeriodicProblem:
     def transfer_matrices(self, u: np.ndarray) -> np.ndarray:
         """Φ_j (ntst, n, n): x(τ_(j+1)) = Φ_j x(τ_j) for the linearised collocation equations
         at fixed T and μ (interior nodes condensed)."""
-        blk, _ = self._linear_parts(u)  # (ntst, m n, (m+1) n)
+        blk, _ = self._linear_parts(u, columns=False)  # (ntst, m n, (m+1) n)
         return _kernels().transfer_matrices(blk, self.n)
 
     def multipliers(self, u: np.ndarray) -> np.ndarray:
