@@ -46,6 +46,7 @@ import shutil
 import stat
 import sys
 import tempfile
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
@@ -201,6 +202,12 @@ def source_key(source: str) -> str:
     return h.hexdigest()[:16]
 
 
+_LOADING = threading.RLock()
+"""Held while a generated module is looked up and run: a module is in ``sys.modules``
+before its code has run (numba's cache needs the name), so another thread must not take
+it from there half-made (a server's request threads compile the same kernels at once)."""
+
+
 def load_generated(stem: str, source: str) -> ModuleType:
     """Import the module with the given source, writing it to the cache first if needed.
 
@@ -213,14 +220,15 @@ def load_generated(stem: str, source: str) -> ModuleType:
     source
         The complete Python source of the module.
     """
-    name = f"_shimmylab_{stem}_{source_key(source)}"
-    if name in sys.modules:
-        return sys.modules[name]
-    path = cache_dir() / f"{name}.py"
-    data = source.encode()
-    if _read(path) != data:
-        _write(path, data)
-    return _run(name, path, data)
+    with _LOADING:
+        name = f"_shimmylab_{stem}_{source_key(source)}"
+        if name in sys.modules:
+            return sys.modules[name]
+        path = cache_dir() / f"{name}.py"
+        data = source.encode()
+        if _read(path) != data:
+            _write(path, data)
+        return _run(name, path, data)
 
 
 def fill_template(package: str, name: str, tag: str, text: str) -> str:
@@ -249,22 +257,23 @@ def load_keyed(stem: str, key: str, make_source: Callable[[], str]) -> ModuleTyp
     (or has none) is generated again.  A file whose content is still the generated one is
     kept as it is, so numba's compiled code for it stays valid.
     """
-    name = f"_shimmylab_{stem}_{key}"
-    if name in sys.modules:
-        return sys.modules[name]
-    folder = cache_dir()
-    path = folder / f"{name}.py"
-    digest_path = folder / f"{name}.sha256"
-    data = _read(path)
-    stored = _read(digest_path)
-    if data is None or stored is None or stored.decode("ascii", "replace").strip() != \
-            hashlib.sha256(data).hexdigest():
-        fresh = make_source().encode()
-        if data != fresh:
-            _write(path, fresh)
-        _write(digest_path, (hashlib.sha256(fresh).hexdigest() + "\n").encode())
-        data = fresh
-    return _run(name, path, data)
+    with _LOADING:
+        name = f"_shimmylab_{stem}_{key}"
+        if name in sys.modules:
+            return sys.modules[name]
+        folder = cache_dir()
+        path = folder / f"{name}.py"
+        digest_path = folder / f"{name}.sha256"
+        data = _read(path)
+        stored = _read(digest_path)
+        if data is None or stored is None or stored.decode("ascii", "replace").strip() != \
+                hashlib.sha256(data).hexdigest():
+            fresh = make_source().encode()
+            if data != fresh:
+                _write(path, fresh)
+            _write(digest_path, (hashlib.sha256(fresh).hexdigest() + "\n").encode())
+            data = fresh
+        return _run(name, path, data)
 
 
 def _read(path: Path) -> bytes | None:

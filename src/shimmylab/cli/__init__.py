@@ -44,6 +44,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("basin", "basin"),
     ("demo", "demo"),
     ("report", "report"),
+    ("explore", "explore"),
     ("paper", "paper"),
     ("models", "models"),
 )

@@ -1,0 +1,41 @@
+"""``shimmylab explore``: the interactive shimmy explorer in the browser (a local server)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from shimmylab.cli.options import GearOpt, ModelOpt, gear_of, model_of
+from shimmylab.cli.output import console
+
+
+def command(
+    gear: GearOpt = None,
+    model: ModelOpt = None,
+    port: Annotated[int, typer.Option(
+        "--port", help="TCP port of the server (0: any free port).")] = 8050,
+    host: Annotated[str, typer.Option(
+        "--host", help="Address to listen on. Default 127.0.0.1: this machine only; any "
+        "other address lets other machines run computations on this one.")] = "127.0.0.1",
+    no_browser: Annotated[bool, typer.Option(
+        "--no-browser", help="Do not open the browser (print the address only).")] = False,
+) -> None:
+    """Explore a gear in the browser: the (V, Fz) stability map with the Hopf, SL and torus
+    curves and the regions; click a point for its eigenmodes, a simulated time series, the
+    periodic orbits and the strut stresses with the fatigue damage rate; change any gear
+    parameter and watch the map move.  Local and offline: every script is served by this
+    machine.  Ctrl-C stops it."""
+    from rich.markup import escape
+
+    from shimmylab.explore.server import is_loopback, serve
+
+    m = model_of(model)
+    g = gear_of(gear)
+    out = console()
+    if not is_loopback(host):
+        console(stderr=True).print(
+            f"warning: serving on {escape(host)}: other machines that reach this address can "
+            "use the explorer and run computations here", markup=False, highlight=False)
+    serve(m, g, host=host, port=port, open_browser=not no_browser,
+          say=lambda text: out.print(text, markup=False, highlight=False))

@@ -1,0 +1,87 @@
+"""Serve the explorer: a threaded WSGI server on 127.0.0.1 (another host only when asked),
+the browser opened on its address, a clean stop on Ctrl-C or SIGTERM."""
+
+from __future__ import annotations
+
+import ipaddress
+import signal
+import socket
+import threading
+import webbrowser
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from shimmylab.errors import InputError
+
+if TYPE_CHECKING:
+    from shimmylab.model.base import Model
+    from shimmylab.model.params import Gear
+
+LOOPBACK = "127.0.0.1"
+DEFAULT_PORT = 8050
+
+
+def is_loopback(host: str) -> bool:
+    """True for an address of this machine only (127.0.0.0/8, ::1, localhost)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def check_port(port: int) -> int:
+    """A TCP port number (0: any free port)."""
+    if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:
+        raise InputError("port", port, "a TCP port from 1 to 65535 (0: any free port)")
+    return port
+
+
+def make_server(app: Any, host: str, port: int) -> Any:
+    """The WSGI server of ``app`` bound to (host, port); one line if the port is taken."""
+    import logging
+
+    from werkzeug.serving import make_server as werkzeug_server
+
+    logging.getLogger("werkzeug").setLevel(logging.WARNING)  # (no line per request)
+    try:
+        return werkzeug_server(host, check_port(port), app.server, threaded=True)
+    except OSError as err:
+        raise InputError("port", port, f"a free port on {host} ({err.strerror or err}); "
+                         "give another with --port, or --port 0 for any free one") from None
+    except socket.gaierror as err:
+        raise InputError("host", host, f"an address of this machine ({err})") from None
+
+
+def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT_PORT,
+          open_browser: bool = True, say: Callable[[str], None] = print) -> int:
+    """Run the explorer until Ctrl-C or SIGTERM; returns the exit code (0).
+
+    ``say`` prints the address and the stop (one line each); the browser is opened on the
+    address unless ``open_browser`` is false."""
+    from shimmylab.explore.app import make_app
+
+    app = make_app(model, gear)
+    server = make_server(app, host, port)
+    url = f"http://{host if ':' not in host else f'[{host}]'}:{server.server_port}/"
+    say(f"shimmylab explore: {url}  (Ctrl-C stops it)")
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def stop(*_: Any) -> None:  # SIGTERM: as Ctrl-C
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, stop)
+    if open_browser:
+        threading.Timer(0.5, webbrowser.open, args=(url,)).start()
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.server_close()
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, previous)
+    say("shimmylab explore: stopped")
+    return 0
