@@ -199,3 +199,28 @@ def test_numba_cache_others_could_reach_is_made_private(env, tmp_path):
     pycache.chmod(0o777)  # a __pycache__ others could write: nothing in it is kept
     env.setattr(_cache, "_CHECKED", {})
     assert cache_dir() == folder and not any(pycache.iterdir())
+
+
+def test_threads_never_take_a_half_run_module(env):
+    """Eight threads load one new generated module at once: each gets it complete (a module
+    is in sys.modules before its code has run; without the lock some threads took it from
+    there empty)."""
+    import threading
+    import time
+    import uuid
+
+    source = f"import time\ntime.sleep(0.2)\nTAG = {uuid.uuid4().hex!r}\n"
+    got: list[object] = []
+    start = threading.Barrier(8)
+
+    def load(k: int) -> None:
+        start.wait()
+        time.sleep(0.02 * k)  # (the later ones arrive while the first one runs it)
+        got.append(getattr(load_generated("threads", source), "TAG", None))
+
+    threads = [threading.Thread(target=load, args=(k,)) for k in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(got) == 8 and len(set(got)) == 1 and got[0] is not None

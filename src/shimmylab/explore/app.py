@@ -313,7 +313,8 @@ def make_app(model: Model, gear: Gear) -> Dash:
         try:
             base = _from_data(current)
             before = compute.shown_values(model, base)  # (unchanged text: not re-parsed)
-            edited = {n: v for n, v in zip(names, values, strict=True) if v != before[n]}
+            typed = {item["id"]["name"]: item.get("value") for item in dash.ctx.inputs_list[0]}
+            edited = {n: typed[n] for n in names if n in typed and typed[n] != before[n]}
             new, errors = compute.gear_from_fields(base, edited)
         except Exception as err:  # (the page says why and keeps the last gear)
             return dash.no_update, [""] * len(names), [dash.no_update] * len(names), \
