@@ -242,22 +242,30 @@ def point_stress(model: Model, gear: Gear, V: float, Fz: float) -> dict[str, Any
 
 
 class Cache:
-    """A small thread-safe least-recently-used store of computed results."""
+    """A small thread-safe least-recently-used store of computed results; a value asked
+    for by several threads at once is computed once (the others wait for it)."""
 
     def __init__(self, size: int = CACHE_SIZE) -> None:
         self._data: OrderedDict[Any, Any] = OrderedDict()
         self._size = size
         self._lock = threading.Lock()
+        self._making: dict[Any, threading.Lock] = {}
 
     def get(self, key: Any, make: Callable[[], Any]) -> Any:
         with self._lock:
             if key in self._data:
                 self._data.move_to_end(key)
                 return self._data[key]
-        value = make()  # (outside the lock: others may compute meanwhile)
-        with self._lock:
-            self._data[key] = value
-            self._data.move_to_end(key)
-            while len(self._data) > self._size:
-                self._data.popitem(last=False)
+            making = self._making.setdefault(key, threading.Lock())
+        with making:  # (one thread computes; the others find the value after it)
+            with self._lock:
+                if key in self._data:
+                    return self._data[key]
+            value = make()
+            with self._lock:
+                self._data[key] = value
+                self._data.move_to_end(key)
+                while len(self._data) > self._size:
+                    self._data.popitem(last=False)
+                self._making.pop(key, None)
         return value

@@ -62,8 +62,20 @@ def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT
     address unless ``open_browser`` is false."""
     from shimmylab.explore.app import make_app
 
+    from shimmylab.explore.app import DEFAULT_GRID
+
     app = make_app(model, gear)
     server = make_server(app, host, port)
+    ex = app.explorer
+
+    def warm() -> None:  # the first map, while the browser starts (errors: on the page)
+        try:
+            ex.linear(gear, DEFAULT_GRID)
+            ex.hopf(gear)
+        except Exception:
+            pass
+
+    threading.Thread(target=warm, daemon=True, name="shimmylab-explore-warm").start()
     url = f"http://{host if ':' not in host else f'[{host}]'}:{server.server_port}/"
     say(f"shimmylab explore: {url}  (Ctrl-C stops it)")
     previous = signal.getsignal(signal.SIGTERM)
