@@ -6,7 +6,7 @@ from typing import Annotated
 
 import typer
 
-from shimmylab.cli.options import GearOpt, ModelOpt, gear_of, model_of
+from shimmylab.cli.options import GearOpt, JsonOpt, ModelOpt, gear_of, model_of
 from shimmylab.cli.output import console
 
 
@@ -20,6 +20,7 @@ def command(
         "other address lets other machines run computations on this one.")] = "127.0.0.1",
     no_browser: Annotated[bool, typer.Option(
         "--no-browser", help="Do not open the browser (print the address only).")] = False,
+    as_json: JsonOpt = False,
 ) -> None:
     """Explore a gear in the browser: the (V, Fz) stability map with the Hopf, SL and torus
     curves and the regions; click a point for its eigenmodes, a simulated time series, the
@@ -37,5 +38,24 @@ def command(
         console(stderr=True).print(
             f"warning: serving on {escape(host)}: other machines that reach this address can "
             "use the explorer and run computations here", markup=False, highlight=False)
-    serve(m, g, host=host, port=port, open_browser=not no_browser,
-          say=lambda text: out.print(text, markup=False, highlight=False))
+    said: list[str] = []
+
+    def say(text: str) -> None:
+        if not as_json:
+            out.print(text, markup=False, highlight=False)
+        elif not said:  # the address, as one JSON object; the stop on stderr
+            import re
+
+            from shimmylab._json import dumps
+
+            url = re.search(r"http://\S+", text)
+            address = url.group(0) if url else ""
+            port_text = address.rstrip("/").rsplit(":", 1)[-1]
+            print(dumps({"url": address, "host": host,
+                         "port": int(port_text) if port_text.isdigit() else None},
+                        indent=None), flush=True)
+        else:
+            console(stderr=True).print(text, markup=False, highlight=False)
+        said.append(text)
+
+    serve(m, g, host=host, port=port, open_browser=not no_browser, say=say)

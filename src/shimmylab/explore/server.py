@@ -67,6 +67,12 @@ def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT
     app = make_app(model, gear)
     server = make_server(app, host, port)
     ex = app.explorer
+    # the modules the request threads and the warm-up import lazily, imported here first:
+    # a thread that finds a module half-imported by another fails (plotly's JSON encoder
+    # took pandas from sys.modules while xarray was importing it)
+    import pandas  # noqa: F401
+    import plotly.io  # noqa: F401
+    import xarray  # noqa: F401
 
     def warm() -> None:  # the first map, while the browser starts (errors: on the page)
         try:
