@@ -60,9 +60,7 @@ def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT
 
     ``say`` prints the address and the stop (one line each); the browser is opened on the
     address unless ``open_browser`` is false."""
-    from shimmylab.explore.app import make_app
-
-    from shimmylab.explore.app import DEFAULT_GRID
+    from shimmylab.explore.app import DEFAULT_GRID, make_app
 
     app = make_app(model, gear)
     server = make_server(app, host, port)
