@@ -162,3 +162,53 @@ def test_other_host_warns() -> None:
     assert "http://0.0.0.0:" in first
     assert "warning: serving on 0.0.0.0" in err
     assert proc.returncode == 0
+
+
+def test_jobs_report_progress_and_old_curves_are_drawn_stale(monkeypatch) -> None:
+    """The job mechanics (thread, progress, result, failure) with the curves' computation
+    replaced by a quick one; the map draws a finished job's curves for its own gear, and
+    faint and marked stale for any other."""
+    import time as _time
+
+    from shimmylab.explore import jobs as jobs_mod
+    from shimmylab.explore.app import Explorer, map_figure
+
+    gate = threading.Event()
+
+    def quick(model: Any, gear: Any, on_progress: Any = None) -> dict[str, Any]:
+        on_progress(1, 3, "curves")
+        gate.wait(10)
+        if gear.c_psi == 777.0:
+            raise RuntimeError("no convergence")
+        return {"curves": [{"kind": "torus", "label": "T1", "V": [10.0, 20.0],
+                            "Fz": [3e5, 4e5]}], "regions": {}, "failures": []}
+
+    monkeypatch.setattr(jobs_mod, "nonlinear_curves", quick)
+    model, gear = Thota2009(), preset("thota2009")
+    ex = Explorer(model, gear)
+    key = ex.jobs.start(gear)
+    _time.sleep(0.1)
+    st = ex.jobs.status(key)
+    assert st is not None and st["state"] == "running" and st["done"] == 1
+    assert ex.jobs.start(gear) == key  # one job per gear
+    gate.set()
+    for _ in range(100):
+        if ex.jobs.status(key)["state"] == "done":
+            break
+        _time.sleep(0.05)
+    assert ex.jobs.status(key)["state"] == "done"
+    fig, note = map_figure(ex, gear, 50, "linear", None)
+    torus = [t for t in fig["data"] if t.get("name", "").startswith("torus")]
+    assert torus and torus[0]["opacity"] == 1.0 and "stale" not in torus[0]["name"]
+    other = gear.replace(c_psi=500.0)
+    fig, note = map_figure(ex, other, 50, "linear", None)
+    torus = [t for t in fig["data"] if t.get("name", "").startswith("torus")]
+    assert torus and torus[0]["opacity"] < 1.0 and "(stale)" in torus[0]["name"]
+    assert "stale" in note
+    bad = ex.jobs.start(gear.replace(c_psi=777.0))
+    for _ in range(100):
+        if ex.jobs.status(bad)["state"] != "running":
+            break
+        _time.sleep(0.05)
+    assert ex.jobs.status(bad)["state"] == "failed"
+    assert "no convergence" in ex.jobs.status(bad)["error"]
