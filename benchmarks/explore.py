@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import statistics
 import subprocess
 import sys
@@ -67,17 +66,11 @@ def update_against_grid() -> None:
 
 
 def _start_server() -> tuple[subprocess.Popen[str], str, float]:
+    from shimmylab.explore.client import launch
+
     t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "shimmylab", "explore", "--no-browser",
-                             "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    assert proc.stdout is not None
-    line = proc.stdout.readline()
-    found = re.search(r"(http://127\.0\.0\.1:\d+/)", line)
-    if found is None:
-        proc.kill()
-        raise SystemExit(f"the explorer did not start: {line!r}")
-    return proc, found.group(1), t0
+    proc, url = launch()
+    return proc, url, t0
 
 
 def _stop(proc: subprocess.Popen[str]) -> None:

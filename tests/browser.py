@@ -60,3 +60,13 @@ def chromium_path(timeout: float = 900.0) -> Path | None:
         why_not = f"apt-get install chromium failed (exit {res.returncode}): {tail[0]}"
         return None
     return CHROMIUM
+
+
+def chromium_or_skip() -> Path:
+    """:func:`chromium_path`, or the calling test skipped with the reason."""
+    import pytest
+
+    path = chromium_path()
+    if path is None:
+        pytest.skip(f"no Chromium for the browser test: {why_not}")
+    return path

@@ -38,10 +38,7 @@ TABLES = ["gear-parameters", "stations", "materials", "hopf-points", "region-sha
 
 @pytest.fixture(scope="session")
 def chromium() -> Path:
-    path = browser.chromium_path()
-    if path is None:
-        pytest.skip(f"no Chromium for the browser test: {browser.why_not}")
-    return path
+    return browser.chromium_or_skip()
 
 
 @pytest.fixture(scope="session")

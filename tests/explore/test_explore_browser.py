@@ -9,7 +9,6 @@ from __future__ import annotations
 import re
 import signal
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -25,24 +24,16 @@ POINT = (40.0, 150.0)  # m/s, kN
 
 @pytest.fixture(scope="module")
 def chromium() -> Path:
-    path = browser.chromium_path()
-    if path is None:
-        pytest.skip(f"no Chromium for the browser test: {browser.why_not}")
-    return path
+    return browser.chromium_or_skip()
 
 
 @pytest.fixture(scope="module")
 def server() -> Iterator[tuple[subprocess.Popen[str], str]]:
-    proc = subprocess.Popen([sys.executable, "-m", "shimmylab", "explore", "--no-browser",
-                             "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    assert proc.stdout is not None
-    line = proc.stdout.readline()
-    match = re.search(r"(http://127\.0\.0\.1:\d+/)", line)
-    if match is None:
-        proc.kill()
-        pytest.fail(f"no address printed: {line!r} {proc.stderr.read() if proc.stderr else ''}")
-    yield proc, match.group(1)
+    from shimmylab.explore.client import launch
+
+    proc, url = launch()
+    assert url.startswith("http://127.0.0.1:")
+    yield proc, url
     if proc.poll() is None:
         proc.kill()
         proc.wait(10)

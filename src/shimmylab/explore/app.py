@@ -65,14 +65,22 @@ class Explorer:
         self.lines = compute.Cache()
         self.points = compute.Cache(256)
         self.jobs = Jobs(model)
+        self.pool: Any = None
+        """A process pool for the maps and Hopf curves (set by the server: requests of
+        several pages then use every core); None: computed in the request's thread."""
+
+    def _run(self, func: Callable[..., Any], *args: Any) -> Any:
+        if self.pool is None:
+            return func(self.model, *args)
+        return self.pool.submit(func, self.model, *args).result()
 
     def linear(self, gear: Gear, size: int) -> compute.LinearMap:
         return self.maps.get((compute.gear_key(gear), int(size)),  # type: ignore[no-any-return]
-                             lambda: compute.linear_map(self.model, gear, size))
+                             lambda: self._run(compute.linear_map, gear, size))
 
     def hopf(self, gear: Gear) -> list[dict[str, Any]]:
         return self.lines.get(compute.gear_key(gear),  # type: ignore[no-any-return]
-                              lambda: compute.hopf_lines(self.model, gear))
+                              lambda: self._run(compute.hopf_lines, gear))
 
     def at(self, what: str, gear: Gear, *args: Any) -> Any:
         funcs: dict[str, Callable[..., Any]] = {

@@ -8,9 +8,29 @@ Standard library only.
 from __future__ import annotations
 
 import json
+import re
+import subprocess
+import sys
 import time
 import urllib.request
 from typing import Any
+
+
+def launch(*args: str) -> tuple[subprocess.Popen[str], str]:
+    """Start ``shimmylab explore --no-browser --port 0 ARGS...`` as a child process; the
+    process and the address it printed (RuntimeError with its output if it printed none).
+    Stop it with SIGINT, as Ctrl-C."""
+    proc = subprocess.Popen([sys.executable, "-m", "shimmylab", "explore", "--no-browser",
+                             "--port", "0", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    line = proc.stdout.readline()
+    found = re.search(r"(http://[^\s]+/)", line)
+    if found is None:
+        proc.kill()
+        _, err = proc.communicate(timeout=10)
+        raise RuntimeError(f"the explorer did not start: {line!r} {err[-2000:]}")
+    return proc, found.group(1)
 
 
 def _key(id_: dict[str, str]) -> str:

@@ -54,12 +54,45 @@ def make_server(app: Any, host: str, port: int) -> Any:
         raise InputError("host", host, f"an address of this machine ({err})") from None
 
 
+def _pool(workers: int) -> Any:
+    """Worker processes for the maps (spawned, dying with this process, Ctrl-C left to it);
+    None for one worker: the request threads compute themselves."""
+    if workers <= 1:
+        return None
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from shimmylab._processes import (
+        quiet_resource_tracker,
+        sigint_blocked_in_children,
+        worker_init,
+    )
+
+    quiet_resource_tracker()
+    pool = ProcessPoolExecutor(max_workers=workers,
+                               mp_context=multiprocessing.get_context("spawn"),
+                               initializer=worker_init, initargs=(os.getpid(),))
+    with sigint_blocked_in_children():  # the workers start here
+        for _ in range(workers):
+            pool.submit(int)
+    return pool
+
+
 def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT_PORT,
-          open_browser: bool = True, say: Callable[[str], None] = print) -> int:
+          open_browser: bool = True, say: Callable[[str], None] = print,
+          workers: int | None = None) -> int:
     """Run the explorer until Ctrl-C or SIGTERM; returns the exit code (0).
 
     ``say`` prints the address and the stop (one line each); the browser is opened on the
-    address unless ``open_browser`` is false."""
+    address unless ``open_browser`` is false.  ``workers`` processes (default one per core)
+    compute the maps and Hopf curves, so that several pages use every core."""
+    import os
+
+    from shimmylab.limits import MAX_WORKERS, check_count
+
+    workers = check_count("workers", (os.cpu_count() or 1) if workers is None else workers, 1,
+                          MAX_WORKERS, "processes")
     from shimmylab.explore.app import DEFAULT_GRID, make_app
 
     app = make_app(model, gear)
@@ -71,6 +104,8 @@ def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT
     import pandas  # noqa: F401
     import plotly.io  # noqa: F401
     import xarray  # noqa: F401
+
+    ex.pool = _pool(workers)
 
     def warm() -> None:  # the first map, while the browser starts (errors: on the page)
         try:
@@ -97,6 +132,10 @@ def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT
         pass
     finally:
         server.server_close()
+        if ex.pool is not None:
+            from shimmylab._processes import stop_workers
+
+            stop_workers(ex.pool)
         if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGTERM, previous)
     say("shimmylab explore: stopped")
