@@ -241,6 +241,15 @@ def point_stress(model: Model, gear: Gear, V: float, Fz: float) -> dict[str, Any
             "route": rep.route, "warnings": list(rep.warnings)}
 
 
+def warm_up(model: Model, gear: Gear) -> None:
+    """Load what the map and the Hopf curves need (modules, compiled kernels) in a worker
+    process, at the cost of one point's eigenvalues."""
+    import shimmylab.analyses.stability  # noqa: F401
+    import shimmylab.analyses.two_param  # noqa: F401
+
+    point_modes(model, gear, 40.0, 150e3)
+
+
 class Cache:
     """A small thread-safe least-recently-used store of computed results; a value asked
     for by several threads at once is computed once (the others wait for it)."""

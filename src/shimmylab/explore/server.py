@@ -54,9 +54,10 @@ def make_server(app: Any, host: str, port: int) -> Any:
         raise InputError("host", host, f"an address of this machine ({err})") from None
 
 
-def _pool(workers: int) -> Any:
-    """Worker processes for the maps (spawned, dying with this process, Ctrl-C left to it);
-    None for one worker: the request threads compute themselves."""
+def _pool(workers: int, model: Model, gear: Gear) -> Any:
+    """Worker processes for the maps (spawned, dying with this process, Ctrl-C left to it,
+    each loading the map's kernels at once); None for one worker: the request threads
+    compute themselves."""
     if workers <= 1:
         return None
     import multiprocessing
@@ -68,6 +69,7 @@ def _pool(workers: int) -> Any:
         sigint_blocked_in_children,
         worker_init,
     )
+    from shimmylab.explore.compute import warm_up
 
     quiet_resource_tracker()
     pool = ProcessPoolExecutor(max_workers=workers,
@@ -75,7 +77,7 @@ def _pool(workers: int) -> Any:
                                initializer=worker_init, initargs=(os.getpid(),))
     with sigint_blocked_in_children():  # the workers start here
         for _ in range(workers):
-            pool.submit(int)
+            pool.submit(warm_up, model, gear)
     return pool
 
 
@@ -93,6 +95,7 @@ def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT
 
     workers = check_count("workers", (os.cpu_count() or 1) if workers is None else workers, 1,
                           MAX_WORKERS, "processes")
+    from shimmylab.explore import compute
     from shimmylab.explore.app import DEFAULT_GRID, make_app
 
     app = make_app(model, gear)
@@ -105,13 +108,15 @@ def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT
     import plotly.io  # noqa: F401
     import xarray  # noqa: F401
 
-    ex.pool = _pool(workers)
+    ex.pool = _pool(workers, model, gear)
+    key = compute.gear_key(gear)
 
-    def warm() -> None:  # the first map, while the browser starts (errors: on the page)
+    def warm() -> None:  # the first map here, while the browser and the workers start
         try:
-            ex.linear(gear, DEFAULT_GRID)
-            ex.hopf(gear)
-        except Exception:
+            ex.maps.get((key, DEFAULT_GRID),
+                        lambda: compute.linear_map(model, gear, DEFAULT_GRID))
+            ex.lines.get(key, lambda: compute.hopf_lines(model, gear))
+        except Exception:  # (the page computes it again and says what went wrong)
             pass
 
     threading.Thread(target=warm, daemon=True, name="shimmylab-explore-warm").start()
