@@ -101,37 +101,37 @@ def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT
     app = make_app(model, gear)
     server = make_server(app, host, port)
     ex = app.explorer
-    # the modules the request threads and the warm-up import lazily, imported here first:
-    # a thread that finds a module half-imported by another fails (plotly's JSON encoder
-    # took pandas from sys.modules while xarray was importing it)
-    import pandas  # noqa: F401
-    import plotly.io  # noqa: F401
-    import xarray  # noqa: F401
-
-    ex.pool = _pool(workers, model, gear)
-    key = compute.gear_key(gear)
-
-    def warm() -> None:  # the first map here, while the browser and the workers start
-        try:
-            ex.maps.get((key, DEFAULT_GRID),
-                        lambda: compute.linear_map(model, gear, DEFAULT_GRID))
-            ex.lines.get(key, lambda: compute.hopf_lines(model, gear))
-        except Exception:  # (the page computes it again and says what went wrong)
-            pass
-
-    threading.Thread(target=warm, daemon=True, name="shimmylab-explore-warm").start()
-    url = f"http://{host if ':' not in host else f'[{host}]'}:{server.server_port}/"
-    say(f"shimmylab explore: {url}  (Ctrl-C stops it)")
     previous = signal.getsignal(signal.SIGTERM)
 
     def stop(*_: Any) -> None:  # SIGTERM: as Ctrl-C
         raise KeyboardInterrupt
 
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, stop)
-    if open_browser:
-        threading.Timer(0.5, webbrowser.open, args=(url,)).start()
-    try:
+    try:  # (from here on Ctrl-C, whenever it comes, stops the server cleanly)
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, stop)
+        # the modules the request threads and the warm-up import lazily, imported here
+        # first: a thread that finds a module half-imported by another fails (plotly's
+        # JSON encoder took pandas from sys.modules while xarray was importing it)
+        import pandas  # noqa: F401
+        import plotly.io  # noqa: F401
+        import xarray  # noqa: F401
+
+        ex.pool = _pool(workers, model, gear)
+        key = compute.gear_key(gear)
+
+        def warm() -> None:  # the first map here, while the browser and the workers start
+            try:
+                ex.maps.get((key, DEFAULT_GRID),
+                            lambda: compute.linear_map(model, gear, DEFAULT_GRID))
+                ex.lines.get(key, lambda: compute.hopf_lines(model, gear))
+            except Exception:  # (the page computes it again and says what went wrong)
+                pass
+
+        threading.Thread(target=warm, daemon=True, name="shimmylab-explore-warm").start()
+        url = f"http://{host if ':' not in host else f'[{host}]'}:{server.server_port}/"
+        say(f"shimmylab explore: {url}  (Ctrl-C stops it)")
+        if open_browser:
+            threading.Timer(0.5, webbrowser.open, args=(url,)).start()
         server.serve_forever()
     except KeyboardInterrupt:
         pass
