@@ -78,6 +78,7 @@ KINDS: dict[str, str] = {
     "scenario --out": "out_folder", "report --out": "out_folder",
     "paper --out": "out_folder", "demo --out": "out_folder",
     "--scheduler": "scheduler",
+    "explore --port": "port", "explore --host": "host",
 }
 
 
@@ -105,6 +106,8 @@ BAD: dict[str, list[str]] = {
     "name": ["[/]", "nope", "\x1b[31mred", "x" * 3000, "V,V", "psi,psi", "1deg"],
     "scheduler": ["foo://", "tcp://127.0.0.1", "tls://", "garbage", "tcp://:8786",
                   "tcp://127.0.0.1:99999", "tcp://[::1", "http://127.0.0.1:0"],
+    "port": ["-1", "70000", "abc", "1.5", "99999999999999999999", "nan", "65536"],
+    "host": UNIVERSAL_BAD + ["999.1.1.1", "8.8.8.8", "example.invalid", "1.2.3"],
 }
 GOOD: dict[str, list[str]] = {
     "quantity": ["40", "150kN", "144 km/h", "0.5", "20", "1e-3"],
@@ -115,6 +118,8 @@ GOOD: dict[str, list[str]] = {
     "assign": ["psi=0.01", "duration=1s", "t=1s,torsion_impulse=5", "delta=1e-4"],
     "name": ["thota2009", "V", "V,Fz", "psi,delta", "swt", "taxi", "1deg,0.1deg"],
     "scheduler": [],
+    "port": ["0"],
+    "host": ["127.0.0.1"],
 }
 
 

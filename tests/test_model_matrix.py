@@ -195,6 +195,23 @@ def _json_args(command: str, tmp: Path) -> list[str]:
     return _args(command, "thota2009", tmp)
 
 
+def _explore_json() -> tuple[int, str, str]:
+    """``explore --json``: the first line it prints, then stopped by Ctrl-C."""
+    import signal
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "shimmylab", "explore", "--no-browser",
+                             "--port", "0", "--json"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    first = proc.stdout.readline()
+    proc.send_signal(signal.SIGINT)
+    rest, err = proc.communicate(timeout=30)
+    assert not rest.strip(), rest  # one JSON document
+    return proc.returncode, first, err
+
+
 def _every_command():
     from shimmylab.cli import COMMANDS
 
@@ -205,7 +222,10 @@ def _every_command():
 @pytest.mark.parametrize("command", _every_command())
 def test_json_is_standard_and_every_dimensional_number_has_its_unit(command, capsys,
                                                                     tmp_path):
-    code, out, err = _run(capsys, _json_args(command, tmp_path))
+    if command == "explore":  # a server: its address, then Ctrl-C
+        code, out, err = _explore_json()
+    else:
+        code, out, err = _run(capsys, _json_args(command, tmp_path))
     assert code == 0, err
     data = _standard_json(out)
     assert isinstance(data, dict)

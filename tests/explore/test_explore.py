@@ -8,8 +8,10 @@ import csv
 import io
 import subprocess
 import sys
+import tempfile
 import threading
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -117,9 +119,10 @@ def test_exports(served: str) -> None:
     assert "c_psi" in text
     point = {"V": 40.0, "Fz": 150e3}
     res = s.call("dl-csv.data",
-                 [{"id": "dl-csv", "property": "data"},
+                 [{"id": "dl-nc", "property": "data"}, {"id": "dl-csv", "property": "data"},
                   {"id": "export-message", "property": "children"}],
-                 [{"id": "dl-csv-button", "property": "n_clicks", "value": 1}],
+                 [{"id": "dl-csv-button", "property": "n_clicks", "value": 1},
+                  {"id": "dl-nc-button", "property": "n_clicks", "value": None}],
                  [{"id": "point", "property": "data", "value": point},
                   {"id": "gear", "property": "data", "value": s.gear},
                   {"id": "dist-state", "property": "value", "value": "delta"},
@@ -128,9 +131,27 @@ def test_exports(served: str) -> None:
     rows = list(csv.reader(io.StringIO(res["dl-csv"]["data"]["content"])))
     assert rows[1] == ["t_s", "psi_rad", "delta_rad", "lam_m"]
     assert float(rows[-1][0]) == pytest.approx(1.0)
-    import tempfile
-    from pathlib import Path
+    res = s.call("dl-csv.data",
+                 [{"id": "dl-nc", "property": "data"}, {"id": "dl-csv", "property": "data"},
+                  {"id": "export-message", "property": "children"}],
+                 [{"id": "dl-nc-button", "property": "n_clicks", "value": 1},
+                  {"id": "dl-csv-button", "property": "n_clicks", "value": 1}],
+                 [{"id": "point", "property": "data", "value": point},
+                  {"id": "gear", "property": "data", "value": s.gear},
+                  {"id": "dist-state", "property": "value", "value": "delta"},
+                  {"id": "dist-amp", "property": "value", "value": "0.001"},
+                  {"id": "t-end", "property": "value", "value": "1"}])
+    import base64
 
+    import xarray as xr
+
+    blob = base64.b64decode(res["dl-nc"]["data"]["content"])
+    with tempfile.TemporaryDirectory() as tmp:
+        nc = Path(tmp) / "point.nc"
+        nc.write_bytes(blob)
+        with xr.open_dataset(nc) as ds:
+            assert ds.attrs["motion"] == "torsional shimmy" and ds["psi"].attrs["units"] == "rad"
+            assert float(ds["t_s"][-1]) == pytest.approx(1.0)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "gear.toml"
         path.write_text(text)

@@ -27,17 +27,16 @@ def command(
     periodic orbits and the strut stresses with the fatigue damage rate; change any gear
     parameter and watch the map move.  Local and offline: every script is served by this
     machine.  Ctrl-C stops it."""
-    from rich.markup import escape
+    from shimmylab.explore.server import check_host, check_port, serve
 
-    from shimmylab.explore.server import is_loopback, serve
-
+    check_host(host)
+    check_port(port)
     m = model_of(model)
     g = gear_of(gear)
     out = console()
-    if not is_loopback(host):
-        console(stderr=True).print(
-            f"warning: serving on {escape(host)}: other machines that reach this address can "
-            "use the explorer and run computations here", markup=False, highlight=False)
+
+    def warn(text: str) -> None:
+        console(stderr=True).print(text, markup=False, highlight=False)
     said: list[str] = []
 
     def say(text: str) -> None:
@@ -58,4 +57,4 @@ def command(
             console(stderr=True).print(text, markup=False, highlight=False)
         said.append(text)
 
-    serve(m, g, host=host, port=port, open_browser=not no_browser, say=say)
+    serve(m, g, host=host, port=port, open_browser=not no_browser, say=say, warn=warn)

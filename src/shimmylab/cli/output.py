@@ -39,6 +39,8 @@ DIMENSIONLESS = frozenset({
     "envelope_change", "l1", "l2", "l1_on_Hopf_curve", "l1_sides", "rotation_number",
     "MS_yield", "MS_ultimate", "smallest_MS_yield", "multipliers", "scatter",
     "regions",
+    # identifiers
+    "port",
 })
 """Keys of dimensionless numbers in ``--json`` output (no unit suffix needed)."""
 

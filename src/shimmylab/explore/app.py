@@ -541,42 +541,30 @@ def make_app(model: Model, gear: Gear) -> Dash:
                          "modes": json.dumps(rows), "gear": json.dumps(data)})
         return ds
 
-    @app.callback(Output("dl-nc", "data"), Output("export-message", "children"),
-                  Input("dl-nc-button", "n_clicks"), State("point", "data"),
-                  State("gear", "data"), State("dist-state", "value"),
+    @app.callback(Output("dl-nc", "data"), Output("dl-csv", "data"),
+                  Output("export-message", "children"),
+                  Input("dl-nc-button", "n_clicks"), Input("dl-csv-button", "n_clicks"),
+                  State("point", "data"), State("gear", "data"), State("dist-state", "value"),
                   State("dist-amp", "value"), State("t-end", "value"),
                   prevent_initial_call=True)
-    def download_nc(_n: Any, point: Any, data: Any, state: Any, amp: Any, t_end: Any) -> Any:
+    def download_point(_nc: Any, _csv: Any, point: Any, data: Any, state: Any, amp: Any,
+                       t_end: Any) -> Any:
         from dash import dcc as _dcc
 
         from shimmylab._netcdf import write_netcdf
 
         if not point:
-            return dash.no_update, "choose a point on the map first"
+            return dash.no_update, dash.no_update, "choose a point on the map first"
         try:
             ds = point_dataset(point, data, state, amp, t_end)
-            with tempfile.TemporaryDirectory(prefix="shimmylab-explore-") as tmp:
-                path = Path(tmp) / "point.nc"
-                write_netcdf(ds, path)
-                return _dcc.send_bytes(path.read_bytes(), "shimmy-point.nc"), ""
+            if dash.ctx.triggered_id == "dl-nc-button":
+                with tempfile.TemporaryDirectory(prefix="shimmylab-explore-") as tmp:
+                    path = Path(tmp) / "point.nc"
+                    write_netcdf(ds, path)
+                    return (_dcc.send_bytes(path.read_bytes(), "shimmy-point.nc"),
+                            dash.no_update, "")
         except Exception as err:
-            return dash.no_update, _message(err)
-
-    @app.callback(Output("dl-csv", "data"), Output("export-message", "children",
-                                                   allow_duplicate=True),
-                  Input("dl-csv-button", "n_clicks"), State("point", "data"),
-                  State("gear", "data"), State("dist-state", "value"),
-                  State("dist-amp", "value"), State("t-end", "value"),
-                  prevent_initial_call=True)
-    def download_csv(_n: Any, point: Any, data: Any, state: Any, amp: Any, t_end: Any) -> Any:
-        from dash import dcc as _dcc
-
-        if not point:
-            return dash.no_update, "choose a point on the map first"
-        try:
-            ds = point_dataset(point, data, state, amp, t_end)
-        except Exception as err:
-            return dash.no_update, _message(err)
+            return dash.no_update, dash.no_update, _message(err)
         buf = io.StringIO()
         names = list(ds.data_vars)
         buf.write("# " + f"V_m_s={point['V']:.9g}, Fz_N={point['Fz']:.9g}, "
@@ -585,6 +573,6 @@ def make_app(model: Model, gear: Gear) -> Dash:
         cols = [ds["t_s"].values, *[ds[n].values for n in names]]
         for row in zip(*cols, strict=True):
             buf.write(",".join(f"{v:.12g}" for v in row) + "\n")
-        return _dcc.send_string(buf.getvalue(), "shimmy-point.csv"), ""
+        return dash.no_update, _dcc.send_string(buf.getvalue(), "shimmy-point.csv"), ""
 
     return app

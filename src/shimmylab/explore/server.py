@@ -3,9 +3,11 @@ the browser opened on its address, a clean stop on Ctrl-C or SIGTERM."""
 
 from __future__ import annotations
 
+import errno
 import ipaddress
 import signal
 import socket
+import sys
 import threading
 import webbrowser
 from collections.abc import Callable
@@ -31,6 +33,18 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def check_host(host: str) -> str:
+    """An address to listen on: ``localhost`` or an IP address (no name is looked up)."""
+    if host == "localhost":
+        return host
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        raise InputError("host", host, "an IP address of this machine, e.g. 127.0.0.1 "
+                         "(or localhost)") from None
+    return host
+
+
 def check_port(port: int) -> int:
     """A TCP port number (0: any free port)."""
     if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:
@@ -45,13 +59,17 @@ def make_server(app: Any, host: str, port: int) -> Any:
     from werkzeug.serving import make_server as werkzeug_server
 
     logging.getLogger("werkzeug").setLevel(logging.WARNING)  # (no line per request)
+    host, port = check_host(host), check_port(port)
     try:
-        return werkzeug_server(host, check_port(port), app.server, threaded=True)
-    except OSError as err:
-        raise InputError("port", port, f"a free port on {host} ({err.strerror or err}); "
-                         "give another with --port, or --port 0 for any free one") from None
+        return werkzeug_server(host, port, app.server, threaded=True)
     except socket.gaierror as err:
         raise InputError("host", host, f"an address of this machine ({err})") from None
+    except OSError as err:
+        if err.errno == errno.EADDRNOTAVAIL:
+            raise InputError("host", host, "an address of this machine (it has no such "
+                             "address)") from None
+        raise InputError("port", port, f"a free port on {host} ({err.strerror or err}); "
+                         "give another with --port, or --port 0 for any free one") from None
 
 
 def _pool(workers: int, model: Model, gear: Gear) -> Any:
@@ -83,12 +101,14 @@ def _pool(workers: int, model: Model, gear: Gear) -> Any:
 
 def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT_PORT,
           open_browser: bool = True, say: Callable[[str], None] = print,
-          workers: int | None = None) -> int:
+          warn: Callable[[str], None] | None = None, workers: int | None = None) -> int:
     """Run the explorer until Ctrl-C or SIGTERM; returns the exit code (0).
 
     ``say`` prints the address and the stop (one line each); the browser is opened on the
-    address unless ``open_browser`` is false.  ``workers`` processes (default one per core)
-    compute the maps and Hopf curves, so that several pages use every core."""
+    address unless ``open_browser`` is false; ``warn`` (default: standard error) is told
+    once the server is bound to an address other machines can reach.  ``workers``
+    processes (default one per core) compute the maps and Hopf curves, so that several
+    pages use every core."""
     import os
 
     from shimmylab.limits import MAX_WORKERS, check_count
@@ -98,8 +118,14 @@ def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT
     from shimmylab.explore import compute
     from shimmylab.explore.app import DEFAULT_GRID, make_app
 
+    check_host(host)
+    check_port(port)
     app = make_app(model, gear)
     server = make_server(app, host, port)
+    if not is_loopback(host):
+        (warn or (lambda text: print(text, file=sys.stderr)))(
+            f"warning: serving on {host}: other machines that reach this address can use "
+            "the explorer and run computations here")
     ex = app.explorer
     previous = signal.getsignal(signal.SIGTERM)
 
