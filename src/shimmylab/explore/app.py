@@ -31,7 +31,8 @@ COLOURS = ["#e8f1e4", "#f6c28b", "#9ecae1", "#c994c7", "#fdd0a2", "#bcbddc", "#d
            "#fb9a99"]
 """Fill colours of the map's codes (stable first)."""
 MODE_COLOURS = ["#b2182b", "#2166ac", "#1b7837", "#762a83"]
-CURVE_COLOURS = {"fold": "#000000", "torus": "#e66101", "grazing": "#5e3c99"}
+CURVE_COLOURS = {"sl": "#000000", "torus": "#e66101", "grazing": "#5e3c99"}
+CURVE_NAMES = {"sl": "SL", "torus": "torus", "grazing": "grazing"}
 DEFAULT_GRID = 200
 
 
@@ -140,7 +141,8 @@ def map_figure(ex: Explorer, gear: Gear, size: int, layer: str,
         for c in shown["curves"]:
             data.append({"type": "scatter", "mode": "lines", "x": c["V"],
                          "y": (np.asarray(c["Fz"]) / 1e3).tolist(),
-                         "name": f"{c['kind']} {c['label']}" + (" (stale)" if stale else ""),
+                         "name": f"{CURVE_NAMES.get(c['kind'], c['kind'])} {c['label']}"
+                                 .strip() + (" (stale)" if stale else ""),
                          "line": {"color": CURVE_COLOURS.get(c["kind"], "#333"), "width": 1.5,
                                   "dash": "dot" if stale else "solid"},
                          "opacity": 0.35 if stale else 1.0, "hoverinfo": "skip"})

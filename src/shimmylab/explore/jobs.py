@@ -61,7 +61,7 @@ def nonlinear_curves(model: Model, gear: Gear, on_progress: Any = None) -> dict[
         on_progress(2, STAGES, "region map")
     ds, added = stored_region_map(model, gear, bs.curves, dict(WINDOW), reuse=True,
                                   ends=bs.points)
-    curves = [{"kind": c.kind.value, "label": str(c.attrs.get("label", c.kind.value)),
+    curves = [{"kind": c.kind.value, "label": str(c.attrs.get("label", "")),
                "V": np.asarray(c["V"], dtype=float).tolist(),
                "Fz": np.asarray(c["Fz"], dtype=float).tolist()}
               for c in [*bs.sl, *bs.torus, *added]]
