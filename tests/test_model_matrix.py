@@ -206,9 +206,15 @@ def _explore_json() -> tuple[int, str, str]:
                             stderr=subprocess.PIPE, text=True)
     assert proc.stdout is not None
     first = proc.stdout.readline()
+    url = json.loads(first)["url"] if first.startswith("{") else ""
+    if url:  # (serving: its page answers)
+        import urllib.request
+
+        with urllib.request.urlopen(url + "_dash-layout", timeout=60) as r:
+            r.read()
     proc.send_signal(signal.SIGINT)
     rest, err = proc.communicate(timeout=30)
-    assert not rest.strip(), rest  # one JSON document
+    assert not rest.strip(), (first, rest, err[-2000:])  # one JSON document
     return proc.returncode, first, err
 
 

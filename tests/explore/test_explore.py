@@ -158,6 +158,17 @@ def test_exports(served: str) -> None:
         assert load_gear(path).c_psi == 450.0
 
 
+def _answers(line: str) -> None:
+    """Wait until the server whose address ``line`` prints answers a page request."""
+    import re
+    import urllib.request
+
+    found = re.search(r"http://\S+/", line)
+    assert found is not None, line
+    with urllib.request.urlopen(found.group(0) + "_dash-layout", timeout=60) as r:
+        r.read()
+
+
 def _explore(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "shimmylab", "explore", "--no-browser", *args],
                           capture_output=True, text=True, timeout=60)
@@ -178,6 +189,7 @@ def test_other_host_warns() -> None:
                             stderr=subprocess.PIPE, text=True)
     assert proc.stdout is not None
     first = proc.stdout.readline()
+    _answers(first)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=20)
     assert "http://0.0.0.0:" in first

@@ -37,12 +37,23 @@ def command(
 
     def warn(text: str) -> None:
         console(stderr=True).print(text, markup=False, highlight=False)
+
     said: list[str] = []
+    json_out = None
+    if as_json:  # standard output keeps the JSON alone: anything else written there (by
+        import os  # a library, a thread, a worker process) goes to standard error
+        import sys
+
+        sys.stdout.flush()
+        json_out = os.fdopen(os.dup(1), "w")
+        os.dup2(2, 1)
 
     def say(text: str) -> None:
+        first = not said
+        said.append(text)  # (first: a Ctrl-C during the print must not make it twice)
         if not as_json:
             out.print(text, markup=False, highlight=False)
-        elif not said:  # the address, as one JSON object; the stop on stderr
+        elif first:  # the address, as one JSON object; the stop on stderr
             import re
 
             from shimmylab._json import dumps
@@ -52,9 +63,8 @@ def command(
             port_text = address.rstrip("/").rsplit(":", 1)[-1]
             print(dumps({"url": address, "host": host,
                          "port": int(port_text) if port_text.isdigit() else None},
-                        indent=None), flush=True)
+                        indent=None), file=json_out, flush=True)
         else:
             console(stderr=True).print(text, markup=False, highlight=False)
-        said.append(text)
 
     serve(m, g, host=host, port=port, open_browser=not no_browser, say=say, warn=warn)
