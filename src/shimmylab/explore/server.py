@@ -94,9 +94,22 @@ def _pool(workers: int, model: Model, gear: Gear) -> Any:
                                mp_context=multiprocessing.get_context("spawn"),
                                initializer=worker_init, initargs=(os.getpid(),))
     with sigint_blocked_in_children():  # the workers start here
-        for _ in range(workers):
-            pool.submit(warm_up, model, gear)
+        pool.warming = [pool.submit(warm_up, model, gear)  # type: ignore[attr-defined]
+                        for _ in range(workers)]
     return pool
+
+
+def _stop_pool(pool: Any) -> None:
+    """Stop the workers.  Their first tasks (loading the kernels) are let finish first, up
+    to 10 s: a pool stopped while it is still sending them makes multiprocessing's queue
+    thread print a traceback of the closed pipe."""
+    from concurrent.futures import wait
+
+    from shimmylab._processes import stop_workers
+
+    warming = [f for f in getattr(pool, "warming", []) if not f.cancel()]
+    wait(warming, timeout=10.0)
+    stop_workers(pool)
 
 
 def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT_PORT,
@@ -164,9 +177,7 @@ def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT
     finally:
         server.server_close()
         if ex.pool is not None:
-            from shimmylab._processes import stop_workers
-
-            stop_workers(ex.pool)
+            _stop_pool(ex.pool)
         if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGTERM, previous)
     say("shimmylab explore: stopped")
