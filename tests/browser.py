@@ -9,11 +9,14 @@ launched from that executable with :data:`CHROMIUM_ARGS`.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import subprocess
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 CHROMIUM = Path("/usr/bin/chromium")
 
@@ -70,3 +73,22 @@ def chromium_or_skip() -> Path:
     if path is None:
         pytest.skip(f"no Chromium for the browser test: {why_not}")
     return path
+
+
+@contextlib.contextmanager
+def page(chromium: Path, width: int, height: int) -> Iterator[tuple[Any, list[str]]]:
+    """A page of a headless Chromium of ``width`` × ``height`` pixels and the list its
+    console errors and uncaught page errors are collected in (the browser is closed on
+    leaving)."""
+    from playwright.sync_api import sync_playwright
+
+    errors: list[str] = []
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=str(chromium), args=CHROMIUM_ARGS)
+        try:
+            p = b.new_page(viewport={"width": width, "height": height})
+            p.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            p.on("pageerror", lambda e: errors.append(str(e)))
+            yield p, errors
+        finally:
+            b.close()

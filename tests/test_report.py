@@ -56,35 +56,25 @@ def report_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_report_in_the_browser(report_dir: Path, chromium: Path) -> None:
-    from playwright.sync_api import sync_playwright
-
-    errors: list[str] = []
     failed: list[str] = []
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=str(chromium), args=browser.CHROMIUM_ARGS)
-        try:
-            page = b.new_page(viewport={"width": 1280, "height": 900})
-            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.on("requestfailed", lambda r: failed.append(f"{r.url}: {r.failure}"))
-            page.on("response", lambda r: failed.append(f"{r.url}: HTTP {r.status}")
-                    if r.status >= 400 else None)
-            page.goto((report_dir / "index.html").as_uri(), wait_until="load")
-            images = page.evaluate("""() => Array.from(document.images).map(i => ({
-                src: i.getAttribute('src'), ok: i.complete && i.naturalWidth > 0}))""")
-            tables = page.evaluate("() => Array.from(document.querySelectorAll('table'))"
-                                   ".map(t => [t.id, t.rows.length])")
-            toc = page.evaluate("() => Array.from(document.querySelectorAll('nav a'))"
-                                ".map(a => a.getAttribute('href'))")
-            header = page.inner_text("header")
-            stations = page.inner_text("table#stations")
-            stress = page.inner_text("section#stress")
-            requests = page.evaluate("() => performance.getEntriesByType('resource')"
-                                     ".map(e => e.name)")
-            shot = report_dir / "screenshot.png"
-            page.screenshot(path=str(shot), full_page=True)
-        finally:
-            b.close()
+    with browser.page(chromium, 1280, 900) as (page, errors):
+        page.on("requestfailed", lambda r: failed.append(f"{r.url}: {r.failure}"))
+        page.on("response", lambda r: failed.append(f"{r.url}: HTTP {r.status}")
+                if r.status >= 400 else None)
+        page.goto((report_dir / "index.html").as_uri(), wait_until="load")
+        images = page.evaluate("""() => Array.from(document.images).map(i => ({
+            src: i.getAttribute('src'), ok: i.complete && i.naturalWidth > 0}))""")
+        tables = page.evaluate("() => Array.from(document.querySelectorAll('table'))"
+                               ".map(t => [t.id, t.rows.length])")
+        toc = page.evaluate("() => Array.from(document.querySelectorAll('nav a'))"
+                            ".map(a => a.getAttribute('href'))")
+        header = page.inner_text("header")
+        stations = page.inner_text("table#stations")
+        stress = page.inner_text("section#stress")
+        requests = page.evaluate("() => performance.getEntriesByType('resource')"
+                                 ".map(e => e.name)")
+        shot = report_dir / "screenshot.png"
+        page.screenshot(path=str(shot), full_page=True)
     ARTIFACTS.mkdir(exist_ok=True)
     shutil.copyfile(shot, ARTIFACTS / "report-screenshot.png")
 

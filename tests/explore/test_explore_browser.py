@@ -71,60 +71,50 @@ def _set_field(page: Any, name: str, text: str) -> None:
 
 def test_explore_in_the_browser(server: tuple[subprocess.Popen[str], str],
                                 chromium: Path) -> None:
-    from playwright.sync_api import sync_playwright
-
     proc, url = server
-    errors: list[str] = []
     outside: list[str] = []
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=str(chromium), args=browser.CHROMIUM_ARGS)
-        try:
-            page = b.new_page(viewport={"width": 1600, "height": 1000})
-            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.on("request", lambda r: None if r.url.startswith(url) or
-                    r.url.startswith("data:") or r.url.startswith("blob:")
-                    else outside.append(r.url))
-            page.goto(url)
-            _wait_map(page, "unstable")  # torsional shimmy at (40 m/s, 150 kN) for Table 1
-            # click the point: the pixel of (V, Fz) on the plot area
-            xy = page.evaluate("""([v, f]) => {
-                const gd = document.querySelector('#map .js-plotly-plot');
-                const r = gd.querySelector('.nsewdrag').getBoundingClientRect();
-                return [r.left + gd._fullLayout.xaxis.l2p(v), r.top + gd._fullLayout.yaxis.l2p(f)];
-            }""", list(POINT))
-            page.mouse.click(xy[0], xy[1])
-            page.wait_for_function(
-                "() => document.querySelector('#motion').innerText.includes('settles to')",
-                timeout=60_000)
-            motion = page.inner_text("#motion")
-            found = re.search(r"torsional shimmy at ([0-9.]+) Hz", motion)
-            assert found is not None, motion
-            assert float(found.group(1)) == pytest.approx(10.6, abs=0.3), motion
-            page.wait_for_function(
-                "() => document.querySelector('#modes-panel table') !== null", timeout=30_000)
-            assert "torsional" in page.inner_text("#modes-panel")
-            page.wait_for_function(
-                "() => document.querySelector('#stress-panel').innerText.includes('MPa')",
-                timeout=60_000)
-            page.wait_for_function(
-                "() => document.querySelector('#orbits-panel').innerText.includes('stable')",
-                timeout=60_000)
-            # a stiffer torsional damper: the point becomes stable on the map
-            _set_field(page, "c_psi", "1000 N*m*s/rad")
-            _wait_map(page, "stable")
-            assert _map_code(page) == 0
-            # a bad value: its message beside the field, the gear and the page unchanged
-            _set_field(page, "k_psi", "-5")
-            page.wait_for_function(
-                "() => document.querySelector('.error-k_psi').innerText.includes('k_psi')",
-                timeout=30_000)
-            assert "must be in" in page.inner_text(".error-k_psi")
-            _set_field(page, "c_psi", "300 N*m*s/rad")  # still working: back to unstable
-            _wait_map(page, "unstable")
-            assert "must be in" in page.inner_text(".error-k_psi")
-        finally:
-            b.close()
+    with browser.page(chromium, 1600, 1000) as (page, errors):
+        page.on("request", lambda r: None if r.url.startswith(url) or
+                r.url.startswith("data:") or r.url.startswith("blob:")
+                else outside.append(r.url))
+        page.goto(url)
+        _wait_map(page, "unstable")  # torsional shimmy at (40 m/s, 150 kN) for Table 1
+        # click the point: the pixel of (V, Fz) on the plot area
+        xy = page.evaluate("""([v, f]) => {
+            const gd = document.querySelector('#map .js-plotly-plot');
+            const r = gd.querySelector('.nsewdrag').getBoundingClientRect();
+            return [r.left + gd._fullLayout.xaxis.l2p(v), r.top + gd._fullLayout.yaxis.l2p(f)];
+        }""", list(POINT))
+        page.mouse.click(xy[0], xy[1])
+        page.wait_for_function(
+            "() => document.querySelector('#motion').innerText.includes('settles to')",
+            timeout=60_000)
+        motion = page.inner_text("#motion")
+        found = re.search(r"torsional shimmy at ([0-9.]+) Hz", motion)
+        assert found is not None, motion
+        assert float(found.group(1)) == pytest.approx(10.6, abs=0.3), motion
+        page.wait_for_function(
+            "() => document.querySelector('#modes-panel table') !== null", timeout=30_000)
+        assert "torsional" in page.inner_text("#modes-panel")
+        page.wait_for_function(
+            "() => document.querySelector('#stress-panel').innerText.includes('MPa')",
+            timeout=60_000)
+        page.wait_for_function(
+            "() => document.querySelector('#orbits-panel').innerText.includes('stable')",
+            timeout=60_000)
+        # a stiffer torsional damper: the point becomes stable on the map
+        _set_field(page, "c_psi", "1000 N*m*s/rad")
+        _wait_map(page, "stable")
+        assert _map_code(page) == 0
+        # a bad value: its message beside the field, the gear and the page unchanged
+        _set_field(page, "k_psi", "-5")
+        page.wait_for_function(
+            "() => document.querySelector('.error-k_psi').innerText.includes('k_psi')",
+            timeout=30_000)
+        assert "must be in" in page.inner_text(".error-k_psi")
+        _set_field(page, "c_psi", "300 N*m*s/rad")  # still working: back to unstable
+        _wait_map(page, "unstable")
+        assert "must be in" in page.inner_text(".error-k_psi")
     assert not errors, errors
     assert not outside, outside  # offline: nothing but the local server
     assert proc.poll() is None  # the server lives on

@@ -19,7 +19,7 @@ import numpy as np
 
 from shimmylab.errors import InputError
 from shimmylab.explore import compute
-from shimmylab.explore.jobs import Jobs
+from shimmylab.explore.jobs import STAGES, Jobs
 
 if TYPE_CHECKING:
     from dash import Dash
@@ -70,18 +70,20 @@ class Explorer:
         """A process pool for the maps and Hopf curves (set by the server: requests of
         several pages then use every core); None: computed in the request's thread."""
 
-    def _run(self, func: Callable[..., Any], *args: Any) -> Any:
-        if self.pool is None:
+    def _run(self, func: Callable[..., Any], *args: Any, here: bool = False) -> Any:
+        if here or self.pool is None:
             return func(self.model, *args)
         return self.pool.submit(func, self.model, *args).result()
 
-    def linear(self, gear: Gear, size: int) -> compute.LinearMap:
+    def linear(self, gear: Gear, size: int, here: bool = False) -> compute.LinearMap:
+        """The linear map (by the pool unless ``here``: in this thread)."""
         return self.maps.get((compute.gear_key(gear), int(size)),  # type: ignore[no-any-return]
-                             lambda: self._run(compute.linear_map, gear, size))
+                             lambda: self._run(compute.linear_map, gear, size, here=here))
 
-    def hopf(self, gear: Gear) -> list[dict[str, Any]]:
+    def hopf(self, gear: Gear, here: bool = False) -> list[dict[str, Any]]:
+        """The Hopf curves' pieces (by the pool unless ``here``)."""
         return self.lines.get(compute.gear_key(gear),  # type: ignore[no-any-return]
-                              lambda: self._run(compute.hopf_lines, gear))
+                              lambda: self._run(compute.hopf_lines, gear, here=here))
 
     def at(self, what: str, gear: Gear, *args: Any) -> Any:
         funcs: dict[str, Callable[..., Any]] = {
@@ -264,7 +266,7 @@ def make_app(model: Model, gear: Gear) -> Dash:
                 html.Div([
                     html.Button("Compute the SL and torus curves and the regions",
                                 id="nonlinear-compute"),
-                    html.Progress(id="nonlinear-progress", value="0", max=str(3)),
+                    html.Progress(id="nonlinear-progress", value="0", max=str(STAGES)),
                     html.Span(id="nonlinear-status", className="nonlinear-status"),
                 ]),
                 html.P("Map: eigenvalues of straight rolling on the grid (linear); Hopf curves "
@@ -344,10 +346,11 @@ def make_app(model: Model, gear: Gear) -> Dash:
     def draw_map(data: dict[str, Any], size: int, layer: str, _v: Any,
                  point: dict[str, float] | None) -> Any:
         try:
-            fig, note = map_figure(ex, _from_data(data), int(size), layer, point)
+            gear_now = _from_data(data)
+            fig, note = map_figure(ex, gear_now, int(size), layer, point)
         except Exception as err:
             return dash.no_update, _message(err)
-        if layer == "regions" and ex.jobs.result(compute.gear_key(_from_data(data))) is None:
+        if layer == "regions" and ex.jobs.result(compute.gear_key(gear_now)) is None:
             note = "regions not computed for this gear: showing linear stability. " + note
         return fig, note
 
@@ -371,9 +374,7 @@ def make_app(model: Model, gear: Gear) -> Dash:
             j = int(np.argmin(np.abs(lin.V - V)))
             lines = [f"V = {V:.4g} m/s   Fz = {Fz / 1e3:.4g} kN",
                      f"region: {lin.labels[int(lin.code[i, j])]}"]
-            for m in ex.at("modes", gear_now, V, Fz):
-                if m["mode"].endswith("*") or m["imag_rad_s"] < 0:
-                    continue
+            for m in compute.oscillation_rows(ex.at("modes", gear_now, V, Fz)):
                 lines.append(f"{m['mode']:>10s}: damping ratio {m['damping_ratio']:+.4f}, "
                              f"{m['frequency_Hz']:.4g} Hz, growth {m['real_1_s']:+.4g} 1/s")
             return "\n".join(lines)
@@ -396,8 +397,8 @@ def make_app(model: Model, gear: Gear) -> Dash:
             return dash.no_update, dash.no_update
         label = f"V = {point['V']:.4g} m/s, Fz = {point['Fz'] / 1e3:.4g} kN"
         try:
-            rows = [m for m in ex.at("modes", _from_data(data), point["V"], point["Fz"])
-                    if not m["mode"].endswith("*") and m["imag_rad_s"] >= 0]
+            rows = compute.oscillation_rows(ex.at("modes", _from_data(data), point["V"],
+                                                  point["Fz"]))
         except Exception as err:
             return label, html.Div(_message(err), className="error")
         head = html.Tr([html.Th(x) for x in ("mode", "Re λ (1/s)", "Im λ (rad/s)",
@@ -408,6 +409,17 @@ def make_app(model: Model, gear: Gear) -> Dash:
                          html.Td("grows" if m["growing"] else "decays")]) for m in rows]
         return label, html.Table([head, *body], className="modes")
 
+    def series_at(point: dict[str, float], gear_now: Gear, state: str, amp: str,
+                  t_end: str) -> dict[str, Any]:
+        """The time series of the page's disturbance fields at ``point`` (cached), with
+        the disturbance it was made with under ``"amplitude"``."""
+        from shimmylab.units import parse_quantity
+
+        a = parse_quantity(str(amp), "", "amplitude")
+        t = parse_quantity(str(t_end), "s", "t_end")
+        return {**ex.at("series", gear_now, point["V"], point["Fz"], state, a, t),
+                "amplitude": a}
+
     @app.callback(Output("series", "figure"), Output("motion", "children"),
                   Input("point", "data"), Input("gear", "data"), Input("dist-state", "value"),
                   Input("dist-amp", "value"), Input("t-end", "value"),
@@ -417,11 +429,7 @@ def make_app(model: Model, gear: Gear) -> Dash:
         if not point:
             return dash.no_update, dash.no_update
         try:
-            from shimmylab.units import parse_quantity
-
-            a = parse_quantity(str(amp), "", "amplitude")
-            t = parse_quantity(str(t_end), "s", "t_end")
-            ts = ex.at("series", _from_data(data), point["V"], point["Fz"], state, a, t)
+            ts = series_at(point, _from_data(data), state, amp, t_end)
         except Exception as err:
             return dash.no_update, html.Span(_message(err), className="error")
         text = ts["motion"] + (f" at {ts['frequency_Hz']:.4g} Hz"
@@ -504,42 +512,36 @@ def make_app(model: Model, gear: Gear) -> Dash:
         if st is None:
             return "0", "", True, dash.no_update
         if st["state"] == "running":
-            return str(st["done"]), f"computing: {st['what']} ({st['done']}/3)", False, \
-                dash.no_update
+            return str(st["done"]), f"computing: {st['what']} ({st['done']}/{STAGES})", \
+                False, dash.no_update
         if st["state"] == "failed":
             return "0", st["error"], True, dash.no_update
-        return "3", "SL and torus curves and regions: done", True, (version or 0) + 1
+        return str(STAGES), "SL and torus curves and regions: done", True, (version or 0) + 1
 
     # ----------------------------------------------------------------- exports
     @app.callback(Output("dl-gear", "data"), Input("dl-gear-button", "n_clicks"),
                   State("gear", "data"), prevent_initial_call=True)
     def download_gear(_n: Any, data: dict[str, Any]) -> Any:
-        from dash import dcc as _dcc
-
         from shimmylab.io.gearfile import dump_gear
 
         with tempfile.TemporaryDirectory(prefix="shimmylab-explore-") as tmp:
             path = Path(tmp) / "gear.toml"
             dump_gear(_from_data(data), path)
-            return _dcc.send_string(path.read_text(), "gear.toml")
+            return dcc.send_string(path.read_text(), "gear.toml")
 
     def point_dataset(point: dict[str, float], data: dict[str, Any], state: str, amp: str,
                       t_end: str) -> Any:
         import xarray as xr
 
-        from shimmylab.units import parse_quantity
-
         gear_now = _from_data(data)
-        a = parse_quantity(str(amp), "", "amplitude")
-        t = parse_quantity(str(t_end), "s", "t_end")
-        ts = ex.at("series", gear_now, point["V"], point["Fz"], state, a, t)
+        ts = series_at(point, gear_now, state, amp, t_end)
         rows = ex.at("modes", gear_now, point["V"], point["Fz"])
         ds = xr.Dataset({f"{k}": ("t_s", np.asarray(v), {"units": ts["units"][k]})
                          for k, v in ts["series"].items()},
                         coords={"t_s": ("t_s", np.asarray(ts["t_s"]), {"units": "s"})})
         ds.attrs.update({"V_m_s": point["V"], "Fz_N": point["Fz"], "motion": ts["motion"],
                          "frequency_Hz": ts["frequency_Hz"],
-                         "disturbance": f"{state} + {a:g} (SI)",
+                         "disturbance": f"{state} + {ts['amplitude']:g} (SI)",
                          "modes": json.dumps(rows), "gear": json.dumps(data)})
         return ds
 
@@ -551,8 +553,6 @@ def make_app(model: Model, gear: Gear) -> Dash:
                   prevent_initial_call=True)
     def download_point(_nc: Any, _csv: Any, point: Any, data: Any, state: Any, amp: Any,
                        t_end: Any) -> Any:
-        from dash import dcc as _dcc
-
         from shimmylab._netcdf import write_netcdf
 
         if not point:
@@ -563,18 +563,16 @@ def make_app(model: Model, gear: Gear) -> Dash:
                 with tempfile.TemporaryDirectory(prefix="shimmylab-explore-") as tmp:
                     path = Path(tmp) / "point.nc"
                     write_netcdf(ds, path)
-                    return (_dcc.send_bytes(path.read_bytes(), "shimmy-point.nc"),
+                    return (dcc.send_bytes(path.read_bytes(), "shimmy-point.nc"),
                             dash.no_update, "")
         except Exception as err:
             return dash.no_update, dash.no_update, _message(err)
         buf = io.StringIO()
-        names = list(ds.data_vars)
         buf.write("# " + f"V_m_s={point['V']:.9g}, Fz_N={point['Fz']:.9g}, "
                   f"motion={ds.attrs['motion']}\n")
-        buf.write(",".join(["t_s", *[f"{n}_{ds[n].attrs['units']}" for n in names]]) + "\n")
-        cols = [ds["t_s"].values, *[ds[n].values for n in names]]
-        for row in zip(*cols, strict=True):
-            buf.write(",".join(f"{v:.12g}" for v in row) + "\n")
-        return dash.no_update, _dcc.send_string(buf.getvalue(), "shimmy-point.csv"), ""
+        table = ds.to_dataframe()  # (columns with their units, as the --json keys)
+        table.columns = [f"{n}_{ds[n].attrs['units']}" for n in table.columns]
+        table.to_csv(buf, float_format="%.12g")
+        return dash.no_update, dcc.send_string(buf.getvalue(), "shimmy-point.csv"), ""
 
     return app

@@ -122,7 +122,7 @@ def linear_map(model: Model, gear: Gear, size: int) -> LinearMap:
 def hopf_lines(model: Model, gear: Gear) -> list[dict[str, Any]]:
     """The Hopf curves of the window cut into pieces of one criticality: each piece
     ``{"V", "Fz", "critical": "supercritical" | "subcritical", "mode"}``, and the curves'
-    special points (HH, DH, extrema) as pieces with ``"points"``."""
+    double-Hopf points (HH, DH) as pieces with ``"points"``."""
     from shimmylab.analyses.two_param import hopf_curves
 
     out: list[dict[str, Any]] = []
@@ -131,8 +131,6 @@ def hopf_lines(model: Model, gear: Gear) -> list[dict[str, Any]]:
         sign = np.where(np.isfinite(l1), np.sign(l1), 0.0)
         cuts = np.flatnonzero(np.diff(sign) != 0) + 1
         for a, b in zip(np.r_[0, cuts], np.r_[cuts, V.size], strict=True):
-            if b - a < 1:
-                continue
             hi = min(b + 1, V.size)  # overlap one point: the pieces join
             out.append({"V": V[a:hi].tolist(), "Fz": Fz[a:hi].tolist(),
                         "critical": "subcritical" if sign[a] > 0 else "supercritical",
@@ -143,6 +141,11 @@ def hopf_lines(model: Model, gear: Gear) -> list[dict[str, Any]]:
                                     "V": float(sp.values["V"]), "Fz": float(sp.values["Fz"])}
                                    for sp in pts]})
     return out
+
+
+def oscillation_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows of :func:`point_modes` without the conjugates (one per complex pair)."""
+    return [m for m in rows if not m["mode"].endswith("*") and m["imag_rad_s"] >= 0]
 
 
 def point_modes(model: Model, gear: Gear, V: float, Fz: float) -> list[dict[str, Any]]:
@@ -166,7 +169,7 @@ def plotted_states(model: Model) -> list[int]:
     """The states a time series shows: the position of each oscillatory group (its first
     state) and every state of a group of one (e.g. the tyre's λ)."""
     out: list[int] = []
-    for _, idx in model.groups.items():
+    for idx in model.groups.values():
         out.extend(idx[:1] if len(idx) >= 2 else idx)
     return sorted(out)
 
@@ -244,7 +247,6 @@ def point_stress(model: Model, gear: Gear, V: float, Fz: float) -> dict[str, Any
 def warm_up(model: Model, gear: Gear) -> None:
     """Load what the map and the Hopf curves need (modules, compiled kernels) in a worker
     process, at the cost of one point's eigenvalues."""
-    import shimmylab.analyses.stability  # noqa: F401
     import shimmylab.analyses.two_param  # noqa: F401
 
     point_modes(model, gear, 40.0, 150e3)
@@ -270,11 +272,14 @@ class Cache:
             with self._lock:
                 if key in self._data:
                     return self._data[key]
-            value = make()
-            with self._lock:
-                self._data[key] = value
-                self._data.move_to_end(key)
-                while len(self._data) > self._size:
-                    self._data.popitem(last=False)
-                self._making.pop(key, None)
+            try:
+                value = make()
+                with self._lock:
+                    self._data[key] = value
+                    self._data.move_to_end(key)
+                    while len(self._data) > self._size:
+                        self._data.popitem(last=False)
+            finally:  # (also when make fails: the next call tries again)
+                with self._lock:
+                    self._making.pop(key, None)
         return value

@@ -128,11 +128,8 @@ def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT
 
     workers = check_count("workers", (os.cpu_count() or 1) if workers is None else workers, 1,
                           MAX_WORKERS, "processes")
-    from shimmylab.explore import compute
     from shimmylab.explore.app import DEFAULT_GRID, make_app
 
-    check_host(host)
-    check_port(port)
     app = make_app(model, gear)
     server = make_server(app, host, port)
     if not is_loopback(host):
@@ -156,13 +153,11 @@ def serve(model: Model, gear: Gear, *, host: str = LOOPBACK, port: int = DEFAULT
         import xarray  # noqa: F401
 
         ex.pool = _pool(workers, model, gear)
-        key = compute.gear_key(gear)
 
         def warm() -> None:  # the first map here, while the browser and the workers start
             try:
-                ex.maps.get((key, DEFAULT_GRID),
-                            lambda: compute.linear_map(model, gear, DEFAULT_GRID))
-                ex.lines.get(key, lambda: compute.hopf_lines(model, gear))
+                ex.linear(gear, DEFAULT_GRID, here=True)
+                ex.hopf(gear, here=True)
             except Exception:  # (the page computes it again and says what went wrong)
                 pass
 
